@@ -1,0 +1,1 @@
+"""The ThinkBot agent: episode loop, mapper, navigation, evaluation and the CLI."""

@@ -1,0 +1,27 @@
+"""The ``thinkbot`` command. Each area registers its own commands from its own module.
+
+Command modules import heavy dependencies inside the command bodies, so ``thinkbot --help``
+stays fast and works with the client-only install.
+"""
+
+from __future__ import annotations
+
+import typer
+
+from thinkbot.agent import cli_completer, cli_eval, cli_localizer, cli_serve, cli_sim
+
+app = typer.Typer(help="ThinkBot planning service, GridHome simulator and evaluation.", no_args_is_help=True)
+sim_app = typer.Typer(help="GridHome simulator: expert runs, ALFRED replay, rendering.", no_args_is_help=True)
+bench_app = typer.Typer(help="External benchmarks of the two modules.", no_args_is_help=True)
+app.add_typer(sim_app, name="sim")
+app.add_typer(bench_app, name="bench")
+
+cli_serve.register(app)
+cli_sim.register(sim_app)
+cli_completer.register(bench_app)
+cli_localizer.register(app, bench_app)
+cli_eval.register(app)
+
+
+def main() -> None:
+    app()

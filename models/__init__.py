@@ -1,0 +1,1 @@
+"""The two ThinkBot modules: ``completer`` (instruction completion) and ``localizer``."""

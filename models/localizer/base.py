@@ -1,0 +1,28 @@
+"""The localizer interface and its configuration (no FastAPI here: the service nests these)."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from pydantic import BaseModel, Field
+
+from thinkbot.client.schema import LocalizerModel, LocalizeRequest, LocalizeResponse
+
+
+class LocalizerConfig(BaseModel):
+    default_model: LocalizerModel = LocalizerModel.OBSERVED_MASK
+    weights_dir: str | None = Field(
+        default=None, description="Folder with config.json + model.safetensors; shipped if unset."
+    )
+    max_batch: int = Field(default=16, ge=1, le=256)
+    batch_wait_ms: float = Field(default=2.0, ge=0, le=1000)
+    threads: int = Field(default=0, ge=0, description="torch threads; 0 leaves torch's default.")
+
+
+class Localizer(Protocol):
+    """Answers ``LocalizeRequest``s; ``grid`` is the decoded map, float32 (C, H, W) in [0, 1]."""
+
+    def localize(self, request: LocalizeRequest, grid: np.ndarray) -> LocalizeResponse: ...
+
+    def close(self) -> None: ...

@@ -1,0 +1,1 @@
+"""GridHome: a household grid simulator with ALFRED's task types. Imports nothing of ours."""

@@ -1,0 +1,8 @@
+"""ThinkBot: a planning service for embodied agents that follow sparse human instructions.
+
+Subpackages: ``client`` (wire contract + HTTP client), ``service`` (FastAPI app),
+``models`` (instruction completer, object localizer), ``sim`` (GridHome), ``agent``
+(episode loop, evaluation, CLI).
+"""
+
+__version__ = "0.1.0"
