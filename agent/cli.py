@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import typer
 
-from thinkbot.agent import cli_completer, cli_eval, cli_localizer, cli_serve, cli_sim
+from thinkbot.agent import cli_alfred, cli_completer, cli_eval, cli_localizer, cli_serve, cli_sim
 
 app = typer.Typer(help="ThinkBot planning service, GridHome simulator and evaluation.", no_args_is_help=True)
 sim_app = typer.Typer(help="GridHome simulator: expert runs, ALFRED replay, rendering.", no_args_is_help=True)
@@ -18,6 +18,7 @@ app.add_typer(bench_app, name="bench")
 
 cli_serve.register(app)
 cli_sim.register(sim_app)
+cli_alfred.register(sim_app)
 cli_completer.register(bench_app)
 cli_localizer.register(app, bench_app)
 cli_eval.register(app)
