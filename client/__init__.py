@@ -1,1 +1,96 @@
-"""ThinkBot client: the wire contract and HTTP clients. Imports no torch, fastapi or sim."""
+"""ThinkBot client: the wire contract and HTTP clients. Imports no torch, fastapi or sim.
+
+>>> from thinkbot.client import ThinkBotClient, CompleteRequest
+>>> with ThinkBotClient("http://127.0.0.1:8000") as tb:  # doctest: +SKIP
+...     print(tb.complete(CompleteRequest(task="Put a chilled mug on the table.")).subgoals)
+"""
+
+from thinkbot.client._client import DEFAULT_BASE_URL, AsyncThinkBotClient, ThinkBotClient
+from thinkbot.client._errors import (
+    APIConnectionError,
+    APIStatusError,
+    APITimeoutError,
+    AuthenticationError,
+    InternalServerError,
+    InvalidResponseError,
+    NotFoundError,
+    NotReadyError,
+    PayloadTooLargeError,
+    RateLimitError,
+    ThinkBotError,
+    UnprocessableEntityError,
+)
+from thinkbot.client._retry import RetryPolicy
+from thinkbot.client.maps import (
+    MapDecodeError,
+    MapEncodeError,
+    decode_heatmap,
+    decode_map,
+    encode_heatmap,
+    encode_map,
+)
+from thinkbot.client.schema import (
+    Action,
+    AgentPose,
+    CompleteOptions,
+    CompleteRequest,
+    CompleteResponse,
+    Heatmap,
+    HeatmapEncoding,
+    LocalizeOptions,
+    LocalizeRequest,
+    LocalizeResponse,
+    MapChannel,
+    MapEncoding,
+    ObjectClass,
+    ObservedObject,
+    Point,
+    Problem,
+    ScoredCell,
+    SemanticMap,
+    SubGoal,
+)
+
+__all__ = [
+    "DEFAULT_BASE_URL",
+    "APIConnectionError",
+    "APIStatusError",
+    "APITimeoutError",
+    "Action",
+    "AgentPose",
+    "AsyncThinkBotClient",
+    "AuthenticationError",
+    "CompleteOptions",
+    "CompleteRequest",
+    "CompleteResponse",
+    "Heatmap",
+    "HeatmapEncoding",
+    "InternalServerError",
+    "InvalidResponseError",
+    "LocalizeOptions",
+    "LocalizeRequest",
+    "LocalizeResponse",
+    "MapChannel",
+    "MapDecodeError",
+    "MapEncodeError",
+    "MapEncoding",
+    "NotFoundError",
+    "NotReadyError",
+    "ObjectClass",
+    "ObservedObject",
+    "PayloadTooLargeError",
+    "Point",
+    "Problem",
+    "RateLimitError",
+    "RetryPolicy",
+    "ScoredCell",
+    "SemanticMap",
+    "SubGoal",
+    "ThinkBotClient",
+    "ThinkBotError",
+    "UnprocessableEntityError",
+    "decode_heatmap",
+    "decode_map",
+    "encode_heatmap",
+    "encode_map",
+]

@@ -300,7 +300,9 @@ class Fallback(_Response):
 class CompleteResponse(_Response):
     thought_chain: str
     subgoals: list[SubGoal]
-    backend: str = Field(description="Which backend answered, e.g. 'knowledge' or 'openai:<model>'.")
+    backend: str = Field(
+        description="Which backend answered, e.g. 'knowledge' or 'openai:<model>'."
+    )
     fallback: Fallback = Field(default_factory=Fallback)
     latency_ms: float
     cached: bool = False

@@ -1,0 +1,273 @@
+"""``ThinkBotClient`` and ``AsyncThinkBotClient``: typed calls over httpx with retries."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import random
+import time
+import uuid
+from types import TracebackType
+from typing import Any, Self, TypeVar
+
+import httpx
+from pydantic import BaseModel, ValidationError
+
+from thinkbot.client._errors import (
+    APIConnectionError,
+    APITimeoutError,
+    InvalidResponseError,
+    error_for_status,
+)
+from thinkbot.client._retry import RetryPolicy, retry_delay, should_retry
+from thinkbot.client.schema import (
+    CompleteRequest,
+    CompleteResponse,
+    LocalizeRequest,
+    LocalizeResponse,
+    Problem,
+)
+
+__all__ = ["DEFAULT_BASE_URL", "AsyncThinkBotClient", "ThinkBotClient"]
+
+DEFAULT_BASE_URL = "http://127.0.0.1:8000"
+_ResponseT = TypeVar("_ResponseT", bound=BaseModel)
+
+
+def _resolve_base_url(base_url: str | None) -> str:
+    url = base_url or os.environ.get("THINKBOT_BASE_URL") or DEFAULT_BASE_URL
+    if not url.startswith(("http://", "https://")):
+        raise ValueError(f"base URL must start with http:// or https://, got {url!r}")
+    return url.rstrip("/")
+
+
+def _headers(api_key: str | None) -> dict[str, str]:
+    key = api_key if api_key is not None else os.environ.get("THINKBOT_API_KEY")
+    headers = {"accept": "application/json"}
+    if key:
+        headers["authorization"] = f"Bearer {key}"
+    return headers
+
+
+def _problem(response: httpx.Response) -> Problem | None:
+    try:
+        return Problem.model_validate_json(response.content)
+    except ValidationError:
+        return None
+
+
+def _parse(response: httpx.Response, model: type[_ResponseT]) -> _ResponseT:
+    try:
+        return model.model_validate_json(response.content)
+    except ValidationError as exc:
+        raise InvalidResponseError(
+            f"{response.request.url.path} answered {response.status_code} with a body that is "
+            f"not a {model.__name__}: {exc}"
+        ) from exc
+
+
+def _raise_for_status(response: httpx.Response) -> None:
+    if response.is_success:
+        return
+    raise error_for_status(response.status_code, _problem(response), response.text)
+
+
+def _wrap_transport(exc: httpx.TransportError, url: str) -> APIConnectionError:
+    if isinstance(exc, httpx.TimeoutException):
+        return APITimeoutError(f"request to {url} timed out: {exc!r}")
+    return APIConnectionError(f"could not reach {url}: {exc!r}")
+
+
+def _body(request: BaseModel) -> bytes:
+    # exclude_unset keeps requests small and lets the server apply its own defaults.
+    return request.model_dump_json(exclude_unset=True).encode()
+
+
+class _Base:
+    def __init__(
+        self, base_url: str | None, api_key: str | None, retry: RetryPolicy | None, seed: int | None
+    ) -> None:
+        self.base_url = _resolve_base_url(base_url)
+        self._headers = _headers(api_key)
+        self.retry = retry if retry is not None else RetryPolicy()
+        self._rng = random.Random(seed)
+
+    def _request_headers(self, has_body: bool) -> dict[str, str]:
+        # One id for every attempt of a call, so retries show up together in the server log.
+        headers = {**self._headers, "x-request-id": uuid.uuid4().hex}
+        if has_body:
+            headers["content-type"] = "application/json"
+        return headers
+
+
+class ThinkBotClient(_Base):
+    """Blocking client. Pass ``http_client`` to reuse an ``httpx.Client`` (e.g. a TestClient).
+
+    Base URL and API key come from the arguments or ``THINKBOT_BASE_URL`` /
+    ``THINKBOT_API_KEY``. Calls are retried per ``retry`` (safe: both endpoints are pure).
+    """
+
+    def __init__(
+        self,
+        base_url: str | None = None,
+        *,
+        api_key: str | None = None,
+        timeout: float = 30.0,
+        retry: RetryPolicy | None = None,
+        http_client: httpx.Client | None = None,
+        seed: int | None = None,
+    ) -> None:
+        if http_client is not None and base_url is None:
+            base_url = str(http_client.base_url) or None
+        super().__init__(base_url, api_key, retry, seed)
+        self._owns_http = http_client is None
+        self._http = http_client if http_client is not None else httpx.Client(timeout=timeout)
+
+    def _send(self, method: str, path: str, body: bytes | None) -> httpx.Response:
+        url = f"{self.base_url}{path}"
+        headers = self._request_headers(body is not None)
+        attempt = 0
+        while True:
+            try:
+                response = self._http.request(method, url, content=body, headers=headers)
+            except httpx.TransportError as exc:
+                if not should_retry(self.retry, attempt, None):
+                    raise _wrap_transport(exc, url) from exc
+                time.sleep(retry_delay(self.retry, attempt, None, self._rng))
+            else:
+                if not should_retry(self.retry, attempt, response.status_code):
+                    return response
+                delay = retry_delay(
+                    self.retry, attempt, response.headers.get("retry-after"), self._rng
+                )
+                response.close()
+                time.sleep(delay)
+            attempt += 1
+
+    def _call(self, path: str, request: BaseModel, model: type[_ResponseT]) -> _ResponseT:
+        response = self._send("POST", path, _body(request))
+        _raise_for_status(response)
+        return _parse(response, model)
+
+    def complete(self, request: CompleteRequest) -> CompleteResponse:
+        """The thought chain and the sub-goals for the current step (POST /complete)."""
+        return self._call("/complete", request, CompleteResponse)
+
+    def localize(self, request: LocalizeRequest) -> LocalizeResponse:
+        """Where the target probably is on the map (POST /localize)."""
+        return self._call("/localize", request, LocalizeResponse)
+
+    def healthz(self) -> dict[str, Any]:
+        """The liveness document; raises if the process is unhealthy."""
+        response = self._send("GET", "/healthz", None)
+        _raise_for_status(response)
+        return dict(json.loads(response.content))
+
+    def readyz(self) -> dict[str, Any]:
+        """The readiness document; raises ``NotReadyError`` while models load."""
+        response = self._send("GET", "/readyz", None)
+        _raise_for_status(response)
+        return dict(json.loads(response.content))
+
+    def close(self) -> None:
+        if self._owns_http:
+            self._http.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+class AsyncThinkBotClient(_Base):
+    """The asyncio twin of ``ThinkBotClient``; pass ``transport=httpx.ASGITransport(app)``
+    (or an ``http_client``) to talk to an app in process."""
+
+    def __init__(
+        self,
+        base_url: str | None = None,
+        *,
+        api_key: str | None = None,
+        timeout: float = 30.0,
+        retry: RetryPolicy | None = None,
+        http_client: httpx.AsyncClient | None = None,
+        transport: httpx.AsyncBaseTransport | None = None,
+        seed: int | None = None,
+    ) -> None:
+        if http_client is not None and transport is not None:
+            raise ValueError("pass either http_client or transport, not both")
+        super().__init__(base_url, api_key, retry, seed)
+        self._owns_http = http_client is None
+        self._http = (
+            http_client
+            if http_client is not None
+            else httpx.AsyncClient(timeout=timeout, transport=transport)
+        )
+
+    async def _send(self, method: str, path: str, body: bytes | None) -> httpx.Response:
+        url = f"{self.base_url}{path}"
+        headers = self._request_headers(body is not None)
+        attempt = 0
+        while True:
+            try:
+                response = await self._http.request(method, url, content=body, headers=headers)
+            except httpx.TransportError as exc:
+                if not should_retry(self.retry, attempt, None):
+                    raise _wrap_transport(exc, url) from exc
+                await asyncio.sleep(retry_delay(self.retry, attempt, None, self._rng))
+            else:
+                if not should_retry(self.retry, attempt, response.status_code):
+                    return response
+                delay = retry_delay(
+                    self.retry, attempt, response.headers.get("retry-after"), self._rng
+                )
+                await response.aclose()
+                await asyncio.sleep(delay)
+            attempt += 1
+
+    async def _call(self, path: str, request: BaseModel, model: type[_ResponseT]) -> _ResponseT:
+        response = await self._send("POST", path, _body(request))
+        _raise_for_status(response)
+        return _parse(response, model)
+
+    async def complete(self, request: CompleteRequest) -> CompleteResponse:
+        """The thought chain and the sub-goals for the current step (POST /complete)."""
+        return await self._call("/complete", request, CompleteResponse)
+
+    async def localize(self, request: LocalizeRequest) -> LocalizeResponse:
+        """Where the target probably is on the map (POST /localize)."""
+        return await self._call("/localize", request, LocalizeResponse)
+
+    async def healthz(self) -> dict[str, Any]:
+        """The liveness document; raises if the process is unhealthy."""
+        response = await self._send("GET", "/healthz", None)
+        _raise_for_status(response)
+        return dict(json.loads(response.content))
+
+    async def readyz(self) -> dict[str, Any]:
+        """The readiness document; raises ``NotReadyError`` while models load."""
+        response = await self._send("GET", "/readyz", None)
+        _raise_for_status(response)
+        return dict(json.loads(response.content))
+
+    async def aclose(self) -> None:
+        if self._owns_http:
+            await self._http.aclose()
+
+    async def __aenter__(self) -> Self:
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        await self.aclose()
