@@ -1,0 +1,172 @@
+"""Grid navigation: A* over (x, y, heading) with the agent's own actions as edges.
+
+The planner knows only the agent's map: cells marked as obstacles are never entered,
+cells known to be free are entered, and unknown cells are entered only when the caller
+allows it (optimistic planning toward unexplored space). The executor re-plans after
+every step whose observation changed the map, so an optimistic path through an unknown
+cell that turns out to be a wall is corrected as soon as the wall is seen.
+
+Coordinates follow the wire contract: x = column, y = row, origin top-left; heading N
+faces decreasing y.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+HEADINGS: tuple[str, ...] = ("N", "E", "S", "W")  # clockwise order
+DELTAS: dict[str, tuple[int, int]] = {"N": (0, -1), "E": (1, 0), "S": (0, 1), "W": (-1, 0)}
+
+MOVE_AHEAD = "MoveAhead"
+ROTATE_LEFT = "RotateLeft"
+ROTATE_RIGHT = "RotateRight"
+
+
+@dataclass(frozen=True, order=True)
+class GridPose:
+    """An agent pose on the grid: cell (x, y) and heading."""
+
+    x: int
+    y: int
+    heading: str
+
+    def __post_init__(self) -> None:
+        if self.heading not in DELTAS:
+            raise ValueError(f"heading must be one of N, E, S, W, not {self.heading!r}")
+
+
+def rotate(heading: str, right: bool) -> str:
+    """The heading after one 90-degree turn."""
+    i = HEADINGS.index(heading)
+    return HEADINGS[(i + (1 if right else -1)) % 4]
+
+
+def ahead(pose: GridPose) -> tuple[int, int]:
+    """The cell the agent faces."""
+    dx, dy = DELTAS[pose.heading]
+    return pose.x + dx, pose.y + dy
+
+
+def facing_poses(cells: Iterable[tuple[int, int]], passable: np.ndarray) -> set[GridPose]:
+    """Poses on a passable cell 4-adjacent to one of ``cells`` and facing it.
+
+    This is how the agent gets an object "in front and within reach": it stands next to
+    the object's cell and looks at it.
+    """
+    h, w = passable.shape
+    targets = set(cells)
+    poses: set[GridPose] = set()
+    for tx, ty in targets:
+        for heading, (dx, dy) in DELTAS.items():
+            # Standing at (tx - dx, ty - dy) and facing `heading` looks at (tx, ty).
+            sx, sy = tx - dx, ty - dy
+            if 0 <= sx < w and 0 <= sy < h and passable[sy, sx] and (sx, sy) not in targets:
+                poses.add(GridPose(sx, sy, heading))
+    return poses
+
+
+def plan_path(
+    start: GridPose,
+    goals: set[GridPose] | set[tuple[int, int]],
+    passable: np.ndarray,
+    *,
+    max_expansions: int = 200_000,
+) -> list[str] | None:
+    """The shortest action sequence from ``start`` to any goal, or None when none is reachable.
+
+    ``goals`` holds either poses (position and heading must match) or bare cells (any
+    heading). ``passable`` is a (H, W) bool array; the start cell counts as passable
+    (the agent stands there). Every action costs 1, as in the simulator's path length.
+    """
+    if passable.ndim != 2:
+        raise ValueError(f"passable must be (H, W), got shape {passable.shape}")
+    if not goals:
+        return None
+    h, w = passable.shape
+    goal_poses = {g for g in goals if isinstance(g, GridPose)}
+    goal_cells = {(g.x, g.y) for g in goal_poses} | {g for g in goals if isinstance(g, tuple)}
+    cells_only = {g for g in goals if isinstance(g, tuple)}
+
+    def is_goal(p: GridPose) -> bool:
+        return p in goal_poses or (p.x, p.y) in cells_only
+
+    def heuristic(p: GridPose) -> int:
+        # Manhattan distance to the nearest goal cell: admissible (one move per cell).
+        return min(abs(p.x - gx) + abs(p.y - gy) for gx, gy in goal_cells)
+
+    if is_goal(start):
+        return []
+    counter = 0
+    frontier: list[tuple[int, int, int, GridPose]] = [(heuristic(start), 0, counter, start)]
+    parent: dict[GridPose, tuple[GridPose, str] | None] = {start: None}
+    cost: dict[GridPose, int] = {start: 0}
+    expansions = 0
+    while frontier:
+        _, g, _, pose = heapq.heappop(frontier)
+        if g > cost.get(pose, g):
+            continue
+        if is_goal(pose):
+            actions: list[str] = []
+            node = pose
+            while (link := parent[node]) is not None:
+                node, action = link
+                actions.append(action)
+            return actions[::-1]
+        expansions += 1
+        if expansions > max_expansions:
+            return None
+        nx, ny = ahead(pose)
+        successors: list[tuple[GridPose, str]] = [
+            (GridPose(pose.x, pose.y, rotate(pose.heading, False)), ROTATE_LEFT),
+            (GridPose(pose.x, pose.y, rotate(pose.heading, True)), ROTATE_RIGHT),
+        ]
+        if 0 <= nx < w and 0 <= ny < h and passable[ny, nx]:
+            successors.append((GridPose(nx, ny, pose.heading), MOVE_AHEAD))
+        for nxt, action in successors:
+            ng = g + 1
+            if ng < cost.get(nxt, 1 << 30):
+                cost[nxt] = ng
+                parent[nxt] = (pose, action)
+                counter += 1
+                heapq.heappush(frontier, (ng + heuristic(nxt), ng, counter, nxt))
+    return None
+
+
+def frontier_cells(known_free: np.ndarray, explored: np.ndarray) -> list[tuple[int, int]]:
+    """Known free cells with at least one unexplored 4-neighbour: the edge of the known map."""
+    if known_free.shape != explored.shape:
+        raise ValueError(f"shape mismatch: {known_free.shape} vs {explored.shape}")
+    unknown = ~explored
+    h, w = unknown.shape
+    padded = np.pad(unknown, 1, constant_values=False)
+    near_unknown = (
+        padded[:-2, 1:-1] | padded[2:, 1:-1] | padded[1:-1, :-2] | padded[1:-1, 2:]
+    )  # (H, W)
+    ys, xs = np.nonzero(known_free & near_unknown)
+    del h, w
+    return [(int(x), int(y)) for x, y in zip(xs, ys, strict=True)]
+
+
+def path_distances(start: tuple[int, int], passable: np.ndarray) -> np.ndarray:
+    """Breadth-first cell distances from ``start`` over passable cells; -1 where unreachable."""
+    h, w = passable.shape
+    dist = np.full((h, w), -1, dtype=np.int32)
+    sx, sy = start
+    if not (0 <= sx < w and 0 <= sy < h):
+        raise ValueError(f"start {start} is outside the {w}x{h} grid")
+    dist[sy, sx] = 0
+    queue = [(sx, sy)]
+    head = 0
+    while head < len(queue):
+        x, y = queue[head]
+        head += 1
+        for dx, dy in DELTAS.values():
+            nx, ny = x + dx, y + dy
+            if 0 <= nx < w and 0 <= ny < h and passable[ny, nx] and dist[ny, nx] < 0:
+                dist[ny, nx] = dist[y, x] + 1
+                queue.append((nx, ny))
+    return dist

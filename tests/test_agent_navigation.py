@@ -1,0 +1,109 @@
+"""A* over (x, y, heading), frontiers and distances on small ASCII grids."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from thinkbot.agent.navigation import (
+    MOVE_AHEAD,
+    GridPose,
+    ahead,
+    facing_poses,
+    frontier_cells,
+    path_distances,
+    plan_path,
+    rotate,
+)
+
+# '#' blocked, '.' free.
+ROOM = """
+#######
+#.....#
+#.###.#
+#.#...#
+#.#.###
+#.....#
+#######
+"""
+
+
+def grid(text: str) -> np.ndarray:
+    rows = [r for r in text.strip().splitlines()]
+    return np.array([[c != "#" for c in r] for r in rows], dtype=bool)
+
+
+def simulate(start: GridPose, actions: list[str], passable: np.ndarray) -> GridPose:
+    pose = start
+    for a in actions:
+        if a == MOVE_AHEAD:
+            x, y = ahead(pose)
+            if not passable[y, x]:
+                raise AssertionError(f"plan walks into a wall at {(x, y)}")
+            pose = GridPose(x, y, pose.heading)
+        else:
+            pose = GridPose(pose.x, pose.y, rotate(pose.heading, a == "RotateRight"))
+    return pose
+
+
+def test_rotation_cycle() -> None:
+    assert rotate("N", True) == "E" and rotate("N", False) == "W"
+    h = "S"
+    for _ in range(4):
+        h = rotate(h, True)
+    assert h == "S"
+
+
+def test_plan_reaches_goal_without_walls_and_is_shortest() -> None:
+    passable = grid(ROOM)
+    start = GridPose(1, 1, "E")
+    goal = GridPose(3, 3, "N")
+    plan = plan_path(start, {goal}, passable)
+    assert plan is not None
+    assert simulate(start, plan, passable) == goal
+    # Shortest route: east 4, turn S, south 2, turn W, west 2, turn right to N = 4+1+2+1+2+1.
+    assert len(plan) == 11
+
+
+def test_cell_goals_accept_any_heading() -> None:
+    passable = grid(ROOM)
+    plan = plan_path(GridPose(1, 1, "S"), {(1, 5)}, passable)
+    assert plan == [MOVE_AHEAD] * 4
+
+
+def test_unreachable_goal_is_none() -> None:
+    passable = grid(ROOM)
+    passable[3, 3] = False  # wall off the cell (3, 4) from above and below
+    passable[5, 3] = False
+    assert plan_path(GridPose(1, 1, "E"), {(3, 4)}, passable) is None
+    assert plan_path(GridPose(1, 1, "E"), set(), passable) is None
+
+
+def test_facing_poses_look_at_the_target() -> None:
+    passable = grid(ROOM)
+    poses = facing_poses([(3, 2)], passable)  # a wall cell inside the room
+    assert poses == {GridPose(3, 1, "S"), GridPose(3, 3, "N")}
+    for p in poses:
+        assert ahead(p) == (3, 2)
+
+
+def test_frontier_is_free_cells_next_to_unexplored() -> None:
+    free = grid(ROOM)
+    explored = np.zeros_like(free)
+    explored[:, :4] = True
+    cells = set(frontier_cells(free & explored, explored))
+    assert cells == {(3, 1), (3, 3), (3, 4), (3, 5)}
+
+
+def test_path_distances_bfs() -> None:
+    passable = grid(ROOM)
+    dist = path_distances((1, 1), passable)
+    assert dist[1, 1] == 0 and dist[5, 1] == 4 and dist[3, 3] == 8
+    assert dist[0, 0] == -1
+    with pytest.raises(ValueError, match="outside"):
+        path_distances((99, 0), passable)
+
+
+def test_bad_heading_is_rejected() -> None:
+    with pytest.raises(ValueError, match="heading"):
+        GridPose(0, 0, "up")
