@@ -390,6 +390,13 @@ class LocalizeResponse(_Response):
     latency_ms: float
 
 
+class HealthStatus(_Response):
+    """The body of ``/healthz`` and ``/readyz`` when they answer 200."""
+
+    status: str = Field(description="'ok' (alive) or 'ready' (models loaded).")
+    version: str
+
+
 class FieldError(_Response):
     loc: list[str | int]
     msg: str
@@ -416,4 +423,5 @@ ProblemType = Literal[
     "method-not-allowed",
     "not-ready",
     "internal-error",
+    "bad-request",
 ]

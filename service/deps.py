@@ -1,0 +1,64 @@
+"""Typed accessors for what the app holds (``Annotated[..., Depends(...)]``)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends, Request
+
+from thinkbot.models.completer import Completer
+from thinkbot.models.localizer import Localizer
+from thinkbot.service.errors import NotReady
+from thinkbot.service.metrics import Metrics
+from thinkbot.service.settings import Limits, Settings
+from thinkbot.service.state import LoadedModels, ModelHolder
+
+__all__ = ["CompleterDep", "LimitsDep", "LocalizerDep", "MetricsDep", "ModelsDep", "SettingsDep"]
+
+# Clients that see 503 while models load may retry after this many seconds.
+RETRY_AFTER_S = "2"
+
+
+def get_settings(request: Request) -> Settings:
+    settings: Settings = request.app.state.settings
+    return settings
+
+
+def get_limits(request: Request) -> Limits:
+    return get_settings(request).limits
+
+
+def get_metrics(request: Request) -> Metrics:
+    metrics: Metrics = request.app.state.metrics
+    return metrics
+
+
+def get_holder(request: Request) -> ModelHolder:
+    holder: ModelHolder = request.app.state.models
+    return holder
+
+
+def get_models(request: Request) -> LoadedModels:
+    holder = get_holder(request)
+    if holder.models is None:
+        if holder.error is not None:
+            raise NotReady(f"model loading failed: {holder.error}")
+        raise NotReady("the models are still loading", headers={"retry-after": RETRY_AFTER_S})
+    return holder.models
+
+
+def get_completer(models: Annotated[LoadedModels, Depends(get_models)]) -> Completer:
+    return models.completer
+
+
+def get_localizer(models: Annotated[LoadedModels, Depends(get_models)]) -> Localizer:
+    return models.localizer
+
+
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+LimitsDep = Annotated[Limits, Depends(get_limits)]
+MetricsDep = Annotated[Metrics, Depends(get_metrics)]
+HolderDep = Annotated[ModelHolder, Depends(get_holder)]
+ModelsDep = Annotated[LoadedModels, Depends(get_models)]
+CompleterDep = Annotated[Completer, Depends(get_completer)]
+LocalizerDep = Annotated[Localizer, Depends(get_localizer)]

@@ -1,0 +1,64 @@
+"""Service settings: every ``THINKBOT_*`` environment variable, validated at start-up.
+
+Nested sections use ``__``: ``THINKBOT_LLM__BASE_URL``, ``THINKBOT_LIMITS__MAX_BODY_BYTES``.
+The model sections are the models' own config classes, so the service never duplicates
+their fields or defaults.
+"""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from thinkbot.models.completer import CompleterConfig, LLMConfig
+from thinkbot.models.localizer import LocalizerConfig
+
+__all__ = ["Limits", "Settings"]
+
+
+class Limits(BaseModel):
+    """Request limits; exceeding any of them is a 413 ``payload-too-large``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    # 16 MiB holds the largest map the shape limits allow (128 x 512 x 512) as bits-b64
+    # (5.6 MB) and ~12 M cells as uint8-b64, while bounding what a list-encoded body costs
+    # to parse (every number becomes a Python float before any other check can run).
+    max_body_bytes: int = Field(
+        default=16 * 1024 * 1024, gt=0, description="Largest request body, in bytes."
+    )
+    max_map_height: int = Field(default=512, gt=0, description="Most map rows.")
+    max_map_width: int = Field(default=512, gt=0, description="Most map columns.")
+    max_map_channels: int = Field(default=128, gt=0, description="Most map categories.")
+    max_text_chars: int = Field(
+        default=2000, gt=0, description="Longest task, instruction or sub-goal text."
+    )
+    max_list_items: int = Field(
+        default=256, gt=0, description="Most instructions, completed sub-goals or observed objects."
+    )
+
+
+class Settings(BaseSettings):
+    """Everything the service reads from the environment (prefix ``THINKBOT_``)."""
+
+    model_config = SettingsConfigDict(
+        env_prefix="THINKBOT_", env_nested_delimiter="__", extra="ignore"
+    )
+
+    api_key: SecretStr | None = Field(
+        default=None,
+        description="When set, every route but /healthz and /readyz needs 'Authorization: "
+        "Bearer <key>'.",
+    )
+    completer: CompleterConfig = Field(default_factory=CompleterConfig)
+    llm: LLMConfig = Field(default_factory=LLMConfig)
+    localizer: LocalizerConfig = Field(default_factory=LocalizerConfig)
+    limits: Limits = Field(default_factory=Limits)
+
+    @field_validator("api_key")
+    @classmethod
+    def _blank_key_is_no_key(cls, key: SecretStr | None) -> SecretStr | None:
+        # An empty THINKBOT_API_KEY= in a compose file means "no key", not "the empty key".
+        if key is not None and not key.get_secret_value().strip():
+            return None
+        return key
