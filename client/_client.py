@@ -8,8 +8,9 @@ import os
 import random
 import time
 import uuid
+from collections.abc import Mapping
 from types import TracebackType
-from typing import Any, Self, TypeVar
+from typing import Any, Protocol, Self, TypeVar
 
 import httpx
 from pydantic import BaseModel, ValidationError
@@ -29,10 +30,48 @@ from thinkbot.client.schema import (
     Problem,
 )
 
-__all__ = ["DEFAULT_BASE_URL", "AsyncThinkBotClient", "ThinkBotClient"]
+__all__ = [
+    "DEFAULT_BASE_URL",
+    "AsyncHTTPClient",
+    "AsyncThinkBotClient",
+    "SyncHTTPClient",
+    "ThinkBotClient",
+]
 
 DEFAULT_BASE_URL = "http://127.0.0.1:8000"
 _ResponseT = TypeVar("_ResponseT", bound=BaseModel)
+
+
+class _HTTPResponse(Protocol):
+    """What the client reads from a response: httpx's, or an httpx-compatible one such as
+    the response of Starlette's ``TestClient`` (built on the httpx2 fork here)."""
+
+    @property
+    def status_code(self) -> int: ...
+    @property
+    def headers(self) -> Mapping[str, str]: ...
+    @property
+    def content(self) -> bytes: ...
+    @property
+    def text(self) -> str: ...
+    @property
+    def is_success(self) -> bool: ...
+
+
+class SyncHTTPClient(Protocol):
+    def request(
+        self, method: str, url: str, *, content: bytes | None = ..., headers: dict[str, str]
+    ) -> _HTTPResponse: ...
+
+    def close(self) -> None: ...
+
+
+class AsyncHTTPClient(Protocol):
+    async def request(
+        self, method: str, url: str, *, content: bytes | None = ..., headers: dict[str, str]
+    ) -> _HTTPResponse: ...
+
+    async def aclose(self) -> None: ...
 
 
 def _resolve_base_url(base_url: str | None) -> str:
@@ -50,24 +89,24 @@ def _headers(api_key: str | None) -> dict[str, str]:
     return headers
 
 
-def _problem(response: httpx.Response) -> Problem | None:
+def _problem(response: _HTTPResponse) -> Problem | None:
     try:
         return Problem.model_validate_json(response.content)
     except ValidationError:
         return None
 
 
-def _parse(response: httpx.Response, model: type[_ResponseT]) -> _ResponseT:
+def _parse(response: _HTTPResponse, model: type[_ResponseT], path: str) -> _ResponseT:
     try:
         return model.model_validate_json(response.content)
     except ValidationError as exc:
         raise InvalidResponseError(
-            f"{response.request.url.path} answered {response.status_code} with a body that is "
+            f"{path} answered {response.status_code} with a body that is "
             f"not a {model.__name__}: {exc}"
         ) from exc
 
 
-def _raise_for_status(response: httpx.Response) -> None:
+def _raise_for_status(response: _HTTPResponse) -> None:
     if response.is_success:
         return
     raise error_for_status(response.status_code, _problem(response), response.text)
@@ -115,16 +154,19 @@ class ThinkBotClient(_Base):
         api_key: str | None = None,
         timeout: float = 30.0,
         retry: RetryPolicy | None = None,
-        http_client: httpx.Client | None = None,
+        http_client: SyncHTTPClient | None = None,
         seed: int | None = None,
     ) -> None:
         if http_client is not None and base_url is None:
-            base_url = str(http_client.base_url) or None
+            # A TestClient carries its own base URL (http://testserver).
+            base_url = str(getattr(http_client, "base_url", "")) or None
         super().__init__(base_url, api_key, retry, seed)
         self._owns_http = http_client is None
-        self._http = http_client if http_client is not None else httpx.Client(timeout=timeout)
+        self._http: SyncHTTPClient = (
+            http_client if http_client is not None else httpx.Client(timeout=timeout)
+        )
 
-    def _send(self, method: str, path: str, body: bytes | None) -> httpx.Response:
+    def _send(self, method: str, path: str, body: bytes | None) -> _HTTPResponse:
         url = f"{self.base_url}{path}"
         headers = self._request_headers(body is not None)
         attempt = 0
@@ -141,14 +183,13 @@ class ThinkBotClient(_Base):
                 delay = retry_delay(
                     self.retry, attempt, response.headers.get("retry-after"), self._rng
                 )
-                response.close()
                 time.sleep(delay)
             attempt += 1
 
     def _call(self, path: str, request: BaseModel, model: type[_ResponseT]) -> _ResponseT:
         response = self._send("POST", path, _body(request))
         _raise_for_status(response)
-        return _parse(response, model)
+        return _parse(response, model, path)
 
     def complete(self, request: CompleteRequest) -> CompleteResponse:
         """The thought chain and the sub-goals for the current step (POST /complete)."""
@@ -197,7 +238,7 @@ class AsyncThinkBotClient(_Base):
         api_key: str | None = None,
         timeout: float = 30.0,
         retry: RetryPolicy | None = None,
-        http_client: httpx.AsyncClient | None = None,
+        http_client: AsyncHTTPClient | None = None,
         transport: httpx.AsyncBaseTransport | None = None,
         seed: int | None = None,
     ) -> None:
@@ -205,13 +246,13 @@ class AsyncThinkBotClient(_Base):
             raise ValueError("pass either http_client or transport, not both")
         super().__init__(base_url, api_key, retry, seed)
         self._owns_http = http_client is None
-        self._http = (
+        self._http: AsyncHTTPClient = (
             http_client
             if http_client is not None
             else httpx.AsyncClient(timeout=timeout, transport=transport)
         )
 
-    async def _send(self, method: str, path: str, body: bytes | None) -> httpx.Response:
+    async def _send(self, method: str, path: str, body: bytes | None) -> _HTTPResponse:
         url = f"{self.base_url}{path}"
         headers = self._request_headers(body is not None)
         attempt = 0
@@ -228,14 +269,13 @@ class AsyncThinkBotClient(_Base):
                 delay = retry_delay(
                     self.retry, attempt, response.headers.get("retry-after"), self._rng
                 )
-                await response.aclose()
                 await asyncio.sleep(delay)
             attempt += 1
 
     async def _call(self, path: str, request: BaseModel, model: type[_ResponseT]) -> _ResponseT:
         response = await self._send("POST", path, _body(request))
         _raise_for_status(response)
-        return _parse(response, model)
+        return _parse(response, model, path)
 
     async def complete(self, request: CompleteRequest) -> CompleteResponse:
         """The thought chain and the sub-goals for the current step (POST /complete)."""
