@@ -7,13 +7,24 @@ from typing import Protocol
 import numpy as np
 from pydantic import BaseModel, Field
 
-from thinkbot.client.schema import LocalizerModel, LocalizeRequest, LocalizeResponse
+from thinkbot.client.schema import LocalizeRequest, LocalizeResponse, LocalizerModel
 
 
 class LocalizerConfig(BaseModel):
     default_model: LocalizerModel = LocalizerModel.OBSERVED_MASK
     weights_dir: str | None = Field(
-        default=None, description="Folder with config.json + model.safetensors; shipped if unset."
+        default=None,
+        description=(
+            "Folder holding one sub-folder per trained model (full/, no-graph/), each with "
+            "config.json + model.safetensors; the shipped weights if unset."
+        ),
+    )
+    priors_path: str | None = Field(
+        default=None,
+        description=(
+            "Prompter's prompter_mlmscore_gpt.csv for the colocation baseline; "
+            "../shared/alfred/priors/ beside the repository if unset."
+        ),
     )
     max_batch: int = Field(default=16, ge=1, le=256)
     batch_wait_ms: float = Field(default=2.0, ge=0, le=1000)

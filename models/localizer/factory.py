@@ -2,60 +2,97 @@
 
 from __future__ import annotations
 
-import base64
-import time
+from pathlib import Path
 
 import numpy as np
 
-from thinkbot.client.schema import (
-    Heatmap,
-    HeatmapEncoding,
-    LocalizeRequest,
-    LocalizeResponse,
-    ScoredCell,
-)
+from thinkbot.client.schema import LocalizeRequest, LocalizeResponse, LocalizerModel
 from thinkbot.models.localizer.base import Localizer, LocalizerConfig
+from thinkbot.models.localizer.baselines import BaselineLocalizer, ColocationPrior
+from thinkbot.models.localizer.common import LocalizerError, ModelUnavailableError
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+SHIPPED_WEIGHTS = PACKAGE_DIR / "weights"
+NETWORK_MODELS = (LocalizerModel.FULL, LocalizerModel.NO_GRAPH)
 
 
-class ObservedMaskLocalizer:
-    """Stand-in until the trained network lands: the cells where the target was seen.
+def default_priors_path() -> Path:
+    """../shared/alfred/priors/prompter_mlmscore_gpt.csv beside the repository root."""
+    repo_root = PACKAGE_DIR.parent.parent
+    return repo_root.parent / "shared" / "alfred" / "priors" / "prompter_mlmscore_gpt.csv"
 
-    Answers say model="observed-mask"; it knows nothing about unseen objects.
+
+class ThinkBotLocalizer:
+    """Dispatches each request to the model it asks for (the configured default otherwise).
+
+    The networks (full, no-graph) share one text encoder and are loaded at build time; the
+    co-location prior is read at build time too, and when it is missing only requests for
+    ``colocation`` fail (``PriorsUnavailableError``), the rest keep working.
     """
 
+    def __init__(self, config: LocalizerConfig) -> None:
+        self.config = config
+        if config.threads:
+            import torch
+
+            torch.set_num_threads(config.threads)
+        weights = Path(config.weights_dir) if config.weights_dir else SHIPPED_WEIGHTS
+        self._networks: dict[str, Localizer] = {}
+        self._missing: dict[str, str] = {}
+        found = [m for m in NETWORK_MODELS if (weights / m.value / "config.json").is_file()]
+        for m in NETWORK_MODELS:
+            if m not in found:
+                self._missing[m.value] = f"no trained weights for {m.value!r} under {weights}"
+        if found:
+            from thinkbot.models.localizer.inference import NetworkLocalizer
+            from thinkbot.models.localizer.network import load_model
+            from thinkbot.models.localizer.text import TextEncoder
+
+            encoder = TextEncoder()
+            for m in found:
+                model = load_model(weights / m.value)
+                model.config.name = m.value
+                self._networks[m.value] = NetworkLocalizer(
+                    model, encoder, config.max_batch, config.batch_wait_ms
+                )
+        if config.default_model.value in self._missing:
+            raise ModelUnavailableError(
+                f"default_model {config.default_model.value!r}: "
+                f"{self._missing[config.default_model.value]}"
+            )
+        prior: ColocationPrior | None = None
+        self._prior_error: LocalizerError | None = None
+        try:
+            prior = ColocationPrior(config.priors_path or default_priors_path())
+        except LocalizerError as exc:
+            self._prior_error = exc
+        self._baselines: dict[str, BaselineLocalizer] = {
+            name: BaselineLocalizer(name, prior)
+            for name in ("random", "frontier", "colocation", "observed-mask")
+        }
+
+    def model_for(self, name: LocalizerModel | None) -> Localizer:
+        """The localizer answering ``name`` (the default when None)."""
+        key = (name or self.config.default_model).value
+        if key in self._networks:
+            return self._networks[key]
+        if key in self._missing:
+            raise ModelUnavailableError(self._missing[key])
+        if key == "colocation" and self._prior_error is not None:
+            raise self._prior_error
+        return self._baselines[key]
+
     def localize(self, request: LocalizeRequest, grid: np.ndarray) -> LocalizeResponse:
-        start = time.perf_counter()
-        _, h, w = grid.shape
-        heat = np.zeros((h, w), dtype=np.float32)
-        if request.target is not None and request.target.value in request.map.categories:
-            heat = grid[request.map.categories.index(request.target.value)].astype(np.float32)
-        flat = heat.ravel()
-        order = np.argsort(-flat, kind="stable")[: request.top_k]
-        cells = [ScoredCell(x=int(i % w), y=int(i // w), score=float(flat[i])) for i in order]
-        total = float(flat.sum())
-        if total > 0:
-            p = flat[flat > 0] / total
-            uncertainty = float(-(p * np.log(p)).sum() / np.log(h * w)) if h * w > 1 else 0.0
-        else:
-            uncertainty = 1.0
-        if request.options.heatmap_encoding is HeatmapEncoding.LIST:
-            data: str | list[list[float]] = heat.tolist()
-        else:
-            data = base64.b64encode(heat.astype("<f2").tobytes()).decode()
-        return LocalizeResponse(
-            heatmap=Heatmap(height=h, width=w, encoding=request.options.heatmap_encoding, data=data),
-            best=cells[0],
-            top_k=cells,
-            uncertainty=min(max(uncertainty, 0.0), 1.0),
-            model="observed-mask",
-            latency_ms=(time.perf_counter() - start) * 1000,
-        )
+        return self.model_for(request.options.model).localize(request, grid)
 
     def close(self) -> None:
-        return None
+        for net in self._networks.values():
+            net.close()
 
 
 def build_localizer(config: LocalizerConfig) -> Localizer:
-    """The localizer for ``config``; models not built yet are answered by the stand-in."""
-    del config
-    return ObservedMaskLocalizer()
+    """The localizer for ``config``: every model of ``LocalizerModel`` behind one object.
+
+    Raises ``ModelUnavailableError`` when the default model's weights are not installed.
+    """
+    return ThinkBotLocalizer(config)

@@ -1,0 +1,187 @@
+"""Shared by every localizer (network and baselines): channels, peaks, uncertainty, responses."""
+
+from __future__ import annotations
+
+import re
+import time
+
+import numpy as np
+
+from thinkbot.client.maps import encode_heatmap
+from thinkbot.client.schema import (
+    LocalizeRequest,
+    LocalizeResponse,
+    ObjectClass,
+    ScoredCell,
+)
+
+
+class LocalizerError(Exception):
+    """Base of the localizer's typed errors; the service maps each to a problem+json status."""
+
+
+class PriorsUnavailableError(LocalizerError):
+    """The co-location prior CSV is missing or unreadable (the service answers 503)."""
+
+
+class TargetUnknownError(LocalizerError):
+    """A baseline needs the target class and neither ``target`` nor the text names one (422)."""
+
+
+class ModelUnavailableError(LocalizerError):
+    """The requested model's weights are not installed (503)."""
+
+
+def map_channels(grid: np.ndarray, categories: list[str], channels: list[str]) -> np.ndarray:
+    """Reorders a (C_req, H, W) map to the model's ``channels`` by name.
+
+    Request categories the model does not know are dropped; model channels missing from the
+    request are zeros (nothing seen there), so any subset of classes is a valid input.
+    """
+    if grid.ndim != 3 or grid.shape[0] != len(categories):
+        raise ValueError(
+            f"grid has shape {grid.shape} but the map names {len(categories)} categories"
+        )
+    index = {name: i for i, name in enumerate(categories)}
+    out = np.zeros((len(channels), grid.shape[1], grid.shape[2]), dtype=np.float32)
+    for j, name in enumerate(channels):
+        i = index.get(name)
+        if i is not None:
+            out[j] = grid[i]
+    return out
+
+
+def _split_camel(name: str) -> str:
+    return re.sub(r"(?<=[a-z])(?=[A-Z])", " ", name).lower()
+
+
+# Everyday words people use for ALFRED classes; CamelCase names are also split ("butter knife").
+_ALIASES: dict[str, str] = {
+    "counter": "CounterTop",
+    "countertop": "CounterTop",
+    "refrigerator": "Fridge",
+    "stove": "StoveBurner",
+    "burner": "StoveBurner",
+    "trash can": "GarbageCan",
+    "trash": "GarbageCan",
+    "bin": "GarbageCan",
+    "table": "DiningTable",
+    "couch": "Sofa",
+    "tv": "Television",
+    "phone": "CellPhone",
+    "remote": "RemoteControl",
+    "sink": "SinkBasin",
+    "tub": "BathtubBasin",
+    "bathtub": "BathtubBasin",
+    "lamp": "FloorLamp",
+    "coffee maker": "CoffeeMachine",
+    "keys": "KeyChain",
+    "nightstand": "SideTable",
+    "night stand": "SideTable",
+    "laptop computer": "Laptop",
+}
+
+
+def _build_vocab() -> list[tuple[str, str]]:
+    vocab: dict[str, str] = {}
+    for cls in ObjectClass:
+        vocab[_split_camel(cls.value)] = cls.value
+        vocab[cls.value.lower()] = cls.value
+    for word, cls_name in _ALIASES.items():
+        vocab.setdefault(word, cls_name)
+    # Longest phrase first, so "butter knife" wins over "knife".
+    return sorted(vocab.items(), key=lambda kv: -len(kv[0]))
+
+
+_VOCAB = _build_vocab()
+
+
+def target_from_text(text: str, known: set[str] | None = None) -> str | None:
+    """The class a sub-goal text names ("Open the fridge" -> "Fridge"), or None.
+
+    With ``known``, classes outside it are skipped (e.g. only those with a map channel). The
+    match that appears last wins: in "put the mug in the fridge" the destination is named last,
+    and localizing the receptacle is what a put sub-goal needs.
+    """
+    lowered = " " + re.sub(r"[^a-z ]+", " ", text.lower()) + " "
+    best: tuple[int, str] | None = None
+    taken = [False] * len(lowered)
+    for phrase, cls_name in _VOCAB:
+        if known is not None and cls_name not in known:
+            continue
+        for variant in (phrase, phrase + "s", phrase + "es"):
+            for m in re.finditer(rf"(?<= ){re.escape(variant)}(?= )", lowered):
+                if any(taken[m.start() : m.end()]):
+                    continue
+                for k in range(m.start(), m.end()):
+                    taken[k] = True
+                if best is None or m.start() > best[0]:
+                    best = (m.start(), cls_name)
+    return None if best is None else best[1]
+
+
+def request_target(request: LocalizeRequest) -> str | None:
+    """The target class: the request's ``target`` if given, else parsed from the text."""
+    if request.target is not None:
+        return request.target.value
+    return target_from_text(request.text)
+
+
+def uncertainty(heat: np.ndarray) -> float:
+    """Entropy of the heatmap normalised to a distribution, over log(H*W), in [0, 1].
+
+    An all-zero heatmap knows nothing: uncertainty 1.
+    """
+    flat = np.clip(heat.astype(np.float64).ravel(), 0.0, None)
+    total = flat.sum()
+    if flat.size <= 1:
+        return 0.0
+    if total <= 0:
+        return 1.0
+    p = flat[flat > 0] / total
+    value = float(-(p * np.log(p)).sum() / np.log(flat.size))
+    return min(max(value, 0.0), 1.0)
+
+
+def top_peaks(heat: np.ndarray, k: int) -> list[tuple[int, int, float]]:
+    """Up to ``k`` distinct peaks as (x, y, score), best first.
+
+    Greedy non-maximum suppression in score order: a cell is taken only if no already taken
+    cell is among its 8 neighbours, so a plateau or a blob yields one peak, not adjacent
+    duplicates. Ties break by row-major order, so the result is deterministic.
+    """
+    if heat.ndim != 2:
+        raise ValueError(f"heatmap must be (H, W), got {heat.shape}")
+    if k < 1:
+        raise ValueError("k must be >= 1")
+    h, w = heat.shape
+    flat = heat.ravel()
+    order = np.argsort(-flat, kind="stable")
+    blocked = np.zeros((h + 2, w + 2), dtype=bool)  # padded by one so borders need no checks
+    peaks: list[tuple[int, int, float]] = []
+    for idx in order:
+        y, x = divmod(int(idx), w)
+        if blocked[y + 1, x + 1]:
+            continue
+        peaks.append((x, y, float(flat[idx])))
+        if len(peaks) == k:
+            break
+        blocked[y : y + 3, x : x + 3] = True
+    return peaks
+
+
+def make_response(
+    heat: np.ndarray, request: LocalizeRequest, model: str, start: float
+) -> LocalizeResponse:
+    """Packs an (H, W) heatmap in [0, 1] into the response; ``start`` from perf_counter."""
+    heat = np.clip(np.nan_to_num(heat.astype(np.float32)), 0.0, 1.0)
+    peaks = top_peaks(heat, request.top_k)
+    cells = [ScoredCell(x=x, y=y, score=s) for x, y, s in peaks]
+    return LocalizeResponse(
+        heatmap=encode_heatmap(heat, request.options.heatmap_encoding),  # the client's codec
+        best=cells[0],
+        top_k=cells,
+        uncertainty=uncertainty(heat),
+        model=model,
+        latency_ms=(time.perf_counter() - start) * 1000.0,
+    )

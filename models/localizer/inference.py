@@ -1,0 +1,148 @@
+"""Serving the trained network: channel mapping, cached text, and a micro-batcher.
+
+The service calls ``localize`` from several worker threads at once. Each call hands its job
+to one batcher thread, which waits up to ``batch_wait_ms`` for up to ``max_batch`` jobs,
+groups them by map shape and runs each group as one forward pass under
+``torch.inference_mode``. Batching amortises the per-call overhead of the small network.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections import defaultdict
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from thinkbot.client.schema import LocalizeRequest, LocalizeResponse
+from thinkbot.models.localizer.common import make_response, map_channels
+from thinkbot.models.localizer.network import LocalizerNet
+from thinkbot.models.localizer.text import TextEncoder, pad_text
+
+
+def model_text(text: str, instruction: str | None, use_instruction: bool) -> str:
+    """What the text encoder reads: the sub-goal, plus the human step if the model uses it."""
+    if use_instruction and instruction:
+        return f"{text} [SEP] {instruction}"
+    return text
+
+
+def forward_heatmaps(
+    model: LocalizerNet, encoder: TextEncoder, texts: list[str], grids: list[np.ndarray]
+) -> list[np.ndarray]:
+    """Sigmoid heatmaps (H, W) for maps already in the model's channel order.
+
+    Maps of equal shape go through one forward pass each group; order is preserved.
+    """
+    if len(texts) != len(grids):
+        raise ValueError(f"{len(texts)} texts for {len(grids)} maps")
+    features = encoder.encode(texts)
+    groups: dict[tuple[int, ...], list[int]] = defaultdict(list)
+    for i, g in enumerate(grids):
+        groups[tuple(g.shape)].append(i)
+    out: list[np.ndarray | None] = [None] * len(grids)
+    with torch.inference_mode():
+        for idx in groups.values():
+            batch = torch.from_numpy(np.stack([grids[i] for i in idx])).float()  # (B, C, H, W)
+            text, mask = pad_text([features[i] for i in idx])  # (B, L, 384), (B, L)
+            heat = torch.sigmoid(model(batch, text, mask)).numpy()  # (B, H, W)
+            for j, i in enumerate(idx):
+                out[i] = heat[j]
+    return [h for h in out if h is not None]
+
+
+@dataclass
+class _Job:
+    text: str
+    grid: np.ndarray  # (C_model, H, W) float32
+    future: Future[np.ndarray] = field(default_factory=Future)
+
+
+class NetworkLocalizer:
+    """The trained network behind ``Localizer``; answers name it (``model.config.name``)."""
+
+    def __init__(
+        self,
+        model: LocalizerNet,
+        encoder: TextEncoder,
+        max_batch: int = 16,
+        batch_wait_ms: float = 2.0,
+    ) -> None:
+        if max_batch < 1:
+            raise ValueError("max_batch must be >= 1")
+        self.model = model.eval()
+        self.encoder = encoder
+        self.name = model.config.name
+        self.max_batch = max_batch
+        self.batch_wait_s = batch_wait_ms / 1000.0
+        self.batches_run = 0  # forward passes so far (tests check that batching happens)
+        self._jobs: queue.Queue[_Job | None] = queue.Queue()
+        self._closed = False
+        self._thread = threading.Thread(target=self._serve, name=f"localizer-{self.name}")
+        self._thread.daemon = True  # never keeps the interpreter alive on exit
+        self._thread.start()
+
+    def prepare(self, request: LocalizeRequest, grid: np.ndarray) -> tuple[str, np.ndarray]:
+        """The model's text and its (C_model, H, W) map for ``request``."""
+        cfg = self.model.config
+        mapped = map_channels(grid, request.map.categories, cfg.channels)
+        return model_text(request.text, request.instruction, cfg.use_instruction), mapped
+
+    def heatmap(self, request: LocalizeRequest, grid: np.ndarray) -> np.ndarray:
+        """The (H, W) heatmap, computed in the batcher together with concurrent calls."""
+        if self._closed:
+            raise RuntimeError(f"localizer {self.name!r} is closed")
+        text, mapped = self.prepare(request, grid)
+        job = _Job(text, mapped)
+        self._jobs.put(job)
+        return job.future.result()
+
+    def localize(self, request: LocalizeRequest, grid: np.ndarray) -> LocalizeResponse:
+        start = time.perf_counter()
+        return make_response(self.heatmap(request, grid), request, self.name, start)
+
+    def _collect(self, first: _Job) -> list[_Job]:
+        jobs = [first]
+        deadline = time.monotonic() + self.batch_wait_s
+        while len(jobs) < self.max_batch:
+            remaining = deadline - time.monotonic()
+            try:
+                if remaining > 0:
+                    job = self._jobs.get(timeout=remaining)
+                else:
+                    job = self._jobs.get_nowait()
+            except queue.Empty:
+                break
+            if job is None:  # close() while collecting: finish this batch, then stop
+                self._jobs.put(None)
+                break
+            jobs.append(job)
+        return jobs
+
+    def _serve(self) -> None:
+        while True:
+            first = self._jobs.get()
+            if first is None:
+                return
+            jobs = self._collect(first)
+            try:
+                heats = forward_heatmaps(
+                    self.model, self.encoder, [j.text for j in jobs], [j.grid for j in jobs]
+                )
+                self.batches_run += len({j.grid.shape for j in jobs})
+            except Exception as exc:  # every waiting caller gets the error, the thread lives on
+                for j in jobs:
+                    j.future.set_exception(exc)
+                continue
+            for j, h in zip(jobs, heats, strict=True):
+                j.future.set_result(h)
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._jobs.put(None)
+            self._thread.join(timeout=5)

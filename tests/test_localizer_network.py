@@ -1,0 +1,169 @@
+"""The localizer network: shapes, save/load, overfitting, and what the no-graph option changes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from thinkbot.models.localizer.network import (
+    BASE_CHANNELS,
+    LocalizerNet,
+    LocalizerNetConfig,
+    load_model,
+    save_model,
+)
+
+CLASSES = ["Fridge", "CounterTop", "Mug", "SinkBasin", "Apple"]
+
+
+def tiny_config(**overrides: object) -> LocalizerNetConfig:
+    kwargs: dict[str, object] = {
+        "channels": [*BASE_CHANNELS, *CLASSES],
+        "dim": 16,
+        "stem_dim": 8,
+        "mid_dim": 12,
+        "heads": 2,
+    }
+    kwargs.update(overrides)
+    return LocalizerNetConfig(**kwargs)  # type: ignore[arg-type]
+
+
+def random_batch(b: int, h: int, w: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    grid = (torch.rand(b, len(BASE_CHANNELS) + len(CLASSES), h, w, generator=g) > 0.8).float()
+    text = torch.randn(b, 6, 384, generator=g)
+    return grid, text
+
+
+@pytest.mark.parametrize(("h", "w"), [(1, 1), (5, 7), (16, 16), (37, 51), (64, 64), (130, 3)])
+def test_output_shape_matches_any_map_size(h: int, w: int) -> None:
+    model = LocalizerNet(tiny_config()).eval()
+    grid, text = random_batch(2, h, w)
+    with torch.inference_mode():
+        out = model(grid, text)
+    assert out.shape == (2, h, w)
+    assert torch.isfinite(out).all()
+
+
+def test_text_padding_mask_ignores_padded_tokens() -> None:
+    torch.manual_seed(0)
+    model = LocalizerNet(tiny_config()).eval()
+    grid, text = random_batch(1, 12, 12)
+    mask = torch.tensor([[True, True, True, False, False, False]])
+    garbage = text.clone()
+    garbage[:, 3:] = 100.0
+    with torch.inference_mode():
+        a = model(grid, text, mask)
+        b = model(grid, garbage, mask)
+        c = model(grid, text[:, :3])
+    torch.testing.assert_close(a, b)
+    torch.testing.assert_close(a, c)
+
+
+def test_bad_inputs_raise_clear_errors() -> None:
+    model = LocalizerNet(tiny_config())
+    grid, text = random_batch(1, 8, 8)
+    with pytest.raises(ValueError, match="grid must be"):
+        model(grid[:, :3], text)
+    with pytest.raises(ValueError, match="exceeds"):
+        model(torch.zeros(1, grid.shape[1], 513, 4), text)
+    with pytest.raises(ValueError, match="divisible"):
+        tiny_config(dim=10, heads=4)
+    with pytest.raises(ValueError, match="start with"):
+        tiny_config(channels=["Fridge", *BASE_CHANNELS])
+
+
+def test_save_load_gives_identical_outputs(tmp_path: Path) -> None:
+    torch.manual_seed(1)
+    model = LocalizerNet(tiny_config(name="full")).eval()
+    save_model(model, tmp_path / "m")
+    saved = json.loads((tmp_path / "m" / "config.json").read_text())
+    assert saved["channels"] == [*BASE_CHANNELS, *CLASSES]
+    loaded = load_model(tmp_path / "m")
+    assert loaded.config == model.config
+    grid, text = random_batch(3, 20, 13)
+    with torch.inference_mode():
+        torch.testing.assert_close(model(grid, text), loaded(grid, text), rtol=0, atol=0)
+
+
+def test_load_rejects_unknown_config_keys(tmp_path: Path) -> None:
+    save_model(LocalizerNet(tiny_config()), tmp_path)
+    raw = json.loads((tmp_path / "config.json").read_text())
+    raw["dropout_typo"] = 0.1
+    (tmp_path / "config.json").write_text(json.dumps(raw))
+    with pytest.raises(ValueError, match="dropout_typo"):
+        load_model(tmp_path)
+
+
+def test_no_graph_changes_only_the_graph_path() -> None:
+    torch.manual_seed(2)
+    full = LocalizerNet(tiny_config())
+    ablated = LocalizerNet(tiny_config(use_graph=False, name="no-graph"))
+    full_keys, ablated_keys = set(full.state_dict()), set(ablated.state_dict())
+    extra = full_keys - ablated_keys
+    assert ablated_keys <= full_keys
+    assert extra and all(k.startswith("graph.") for k in extra)
+    assert set(full.graph_parameters()) == {k for k in extra}
+    assert ablated.graph_parameters() == []
+    # Sharing every non-graph weight, the two differ exactly by the graph's contribution:
+    # with the graph's outputs zeroed, they agree; with them on, they do not.
+    ablated.load_state_dict({k: v for k, v in full.state_dict().items() if k in ablated_keys})
+    full.eval()
+    ablated.eval()
+    grid, text = random_batch(2, 24, 24)
+    with torch.inference_mode():
+        differ = (full(grid, text) - ablated(grid, text)).abs().max()
+        assert full.graph is not None
+        for lin in (full.graph.to_tokens, full.graph.context):
+            lin.weight.zero_()
+            lin.bias.zero_()
+        torch.testing.assert_close(full(grid, text), ablated(grid, text))
+    assert differ > 1e-4
+
+
+def test_graph_edges_are_a_row_stochastic_k_by_k_matrix() -> None:
+    model = LocalizerNet(tiny_config())
+    graph = model.graph
+    assert graph is not None
+    nodes = torch.randn(2, len(CLASSES), 16)
+    edges = torch.softmax(graph.w_e(nodes), dim=-1)
+    assert edges.shape == (2, len(CLASSES), len(CLASSES))
+    torch.testing.assert_close(edges.sum(-1), torch.ones(2, len(CLASSES)))
+
+
+def test_tiny_config_overfits_a_handful_of_examples() -> None:
+    torch.manual_seed(3)
+    rng = np.random.default_rng(3)
+    model = LocalizerNet(tiny_config())
+    n, h, w = 6, 16, 16
+    grid = torch.zeros(n, len(BASE_CHANNELS) + len(CLASSES), h, w)
+    target = torch.zeros(n, h, w)
+    texts = torch.randn(len(CLASSES), 4, 384)
+    text = torch.zeros(n, 4, 384)
+    for i in range(n):
+        for k in range(len(CLASSES)):  # every class somewhere; the text says which one
+            y, x = rng.integers(0, h - 2), rng.integers(0, w - 2)
+            grid[i, len(BASE_CHANNELS) + k, y : y + 2, x : x + 2] = 1
+        k = i % len(CLASSES)
+        target[i] = grid[i, len(BASE_CHANNELS) + k]
+        text[i] = texts[k]
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    loss_fn = torch.nn.BCEWithLogitsLoss(pos_weight=torch.tensor(5.0))
+    first = None
+    for _ in range(150):
+        opt.zero_grad()
+        loss = loss_fn(model(grid, text), target)
+        loss.backward()
+        opt.step()
+        first = first if first is not None else float(loss.detach())
+    model.eval()
+    with torch.inference_mode():
+        logits = model(grid, text)
+    best = logits.flatten(1).argmax(1)
+    hits = target.flatten(1).gather(1, best[:, None]).squeeze(1)
+    assert float(loss) < 0.3 * first
+    assert hits.sum() == n
