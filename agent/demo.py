@@ -1,0 +1,61 @@
+"""`thinkbot demo`: a real service on loopback, a few episodes over HTTP, one GIF."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from thinkbot.agent.ablations import get_ablation
+from thinkbot.agent.episodes import gridhome_episodes
+from thinkbot.agent.evaluation import EpisodeRecord, document, evaluate, summary, write_json
+from thinkbot.agent.service_runner import local_server
+
+
+@dataclass
+class DemoResult:
+    url: str
+    summary: dict[str, Any]
+    gif: Path
+    json: Path
+
+
+def episode_gif(record: EpisodeRecord, path: Path, *, fps: int = 6) -> Path:
+    """The recorded frames of ``record`` with the last localizer heatmap drawn on each."""
+    from thinkbot.sim.render import render_state, save_gif
+
+    frames = record.run.frames
+    if not frames:
+        raise ValueError(f"episode {record.id} was run without recording frames")
+    images = [render_state(f.state, heatmap=f.heatmap) for f in frames]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_gif(images, path, fps)
+    return path
+
+
+def run_demo(*, episodes: int, split: str, out: Path, console: Any | None = None) -> DemoResult:
+    """Runs ``episodes`` under the full ThinkBot row and writes the GIF of the first one."""
+    ablation = get_ablation("full")
+    eps = list(gridhome_episodes(split, episodes))
+    with local_server() as (url, client):
+        if console is not None:
+            console.print(f"ThinkBot service listening on {url}")
+
+        def show(rec: EpisodeRecord) -> None:
+            if console is not None:
+                mark = "[green]success[/]" if rec.success else "[red]failed[/]"
+                console.print(
+                    f"  {rec.id} {rec.task_type}: {mark}, {rec.path_len} steps "
+                    f"(expert {rec.expert_len}), {rec.complete_calls} /complete, "
+                    f"{rec.localize_calls} /localize"
+                )
+
+        # Only the first episode records frames: GIF frames hold whole states.
+        first = evaluate(client, ablation, eps[:1], on_episode=show, record=True)
+        rest = evaluate(client, ablation, eps[1:], on_episode=show) if len(eps) > 1 else []
+    records = first + rest
+    summ = summary(records, ablation.name, split)
+    json_path = out / "demo.json"
+    write_json(json_path, document(records, ablation.name, split))
+    gif = episode_gif(first[0], out / f"{first[0].id.replace('/', '_')}.gif")
+    return DemoResult(url=url, summary=summ, gif=gif, json=json_path)

@@ -1,0 +1,570 @@
+"""The ThinkBot episode loop: sub-goals from /complete, object positions from /localize.
+
+For each human step the executor asks the completer for the step's sub-goals (task,
+steps, current step, completed sub-goals, observed objects, room). Each sub-goal needs
+an instance of its object in reach: a seen instance is walked to directly; an unseen
+one is searched for at the cell the row's location source gives (the localizer's best
+unsearched cell, the nearest frontier, or the simulator's truth for the oracle row),
+looking around there and asking again once the map changed. In reach, the executor
+acts with a GridHome ``LowAction``. A failed action or an object that cannot be found
+sends it back to the completer with the true progress and the new observations (closed
+loop), a bounded number of times per step.
+
+The agent knows only what it observed (the mapper), plus its own sensor geometry: it
+uses the simulator's visibility test to pick standing poses from which a known object
+is in reach, as a robot knows its camera's field of view.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from thinkbot.agent.ablations import Ablation, LocationSource
+from thinkbot.agent.mapper import Mapper
+from thinkbot.agent.navigation import (
+    DELTAS,
+    GridPose,
+    frontier_cells,
+    path_distances,
+    plan_path,
+)
+from thinkbot.client.maps import decode_heatmap
+from thinkbot.client.schema import (
+    Action,
+    AgentPose,
+    CompleteOptions,
+    CompleteRequest,
+    CompleteResponse,
+    Heading,
+    LocalizeOptions,
+    LocalizeRequest,
+    LocalizeResponse,
+    ObjectClass,
+    RoomType,
+    SubGoal,
+)
+from thinkbot.sim.capabilities import CLASSES
+from thinkbot.sim.dynamics import MAX_FAILURES, MAX_STEPS, LowAction, episode_over, step
+from thinkbot.sim.perception import in_reach, observe
+from thinkbot.sim.tasks import goal_conditions
+from thinkbot.sim.world import Pose, State
+
+# Bounds that keep a hopeless episode from spinning until MAX_STEPS.
+MAX_ASKS_PER_STEP = 4  # /complete calls for one human step (the first ask + re-asks)
+MAX_SEARCHES = 6  # search targets tried for one unseen object
+MAX_APPROACHES = 3  # walks toward one seen instance before trying another
+NAV_MOVES = 300  # actions one walk may take
+REACH_RADIUS = 2  # forward distance (cells) of the standing poses considered for reach
+
+
+class PlanningService(Protocol):
+    """What the executor needs from ``thinkbot.client.ThinkBotClient``."""
+
+    def complete(self, request: CompleteRequest) -> CompleteResponse: ...
+
+    def localize(self, request: LocalizeRequest) -> LocalizeResponse: ...
+
+
+@dataclass
+class Frame:
+    """One recorded step for the GIF: the state after it and the latest heatmap."""
+
+    state: State
+    heatmap: np.ndarray | None
+
+
+@dataclass
+class EpisodeRun:
+    """What one episode did, in the numbers the evaluation reports."""
+
+    success: bool = False
+    gc_satisfied: int = 0
+    gc_total: int = 0
+    path_len: int = 0
+    complete_calls: int = 0
+    localize_calls: int = 0
+    failed_actions: int = 0
+    subgoals_done: list[SubGoal] = field(default_factory=list)
+    log: list[str] = field(default_factory=list)
+    frames: list[Frame] = field(default_factory=list)
+
+
+class EpisodeOver(Exception):
+    """The simulator's step or failure budget ran out."""
+
+
+class _NotFound(Exception):
+    """No instance of a sub-goal's object could be found or reached."""
+
+
+class Executor:
+    """Runs episodes against a planning service under one ablation row."""
+
+    def __init__(
+        self,
+        service: PlanningService,
+        ablation: Ablation,
+        *,
+        record: bool = False,
+        max_steps: int = MAX_STEPS,
+    ) -> None:
+        if max_steps < 1:
+            raise ValueError(f"max_steps must be positive, got {max_steps}")
+        self.service = service
+        self.ablation = ablation
+        self.record = record
+        self.max_steps = min(max_steps, MAX_STEPS)
+
+    def run(self, state: State, task: Any, goal: str, steps: list[str]) -> EpisodeRun:
+        """Executes the human ``steps`` of ``goal`` from ``state``; scores against ``task``."""
+        ep = _Episode(self, state, goal, steps)
+        try:
+            ep.execute()
+        except EpisodeOver as exc:
+            ep.note(f"episode over: {exc}")
+        satisfied, total = goal_conditions(ep.state, task)
+        run = ep.run
+        run.success = total > 0 and satisfied >= total
+        run.gc_satisfied, run.gc_total = int(satisfied), int(total)
+        run.path_len = ep.actions
+        return run
+
+
+def sim_class(cls: str) -> tuple[str, bool]:
+    """GridHome keeps a sliced object its class with ``is_sliced``: AppleSliced -> Apple."""
+    if cls.endswith("Sliced") and cls[: -len("Sliced")] in CLASSES:
+        return cls[: -len("Sliced")], True
+    return cls, False
+
+
+class _Episode:
+    """The mutable state of one episode; every decision lives here."""
+
+    def __init__(self, owner: Executor, state: State, goal: str, steps: list[str]) -> None:
+        self.owner = owner
+        self.state = state
+        self.goal = goal
+        self.steps = [s for s in steps if s.strip()] or [goal]
+        scene = state.scene
+        self.mapper = Mapper(scene.width, scene.height)
+        self.run = EpisodeRun()
+        self.actions = 0
+        self.heatmap: np.ndarray | None = None
+        self.room = _room(scene.room_type)
+        self.focus: dict[str, str] = {}  # class -> the instance its sub-goals act on
+        self.placed: set[str] = set()  # objects already put somewhere (not to take again)
+        self.emptied: dict[str, set[str]] = {}  # wanted class -> containers opened without it
+        self.searched: dict[str, list[tuple[int, int]]] = {}
+        self.mapper.update(observe(self.state))
+        self._record()
+
+    # -- bookkeeping ---------------------------------------------------------------------
+
+    def note(self, text: str) -> None:
+        self.run.log.append(f"[{self.actions}] {text}")
+
+    def _record(self) -> None:
+        if self.owner.record:
+            self.run.frames.append(Frame(self.state, self.heatmap))
+
+    @property
+    def pose(self) -> GridPose:
+        p = self.state.agent
+        return GridPose(p.x, p.y, p.heading)
+
+    def act(self, kind: str, object_id: str | None = None) -> bool:
+        """One low-level action; returns its success and folds the new view into the map."""
+        if self.actions >= self.owner.max_steps or episode_over(self.state):
+            raise EpisodeOver(f"step budget spent after {self.actions} actions")
+        self.state, result = step(self.state, LowAction(kind, object_id))
+        self.actions += 1
+        if not result.success:
+            self.run.failed_actions += 1
+            self.note(f"{kind} {object_id or ''} failed: {result.message}")
+        self.mapper.update(observe(self.state))
+        self._record()
+        if self.run.failed_actions >= MAX_FAILURES:
+            raise EpisodeOver(f"{MAX_FAILURES} failed actions")
+        return result.success
+
+    # -- the two service questions ----------------------------------------------------------
+
+    def ask(self, step_idx: int, completed: list[SubGoal] | None = None) -> list[SubGoal]:
+        request = CompleteRequest(
+            task=self.goal,
+            instructions=self.steps,
+            current_step=step_idx,
+            completed=list(self.run.subgoals_done if completed is None else completed),
+            observed=self.mapper.observed(),
+            room=self.room,
+            options=CompleteOptions(backend=self.owner.ablation.backend),
+        )
+        self.run.complete_calls += 1
+        response = self.owner.service.complete(request)
+        self.note(
+            f"complete step {step_idx}: "
+            + (", ".join(f"{s.action.value} {s.object.value}" for s in response.subgoals) or "-")
+        )
+        return list(response.subgoals)
+
+    def localize(self, text: str, cls: str, instruction: str) -> list[tuple[int, int]]:
+        p = self.pose
+        request = LocalizeRequest(
+            map=self.mapper.semantic_map(),
+            text=text,
+            target=ObjectClass(cls),
+            instruction=instruction or None,
+            agent=AgentPose(x=p.x, y=p.y, heading=Heading(p.heading)),
+            top_k=20,
+            options=LocalizeOptions(model=self.owner.ablation.model),
+        )
+        self.run.localize_calls += 1
+        response = self.owner.service.localize(request)
+        heat = np.clip(decode_heatmap(response.heatmap).astype(np.float32), 0.0, 1.0)
+        peak = float(heat.max())
+        self.heatmap = heat / peak if peak > 0 else heat
+        cells = [(c.x, c.y) for c in response.top_k]
+        return cells or [(response.best.x, response.best.y)]
+
+    # -- the loop ------------------------------------------------------------------------
+
+    def execute(self) -> None:
+        for step_idx, instruction in enumerate(self.steps):
+            for _ in range(MAX_ASKS_PER_STEP):
+                subgoals = self.ask(step_idx)
+                if not subgoals or self._run_subgoals(step_idx, subgoals, instruction):
+                    break
+
+    def _run_subgoals(self, step_idx: int, subgoals: list[SubGoal], instruction: str) -> bool:
+        """The step's sub-goals in order; False when one failed (the caller asks again)."""
+        for i, sg in enumerate(subgoals):
+            try:
+                ok = self.do(step_idx, sg, subgoals[i + 1 :], instruction)
+            except _NotFound as exc:
+                self.note(f"not found: {exc}")
+                self._undo_empty_open(sg)
+                return False
+            if not ok:
+                return False
+            self.run.subgoals_done.append(sg)
+        return True
+
+    # -- sub-goals -----------------------------------------------------------------------
+
+    def do(self, step_idx: int, sg: SubGoal, later: list[SubGoal], instruction: str) -> bool:
+        action, cls = sg.action, sg.object.value
+        text = sg.text or f"{action.value} {cls}"
+        if action is Action.GOTO:
+            hint = self._wanted(later) or self._peek_wanted(step_idx, sg)
+            self.reach(cls, text, instruction, hint=hint)
+            return True
+        if action is Action.PUT:
+            where = sg.receptacle.value if sg.receptacle is not None else cls
+            held = self.state.holding
+            if held is None:
+                self.note(f"PutObject {where}: nothing in hand")
+                return False
+            oid = self.reach(where, text, instruction)
+            ok = self.act("PutObject", oid)
+            if ok:
+                self.placed.add(held)
+            return ok
+        if action is Action.PICKUP:
+            base, sliced = sim_class(cls)
+            held = self.state.holding
+            if held is not None and self.state.obj(held).cls == base:
+                return True  # a re-ask repeated a pickup that already happened
+            oid = self.reach(cls, text, instruction, exclude=self.placed)
+            ok = self.act("PickupObject", oid)
+            if not ok and self.focus.get(base) == oid:
+                del self.focus[base]
+            return ok
+        oid = self.reach(cls, text, instruction, hint=self._wanted(later))
+        obj = self.state.obj(oid)
+        # Re-asks may repeat an Open/Close/Toggle that already holds; acting again would
+        # only be a failed action.
+        already = {
+            Action.OPEN: obj.is_open,
+            Action.CLOSE: not obj.is_open,
+            Action.TOGGLE_ON: obj.is_on,
+            Action.TOGGLE_OFF: not obj.is_on,
+            Action.SLICE: obj.is_sliced,
+        }[action]
+        if already:
+            return True
+        ok = self.act(action.value, oid)
+        if ok and action is Action.OPEN:
+            wanted = self._wanted(later)
+            if wanted is not None and not self._seen_in(wanted, oid):
+                self.emptied.setdefault(sim_class(wanted)[0], set()).add(oid)
+        return ok
+
+    def _wanted(self, later: list[SubGoal]) -> str | None:
+        """The next object to pick up among the step's remaining sub-goals."""
+        for sg in later:
+            if sg.action is Action.PICKUP:
+                return sg.object.value
+            if sg.action is Action.PUT:
+                return None
+        return None
+
+    def _peek_wanted(self, step_idx: int, goto: SubGoal) -> str | None:
+        """What the next step will pick up once here: a hint for which instance to go to.
+
+        The service is stateless, so asking about the next step with this GotoLocation
+        counted as done is a plain question; only worth it when the choice matters.
+        """
+        if step_idx + 1 >= len(self.steps):
+            return None
+        cls = goto.object.value
+        info = CLASSES.get(sim_class(cls)[0])
+        if info is None or not info.receptacle or len(self.mapper.instances(cls)) == 1:
+            return None
+        nxt = self.ask(step_idx + 1, completed=[*self.run.subgoals_done, goto])
+        return self._wanted(nxt)
+
+    def _seen_in(self, wanted: str, container_id: str) -> bool:
+        base, _ = sim_class(wanted)
+        cells = set(self.state.cells_of(container_id))
+        return any((x, y) in cells for _, x, y in self.mapper.instances(base))
+
+    def _undo_empty_open(self, sg: SubGoal) -> None:
+        """A pickup found nothing in the container opened for it: close it and report it.
+
+        The completer reasons from the progress; a container recorded as closed again
+        leads it to open one more of that kind, and ``emptied`` keeps this one out.
+        """
+        if sg.action is not Action.PICKUP:
+            return
+        base, _ = sim_class(sg.object.value)
+        for oid in self.emptied.get(base, set()):
+            obj = self.state.obj(oid)
+            if obj.is_open and self._approach(oid) and self.act("CloseObject", oid):
+                self.run.subgoals_done.append(
+                    SubGoal(action=Action.CLOSE, object=ObjectClass(obj.cls), recovered=True)
+                )
+                self.focus.pop(obj.cls, None)
+
+    # -- reaching an instance --------------------------------------------------------------
+
+    def reach(
+        self,
+        cls: str,
+        text: str,
+        instruction: str,
+        *,
+        hint: str | None = None,
+        exclude: set[str] | None = None,
+    ) -> str:
+        """Gets an instance of ``cls`` in reach and returns its id, searching while unseen."""
+        base, sliced = sim_class(cls)
+        exclude = exclude or set()
+        tried: set[str] = set()
+        searches = 0
+        while True:
+            candidates = [
+                (oid, x, y)
+                for oid, x, y in self.mapper.instances(base)
+                if oid not in exclude and oid not in tried and self._usable(oid, sliced)
+            ]
+            if candidates:
+                oid = self._choose(base, candidates, hint, instruction)
+                if self._approach(oid):
+                    self.focus[base] = oid
+                    return oid
+                tried.add(oid)
+                continue
+            if searches >= MAX_SEARCHES:
+                raise _NotFound(f"{cls} after {searches} searches")
+            searches += 1
+            target = self._search_target(text, base, instruction)
+            if target is None:
+                raise _NotFound(f"{cls}: nowhere left to search")
+            self._search_at(target, base)
+
+    def _usable(self, oid: str, sliced: bool) -> bool:
+        if self.state.holding == oid:
+            return False
+        return not sliced or self.state.obj(oid).is_sliced
+
+    def _choose(
+        self, cls: str, candidates: list[tuple[str, int, int]], hint: str | None, instruction: str
+    ) -> str:
+        """The focused instance, else the one nearest the hinted object, else the nearest."""
+        ids = {c[0] for c in candidates}
+        if self.focus.get(cls) in ids:
+            return self.focus[cls]
+        if len(candidates) == 1:
+            return candidates[0][0]
+        pool = candidates
+        anchor: tuple[int, int] | None = None
+        if hint is not None:
+            hbase, _ = sim_class(hint)
+            emptied = self.emptied.get(hbase, set())
+            pool = [c for c in candidates if c[0] not in emptied] or candidates
+            seen = self.mapper.instances(hbase)
+            if seen:
+                anchor = (seen[0][1], seen[0][2])
+            elif len(pool) > 1:
+                cells = self._location_cells(f"pick up the {hint}", hbase, instruction)
+                anchor = cells[0] if cells else None
+        if anchor is not None:
+            ax, ay = anchor
+            return min(pool, key=lambda c: (abs(c[1] - ax) + abs(c[2] - ay), c[0]))[0]
+        dist = path_distances((self.pose.x, self.pose.y), self.mapper.passable(optimistic=True))
+        return min(pool, key=lambda c: (_reach_cost(dist, c[1], c[2]), c[0]))[0]
+
+    def _known_cells(self, oid: str) -> list[tuple[int, int]]:
+        """Cells of the instance that the agent has seen (a fixture spans several)."""
+        cells = [(x, y) for i, x, y in self.mapper.instances(self.state.obj(oid).cls) if i == oid]
+        explored = self.mapper.explored
+        if self.state.scene.fixture_by_id.get(oid) is not None:
+            cells += [c for c in self.state.cells_of(oid) if explored[c[1], c[0]]]
+        return sorted(set(cells))
+
+    def _reach_poses(self, oid: str, passable: np.ndarray) -> set[GridPose]:
+        """Standing poses near the instance's known cells from which it is in reach."""
+        h, w = passable.shape
+        dist = path_distances((self.pose.x, self.pose.y), passable)
+        options: list[tuple[int, GridPose]] = []
+        seen: set[GridPose] = set()
+        for tx, ty in self._known_cells(oid):
+            for heading, (fx, fy) in DELTAS.items():
+                sx_, sy_ = -fy, fx  # the heading's sideways direction
+                for f in range(1, REACH_RADIUS + 1):
+                    for lat in range(-f, f + 1):
+                        x = tx - f * fx - lat * sx_
+                        y = ty - f * fy - lat * sy_
+                        if not (0 <= x < w and 0 <= y < h) or not passable[y, x]:
+                            continue
+                        pose = GridPose(x, y, heading)
+                        if pose in seen or dist[y, x] < 0:
+                            continue
+                        seen.add(pose)
+                        options.append((int(dist[y, x]), pose))
+        options.sort()
+        goals: set[GridPose] = set()
+        for _, pose in options:
+            if in_reach(self.state, oid, Pose(pose.x, pose.y, pose.heading)):
+                goals.add(pose)
+                if len(goals) >= 6:
+                    break
+        return goals
+
+    def _approach(self, oid: str) -> bool:
+        """Walks until ``oid`` is in reach; False when no standing pose works."""
+        for _ in range(MAX_APPROACHES):
+            if in_reach(self.state, oid):
+                return True
+            goals = self._reach_poses(oid, self.mapper.passable(optimistic=False))
+            if not goals:
+                goals = self._reach_poses(oid, self.mapper.passable(optimistic=True))
+            if not goals:
+                return False
+            self._walk(lambda g=goals: g, stop=lambda: in_reach(self.state, oid))
+        return in_reach(self.state, oid)
+
+    def _walk(self, goals_fn: Callable[[], set[GridPose]], stop: Callable[[], bool]) -> bool:
+        """Walks toward a goal pose, re-planning whenever the map changed; True on arrival."""
+        plan: list[str] = []
+        version = self.mapper.version
+        for _ in range(NAV_MOVES):
+            if stop():
+                return True
+            goals = goals_fn()
+            if not goals:
+                return False
+            if self.pose in goals:
+                return True
+            if not plan or self.mapper.version != version:
+                version = self.mapper.version
+                found = plan_path(self.pose, goals, self.mapper.passable(optimistic=True))
+                if found is None:
+                    return False
+                plan = found
+            if not self.act(plan.pop(0)):
+                plan = []  # the world disagreed with the map: re-plan from the new view
+        return False
+
+    # -- searching for an unseen object ----------------------------------------------------
+
+    def _location_cells(self, text: str, cls: str, instruction: str) -> list[tuple[int, int]]:
+        source = self.owner.ablation.location
+        if source is LocationSource.ORACLE:
+            return self._oracle_cells(cls)
+        if source is LocationSource.FRONTIER:
+            return self._frontier_order()
+        return self.localize(text, cls, instruction)
+
+    def _search_target(self, text: str, cls: str, instruction: str) -> tuple[int, int] | None:
+        searched = self.searched.setdefault(cls, [])
+        for cell in self._location_cells(text, cls, instruction):
+            if all(abs(cell[0] - sx) + abs(cell[1] - sy) > 1 for sx, sy in searched):
+                return cell
+        return None
+
+    def _oracle_cells(self, cls: str) -> list[tuple[int, int]]:
+        """Ground-truth cells of every instance of ``cls``, nearest first (gt-location)."""
+        cells = [c for o in self.state.objects if o.cls == cls for c in self.state.cells_of(o.id)]
+        dist = path_distances((self.pose.x, self.pose.y), self.mapper.passable(optimistic=True))
+        return sorted(set(cells), key=lambda c: (_reach_cost(dist, *c), c))
+
+    def _frontier_order(self) -> list[tuple[int, int]]:
+        """Reachable frontier cells, nearest first (the no-localizer row's exploration)."""
+        free = self.mapper.known_free
+        dist = path_distances((self.pose.x, self.pose.y), free | self._here_mask())
+        cells = [c for c in frontier_cells(free, self.mapper.explored) if dist[c[1], c[0]] > 0]
+        return sorted(cells, key=lambda c: (int(dist[c[1], c[0]]), c))
+
+    def _here_mask(self) -> np.ndarray:
+        mask = np.zeros((self.mapper.height, self.mapper.width), dtype=bool)
+        mask[self.pose.y, self.pose.x] = True
+        return mask
+
+    def _search_at(self, cell: tuple[int, int], cls: str) -> None:
+        """Walks to (or next to) ``cell`` and looks around; stops once ``cls`` is seen."""
+        self.searched.setdefault(cls, []).append(cell)
+        x, y = cell
+        before = len(self.mapper.instances(cls))
+
+        def found() -> bool:
+            return len(self.mapper.instances(cls)) > before
+
+        def goals() -> set[GridPose]:
+            passable = self.mapper.passable(optimistic=True)
+            if passable[y, x]:
+                return {GridPose(x, y, h) for h in DELTAS}
+            near = set()
+            for h, (dx, dy) in DELTAS.items():
+                sx, sy = x - dx, y - dy
+                if 0 <= sx < passable.shape[1] and 0 <= sy < passable.shape[0] and passable[sy, sx]:
+                    near.add(GridPose(sx, sy, h))
+            return near
+
+        self._walk(goals, stop=found)
+        for _ in range(3):  # the other three headings
+            if found():
+                return
+            self.act("RotateRight")
+
+
+def _reach_cost(dist: np.ndarray, x: int, y: int) -> int:
+    """Path distance to the nearest reachable cell at or next to (x, y); large if none."""
+    h, w = dist.shape
+    best = 1 << 20
+    for dx, dy in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)):
+        nx, ny = x + dx, y + dy
+        if 0 <= nx < w and 0 <= ny < h and dist[ny, nx] >= 0:
+            best = min(best, int(dist[ny, nx]))
+    return best
+
+
+def _room(room_type: str) -> RoomType | None:
+    try:
+        return RoomType(room_type)
+    except ValueError:
+        return None
