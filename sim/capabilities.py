@@ -1,0 +1,357 @@
+"""What every GridHome class can do, as data in one table.
+
+Dynamics, perception, the expert and the scene generator ask this table (``CLASSES[cls].openable``),
+never the class name, so a new class is one row here. Class names are ALFRED's CamelCase names.
+
+``PLACEMENT_PRIORS`` (where each class usually starts, per room type) mixes counts derived from
+ALFRED's *train* trajectories (``sim/data/alfred_priors.json``, made by ``sim/derive_priors.py``)
+with a small hand-written fallback for classes ALFRED's train plans never pick up; the fallback
+weighs 10% so the measured statistics dominate wherever they exist.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from functools import cache
+from importlib import resources
+from typing import Any
+
+ROOM_TYPES: tuple[str, ...] = ("kitchen", "living_room", "bedroom", "bathroom")
+
+
+@dataclass(frozen=True)
+class ClassInfo:
+    """Capabilities of one class. ``fixture`` classes occupy grid cells and block walking."""
+
+    name: str
+    pickupable: bool = False
+    receptacle: bool = False
+    openable: bool = False
+    toggleable: bool = False
+    sliceable: bool = False
+    heat_source: bool = False  # toggling it on heats what is inside (Microwave)
+    cold_source: bool = False  # closing it cools what is inside (Fridge)
+    water_source: bool = False  # toggling it on cleans what is in its basin (Faucet)
+    light_source: bool = False
+    slicer: bool = False  # holding it allows SliceObject
+    heatable: bool = False
+    coolable: bool = False
+    cleanable: bool = False
+    small: bool = False  # seen only at close range
+    movable_receptacle: bool = False  # a pickupable receptacle (ALFRED's mrecep)
+    fixture: bool = False  # occupies cells on the grid
+    tall: bool = False  # blocks the line of sight
+    accepts: frozenset[str] = field(default_factory=frozenset)
+
+
+# Pickupable objects: (name, flags). Flags: p=pickupable s=small l=sliceable h=heatable
+# c=coolable w=cleanable (washable) k=slicer m=movable receptacle o=openable t=toggleable
+_OBJECTS: dict[str, str] = {
+    "AlarmClock": "p",
+    "Apple": "plhcw",
+    "Book": "p",
+    "Bowl": "pcwm",
+    "Box": "pmo",
+    "Bread": "plhc",
+    "ButterKnife": "pswk",
+    "CD": "ps",
+    "Candle": "p",
+    "CellPhone": "ps",
+    "Cloth": "pw",
+    "CreditCard": "ps",
+    "Cup": "phcwm",
+    "DishSponge": "psw",
+    "Egg": "pshcw",
+    "Fork": "psw",
+    "Glassbottle": "p",
+    "HandTowel": "p",
+    "Kettle": "pw",
+    "KeyChain": "ps",
+    "Knife": "pswk",
+    "Ladle": "pw",
+    "Laptop": "pot",
+    "Lettuce": "plcw",
+    "Mug": "phcwm",
+    "Newspaper": "p",
+    "Pan": "pcwm",
+    "Pen": "ps",
+    "Pencil": "ps",
+    "PepperShaker": "ps",
+    "Pillow": "p",
+    "Plate": "phcwm",
+    "Plunger": "p",
+    "Pot": "pcwm",
+    "Potato": "plhcw",
+    "RemoteControl": "ps",
+    "SaltShaker": "ps",
+    "SoapBar": "psw",
+    "SoapBottle": "p",
+    "Spatula": "pw",
+    "Spoon": "psw",
+    "SprayBottle": "p",
+    "Statue": "p",
+    "TissueBox": "p",
+    "ToiletPaper": "p",
+    "Tomato": "plhcw",
+    "Towel": "p",
+    "Vase": "p",
+    "Watch": "ps",
+    "WateringCan": "p",
+    "WineBottle": "pc",
+}
+
+_FOOD = frozenset({"Apple", "Bread", "Egg", "Lettuce", "Potato", "Tomato"})
+_DISHES = frozenset({"Bowl", "Cup", "Mug", "Plate", "Pan", "Pot", "Kettle"})
+_UTENSILS = frozenset({"ButterKnife", "Fork", "Knife", "Ladle", "Spatula", "Spoon"})
+_SMALL_THINGS = frozenset(n for n, f in _OBJECTS.items() if "s" in f)
+_ALL_PICKUPABLE = frozenset(_OBJECTS)
+_SOFT_SEAT = frozenset(
+    {"Pillow", "Laptop", "Book", "CellPhone", "CreditCard", "KeyChain", "RemoteControl"}
+    | {"Newspaper", "Box", "Cloth", "Watch", "CD", "Pen", "Pencil"}
+)
+_BATH = frozenset({"SoapBar", "SoapBottle", "Cloth", "DishSponge", "SprayBottle", "Candle"})
+_NOT_IN_DRAWER = frozenset({"Pillow", "Laptop", "Pot", "Pan", "Kettle", "Lettuce", "WateringCan"})
+_SURFACE = _ALL_PICKUPABLE
+
+# Fixtures: name -> (flags, accepted classes). Flags: o=openable t=toggleable H=heat source
+# C=cold source T=tall (occludes).
+_FIXTURES: dict[str, tuple[str, frozenset[str]]] = {
+    "CounterTop": ("", _SURFACE),
+    "DiningTable": ("", _SURFACE),
+    "SideTable": ("", _SURFACE),
+    "Desk": ("", _SURFACE),
+    "Dresser": ("", _SURFACE),
+    "CoffeeTable": ("", _SURFACE),
+    "TVStand": ("", _SURFACE),
+    "Cart": ("", _SURFACE),
+    "Ottoman": ("", _SOFT_SEAT),
+    "Shelf": ("T", _SURFACE - {"Pillow"}),
+    "Fridge": ("oCT", _FOOD | _DISHES - {"Kettle"} | {"WineBottle", "Glassbottle"}),
+    "Microwave": ("otH", _FOOD - {"Lettuce"} | {"Mug", "Cup", "Bowl", "Plate"}),
+    "Cabinet": ("o", _ALL_PICKUPABLE - {"Pillow", "Laptop"}),
+    "Drawer": ("o", _ALL_PICKUPABLE - _NOT_IN_DRAWER - _FOOD),
+    "Safe": ("o", _SMALL_THINGS | {"Statue", "Vase", "Watch"}),
+    "SinkBasin": ("", _FOOD | _DISHES | _UTENSILS | {"Cloth", "DishSponge", "SoapBar"}),
+    "StoveBurner": ("", frozenset({"Pan", "Pot", "Kettle"})),
+    "CoffeeMachine": ("", frozenset({"Mug", "Cup"})),
+    "GarbageCan": (
+        "",
+        _FOOD
+        | {"CD", "Newspaper", "Pen", "Pencil", "SoapBottle", "SprayBottle", "ToiletPaper"}
+        | {"TissueBox", "DishSponge", "Cloth", "CreditCard", "SoapBar", "Glassbottle"},
+    ),
+    "Sofa": ("", _SOFT_SEAT),
+    "ArmChair": ("", _SOFT_SEAT),
+    "Bed": ("", _SOFT_SEAT | {"TissueBox", "AlarmClock"}),
+    "Toilet": ("", _BATH | {"ToiletPaper", "TissueBox"}),
+    "BathtubBasin": ("", _BATH),
+    "TowelHolder": ("", frozenset({"Towel"})),
+    "HandTowelHolder": ("", frozenset({"HandTowel"})),
+    "ToiletPaperHanger": ("", frozenset({"ToiletPaper"})),
+    "FloorLamp": ("t", frozenset()),
+}
+
+# Non-pickupable things that sit on a fixture: lamps on furniture, the faucet at a sink basin.
+_ATTACHED: dict[str, ClassInfo] = {
+    "DeskLamp": ClassInfo("DeskLamp", toggleable=True, light_source=True),
+    "Faucet": ClassInfo("Faucet", toggleable=True, water_source=True),
+}
+
+# What a movable receptacle holds.
+_MRECEP_ACCEPTS: dict[str, frozenset[str]] = {
+    "Bowl": _FOOD | {"Spoon", "Fork", "ButterKnife", "Knife", "Egg", "KeyChain", "CellPhone"},
+    "Plate": _FOOD | _UTENSILS | {"Cup", "Mug", "Bowl"},
+    "Pan": _FOOD - {"Lettuce"} | {"Spatula", "Ladle", "Spoon", "Fork"},
+    "Pot": _FOOD | {"Ladle", "Spoon", "Spatula"},
+    "Mug": frozenset({"Pen", "Pencil", "Spoon", "Fork", "ButterKnife", "Knife"}),
+    "Cup": frozenset({"Pen", "Pencil", "Spoon", "Fork", "ButterKnife", "Knife"}),
+    "Box": _SMALL_THINGS - _UTENSILS | {"Book", "Candle", "Statue", "Vase", "TissueBox"},
+}
+
+
+def _build() -> dict[str, ClassInfo]:
+    table: dict[str, ClassInfo] = {}
+    for name, flags in _OBJECTS.items():
+        table[name] = ClassInfo(
+            name,
+            pickupable="p" in flags,
+            small="s" in flags,
+            sliceable="l" in flags,
+            heatable="h" in flags,
+            coolable="c" in flags,
+            cleanable="w" in flags,
+            slicer="k" in flags,
+            movable_receptacle="m" in flags,
+            receptacle="m" in flags,
+            openable="o" in flags,
+            toggleable="t" in flags,
+            accepts=_MRECEP_ACCEPTS.get(name, frozenset()),
+        )
+    for name, (flags, accepts) in _FIXTURES.items():
+        table[name] = ClassInfo(
+            name,
+            receptacle=bool(accepts),
+            openable="o" in flags,
+            toggleable="t" in flags,
+            heat_source="H" in flags,
+            cold_source="C" in flags,
+            light_source=name == "FloorLamp",
+            tall="T" in flags,
+            fixture=True,
+            accepts=accepts,
+        )
+    table.update(_ATTACHED)
+    return table
+
+
+CLASSES: dict[str, ClassInfo] = _build()
+
+# Receptacle classes that are part of the fixed layout and hold objects.
+FIXTURE_CLASSES: tuple[str, ...] = tuple(n for n, c in CLASSES.items() if c.fixture)
+PICKUPABLE_CLASSES: tuple[str, ...] = tuple(n for n, c in CLASSES.items() if c.pickupable)
+
+# One semantic-map channel per class, in this fixed order (fixtures first, then objects).
+MAP_CLASSES: tuple[str, ...] = (
+    *sorted(FIXTURE_CLASSES),
+    *sorted(_ATTACHED),
+    *sorted(PICKUPABLE_CLASSES),
+)
+
+# Where lamps and faucets sit.
+ATTACHED_ON: dict[str, tuple[str, ...]] = {
+    "DeskLamp": ("Desk", "SideTable", "Dresser"),
+    "Faucet": ("SinkBasin",),
+}
+
+# Hand-written fallback: where a class is found when ALFRED's train plans never picked it up in
+# that room type. Weighted 10% against the measured counts.
+_FALLBACK: dict[str, tuple[str, ...]] = {
+    "AlarmClock": ("SideTable", "Desk", "Dresser", "Shelf"),
+    "Apple": ("CounterTop", "DiningTable", "Fridge"),
+    "Book": ("Shelf", "Desk", "CoffeeTable", "Bed", "SideTable"),
+    "Bowl": ("Cabinet", "CounterTop", "DiningTable", "Shelf"),
+    "Box": ("Shelf", "CoffeeTable", "Sofa", "Dresser"),
+    "Bread": ("CounterTop", "DiningTable"),
+    "ButterKnife": ("Drawer", "CounterTop", "DiningTable"),
+    "CD": ("Shelf", "Drawer", "Desk", "TVStand"),
+    "Candle": ("Shelf", "CounterTop", "Toilet", "CoffeeTable"),
+    "CellPhone": ("Bed", "Desk", "SideTable", "Sofa", "Drawer"),
+    "Cloth": ("CounterTop", "Cabinet", "BathtubBasin"),
+    "CreditCard": ("Drawer", "Desk", "SideTable", "CoffeeTable", "Dresser"),
+    "Cup": ("Cabinet", "CounterTop", "DiningTable"),
+    "DishSponge": ("SinkBasin", "CounterTop", "Cabinet"),
+    "Egg": ("Fridge", "CounterTop", "DiningTable"),
+    "Fork": ("Drawer", "CounterTop", "DiningTable"),
+    "Glassbottle": ("Cabinet", "CounterTop", "Shelf"),
+    "HandTowel": ("HandTowelHolder",),
+    "Kettle": ("StoveBurner", "CounterTop", "Cabinet"),
+    "KeyChain": ("Drawer", "SideTable", "Dresser", "CoffeeTable", "Desk"),
+    "Knife": ("Drawer", "CounterTop", "DiningTable"),
+    "Ladle": ("Drawer", "CounterTop"),
+    "Laptop": ("Desk", "Bed", "CoffeeTable", "Sofa", "DiningTable"),
+    "Lettuce": ("Fridge", "CounterTop", "DiningTable"),
+    "Mug": ("Cabinet", "CounterTop", "CoffeeMachine", "Shelf", "Desk"),
+    "Newspaper": ("CoffeeTable", "Sofa", "SideTable", "DiningTable"),
+    "Pan": ("StoveBurner", "Cabinet", "CounterTop"),
+    "Pen": ("Desk", "Drawer", "SideTable", "Shelf"),
+    "Pencil": ("Desk", "Drawer", "SideTable", "Shelf"),
+    "PepperShaker": ("CounterTop", "Cabinet", "DiningTable"),
+    "Pillow": ("Bed", "Sofa", "ArmChair"),
+    "Plate": ("Cabinet", "CounterTop", "DiningTable"),
+    "Plunger": ("Toilet", "Cabinet"),
+    "Pot": ("StoveBurner", "Cabinet", "CounterTop"),
+    "Potato": ("CounterTop", "Fridge", "DiningTable"),
+    "RemoteControl": ("CoffeeTable", "Sofa", "SideTable", "TVStand", "ArmChair"),
+    "SaltShaker": ("CounterTop", "Cabinet", "DiningTable"),
+    "SoapBar": ("CounterTop", "Toilet", "BathtubBasin", "Cabinet"),
+    "SoapBottle": ("CounterTop", "Cabinet", "Toilet"),
+    "Spatula": ("Drawer", "CounterTop"),
+    "Spoon": ("Drawer", "CounterTop", "DiningTable"),
+    "SprayBottle": ("Cabinet", "Toilet", "CounterTop"),
+    "Statue": ("Shelf", "CoffeeTable", "SideTable", "Dresser"),
+    "TissueBox": ("SideTable", "Dresser", "CoffeeTable", "Toilet"),
+    "ToiletPaper": ("ToiletPaperHanger", "Toilet", "Cabinet"),
+    "Tomato": ("CounterTop", "Fridge", "DiningTable"),
+    "Towel": ("TowelHolder",),
+    "Vase": ("Shelf", "SideTable", "CoffeeTable", "DiningTable"),
+    "Watch": ("Dresser", "SideTable", "Desk", "Drawer"),
+    "WateringCan": ("Shelf", "SideTable"),
+    "WineBottle": ("Fridge", "CounterTop", "Cabinet"),
+}
+
+# Which small objects belong in which room (others are not generated there).
+ROOM_OBJECTS: dict[str, frozenset[str]] = {
+    "kitchen": _FOOD
+    | _DISHES
+    | _UTENSILS
+    | {"DishSponge", "PepperShaker", "SaltShaker", "SoapBottle", "WineBottle", "Glassbottle"}
+    | {"CreditCard", "Cloth", "SprayBottle", "Vase", "Statue", "Book", "CellPhone"},
+    "living_room": frozenset(
+        {"Book", "Box", "CellPhone", "CreditCard", "KeyChain", "Laptop", "Newspaper", "Pillow"}
+        | {"RemoteControl", "Statue", "Vase", "Watch", "WateringCan", "Candle", "TissueBox"}
+        | {"Bowl", "Plate", "Cup", "Mug"}
+    ),
+    "bedroom": frozenset(
+        {"AlarmClock", "Book", "Box", "CD", "CellPhone", "CreditCard", "KeyChain", "Laptop"}
+        | {"Pen", "Pencil", "Pillow", "Watch", "Mug", "Bowl", "Cup", "TissueBox", "Vase"}
+        | {"RemoteControl", "Statue"}
+    ),
+    "bathroom": frozenset(
+        {"Candle", "Cloth", "DishSponge", "HandTowel", "Plunger", "SoapBar", "SoapBottle"}
+        | {"SprayBottle", "TissueBox", "ToiletPaper", "Towel"}
+    ),
+}
+
+_FALLBACK_WEIGHT = 0.1
+
+
+@cache
+def _derived() -> dict[str, Any]:
+    text = resources.files("thinkbot.sim").joinpath("data/alfred_priors.json").read_text()
+    data: dict[str, Any] = json.loads(text)
+    return data
+
+
+def alfred_statistics() -> dict[str, Any]:
+    """The raw statistics derived from ALFRED train (see ``sim/derive_priors.py``)."""
+    return _derived()
+
+
+def _build_priors() -> dict[str, dict[str, tuple[tuple[str, float], ...]]]:
+    derived = _derived()["placement"]
+    priors: dict[str, dict[str, tuple[tuple[str, float], ...]]] = {}
+    for room in ROOM_TYPES:
+        room_priors: dict[str, tuple[tuple[str, float], ...]] = {}
+        for obj in sorted(ROOM_OBJECTS[room]):
+            weights: dict[str, float] = {}
+            counts = {
+                r: float(n)
+                for r, n in derived.get(room, {}).get(obj, {}).items()
+                if r in CLASSES and obj in CLASSES[r].accepts
+            }
+            total = sum(counts.values())
+            if total > 0:
+                for r, n in counts.items():
+                    weights[r] = (1 - _FALLBACK_WEIGHT) * n / total
+            fallback = [r for r in _FALLBACK[obj] if obj in CLASSES[r].accepts]
+            share = _FALLBACK_WEIGHT if total > 0 else 1.0
+            for r in fallback:
+                weights[r] = weights.get(r, 0.0) + share / len(fallback)
+            norm = sum(weights.values())
+            room_priors[obj] = tuple(
+                sorted(((r, w / norm) for r, w in weights.items()), key=lambda rw: -rw[1])
+            )
+        priors[room] = room_priors
+    return priors
+
+
+PLACEMENT_PRIORS: dict[str, dict[str, tuple[tuple[str, float], ...]]] = _build_priors()
+
+
+def info(cls: str) -> ClassInfo:
+    """The capabilities of ``cls``; raises KeyError with the class name if unknown."""
+    try:
+        return CLASSES[cls]
+    except KeyError:
+        raise KeyError(f"unknown GridHome class {cls!r}") from None

@@ -1,0 +1,125 @@
+"""Derives GridHome's placement and task priors from ALFRED *train* data.
+
+Run once; the output is committed as ``sim/data/alfred_priors.json`` so GridHome needs no ALFRED
+checkout at run time::
+
+    python -m thinkbot.sim.derive_priors ../shared/alfred/alfred_lite.tar.gz \
+        sim/data/alfred_priors.json
+
+It reads only the ``train`` split (never valid or test) and counts, per room type:
+
+- ``placement``: for each object class, which receptacle class it starts in (the receptacle of
+  the first ``PickupObject`` of that object in the expert plan, ALFRED's
+  ``coordinateReceptacleObjectId``);
+- ``receptacles``: how many receptacles of each class a floor plan has (``layouts/*-openable.json``,
+  whose keys are the receptacles' objectIds), averaged over the train floor plans;
+- ``tasks``: how often each (task_type, object_target, mrecep_target, parent_target, toggle_target,
+  object_sliced) combination occurs.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tarfile
+from collections import Counter, defaultdict
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+
+def room_type_of(scene_num: int) -> str:
+    """AI2-THOR numbering: 1-30 kitchens, 201-230 living rooms, 301-330 bedrooms, 401-430 baths."""
+    if scene_num < 100:
+        return "kitchen"
+    return {2: "living_room", 3: "bedroom", 4: "bathroom"}[scene_num // 100]
+
+
+def class_of(object_id: str) -> str:
+    """``Sink|x|y|z|SinkBasin`` names the basin; otherwise the class is the first field."""
+    parts = object_id.split("|")
+    return parts[4] if len(parts) == 5 else parts[0]
+
+
+def _iter_files(root: Path, suffix: str, part: str) -> Iterator[tuple[str, bytes]]:
+    """Yields (name, bytes) of files whose path contains ``part`` and ends with ``suffix``."""
+    if root.is_file():
+        with tarfile.open(root) as tar:
+            for member in tar:
+                if member.isfile() and part in member.name and member.name.endswith(suffix):
+                    fh = tar.extractfile(member)
+                    if fh is not None:
+                        yield member.name, fh.read()
+    else:
+        for path in sorted(root.rglob(f"*{suffix}")):
+            if part in str(path):
+                yield str(path), path.read_bytes()
+
+
+def derive(root: Path) -> dict[str, Any]:
+    placement: dict[str, dict[str, Counter[str]]] = defaultdict(lambda: defaultdict(Counter))
+    tasks: dict[str, Counter[tuple[str, str, str, str, str, bool]]] = defaultdict(Counter)
+    train_scenes: set[int] = set()
+    for _name, raw in _iter_files(root, "traj_data.json", "/train/"):
+        traj = json.loads(raw)
+        scene_num = int(traj["scene"]["scene_num"])
+        train_scenes.add(scene_num)
+        room = room_type_of(scene_num)
+        p = traj["pddl_params"]
+        tasks[room][
+            (
+                traj["task_type"],
+                p["object_target"],
+                p["mrecep_target"] or "",
+                p["parent_target"] or "",
+                p["toggle_target"] or "",
+                bool(p["object_sliced"]),
+            )
+        ] += 1
+        seen: set[str] = set()
+        for high in traj["plan"]["high_pddl"]:
+            act = high["planner_action"]
+            if act.get("action") != "PickupObject" or "coordinateReceptacleObjectId" not in act:
+                continue
+            oid = act.get("objectId", "")
+            if oid in seen or "Sliced" in oid:
+                continue
+            seen.add(oid)
+            placement[room][class_of(oid)][act["coordinateReceptacleObjectId"][0]] += 1
+    recep_totals: dict[str, Counter[str]] = defaultdict(Counter)
+    plans_per_room: Counter[str] = Counter()
+    for name, raw in _iter_files(root, "-openable.json", "layouts"):
+        scene_num = int(Path(name).name.removeprefix("FloorPlan").split("-")[0])
+        if scene_num not in train_scenes:
+            continue
+        room = room_type_of(scene_num)
+        plans_per_room[room] += 1
+        recep_totals[room].update(class_of(oid) for oid in json.loads(raw))
+    return {
+        "source": "ALFRED json_2.1.0 train split and gen/layouts of its floor plans",
+        "placement": {
+            room: {obj: dict(c.most_common()) for obj, c in sorted(objs.items())}
+            for room, objs in sorted(placement.items())
+        },
+        "receptacles": {
+            room: {
+                cls: round(n / plans_per_room[room], 3)
+                for cls, n in sorted(recep_totals[room].items())
+            }
+            for room in sorted(recep_totals)
+        },
+        "tasks": {
+            room: [[*key, n] for key, n in sorted(c.items())] for room, c in sorted(tasks.items())
+        },
+    }
+
+
+def main(argv: list[str]) -> None:
+    if len(argv) != 2:
+        raise SystemExit("usage: derive_priors ALFRED_ROOT_OR_TARBALL OUT.json")
+    out = derive(Path(argv[0]))
+    Path(argv[1]).write_text(json.dumps(out, indent=1, sort_keys=False) + "\n")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

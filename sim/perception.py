@@ -1,0 +1,209 @@
+"""Egocentric observations: what the agent sees from its pose.
+
+The field of view is a 90 degree cone ahead (cells with forward distance f >= 1 and lateral offset
+|l| <= f) out to ``VIEW_RANGE_CELLS``; walls and tall fixtures (fridges, shelves) block the line of
+sight, low furniture does not. Small objects are seen only within ``SMALL_RANGE_CELLS``; objects
+inside a closed container are never seen. Visibility is a pure function of (scene, pose), so it is
+computed once per pose and cached on the scene: that keeps ``step`` and ``observe`` fast.
+"""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+from functools import cache
+
+from thinkbot.sim.capabilities import CLASSES, ROOM_OBJECTS
+from thinkbot.sim.world import Cell, Pose, Scene, State
+
+VIEW_RANGE_CELLS = 14  # 3.5 m
+SMALL_RANGE_CELLS = 6  # 1.5 m: small things only up close
+INTERACT_RANGE_CELLS = 6  # 1.5 m, ALFRED's visibility distance for interaction
+
+
+@dataclass(frozen=True, slots=True)
+class SeenCell:
+    """One cell in view: ``kind`` is "floor", "wall" or "fixture" (with ``cls``, ``object_id``)."""
+
+    x: int
+    y: int
+    kind: str
+    cls: str | None = None
+    object_id: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class SeenObject:
+    id: str
+    cls: str
+    x: int
+    y: int
+    parent: str | None
+    is_open: bool = False
+    is_on: bool = False
+    is_sliced: bool = False
+    is_hot: bool = False
+    is_cold: bool = False
+    is_clean: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    pose: Pose
+    cells: tuple[SeenCell, ...]
+    objects: tuple[SeenObject, ...]
+    holding: str | None  # object id in hand
+    holding_cls: str | None
+
+
+@dataclass(frozen=True)
+class NoiseParams:
+    """Seeded detection noise (off unless passed to ``observe``).
+
+    Each visible pickupable object is missed with ``miss_prob`` or reported as another class of
+    the room with ``confuse_prob``. The draw depends only on (seed, step, pose), so a replay of
+    the same episode sees the same noise.
+    """
+
+    seed: int = 0
+    miss_prob: float = 0.1
+    confuse_prob: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("miss_prob", "confuse_prob"):
+            p = getattr(self, name)
+            if not 0.0 <= p <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {p}")
+
+
+def _round(v: float) -> int:
+    return int(v + 0.5) if v >= 0 else -int(-v + 0.5)
+
+
+@cache
+def _rays(
+    heading: str, radius: int
+) -> tuple[tuple[int, int, int, tuple[tuple[int, int], ...]], ...]:
+    """Relative (dx, dy, dist2, cells strictly between) for every cell in the view cone."""
+    out = []
+    for f in range(1, radius + 1):
+        for lat in range(-f, f + 1):
+            d2 = f * f + lat * lat
+            if d2 > radius * radius:
+                continue
+            dx, dy = {"N": (lat, -f), "E": (f, lat), "S": (-lat, f), "W": (-f, -lat)}[heading]
+            n = 3 * max(abs(dx), abs(dy))
+            between: list[tuple[int, int]] = []
+            for k in range(1, n):
+                c = (_round(dx * k / n), _round(dy * k / n))
+                if c not in ((0, 0), (dx, dy)) and c not in between:
+                    between.append(c)
+            out.append((dx, dy, d2, tuple(between)))
+    out.sort(key=lambda r: r[2])
+    return tuple(out)
+
+
+def visibility(scene: Scene, pose: Pose) -> dict[Cell, int]:
+    """Cells visible from ``pose`` mapped to squared distance in cells (cached per scene)."""
+    key = ("vis", pose.x, pose.y, pose.heading)
+    hit = scene.cache.get(key)
+    if hit is not None:
+        return hit
+    occ = scene.occluding
+    x0, y0 = pose.x, pose.y
+    vis: dict[Cell, int] = {}
+    for dx, dy, d2, between in _rays(pose.heading, VIEW_RANGE_CELLS):
+        c = (x0 + dx, y0 + dy)
+        if not scene.in_bounds(c):
+            continue
+        if any((x0 + bx, y0 + by) in occ for bx, by in between):
+            continue
+        vis[c] = d2
+    scene.cache[key] = vis
+    return vis
+
+
+def _static_view(
+    scene: Scene, pose: Pose
+) -> tuple[tuple[SeenCell, ...], tuple[tuple[str, Cell], ...]]:
+    """The seen cells and (fixture id, nearest seen cell) for a pose; cached per scene."""
+    key = ("view", pose.x, pose.y, pose.heading)
+    hit = scene.cache.get(key)
+    if hit is not None:
+        return hit
+    vis = visibility(scene, pose)
+    cells: list[SeenCell] = []
+    fixtures: dict[str, tuple[int, Cell]] = {}
+    fx_cls = {f.id: f.cls for f in scene.fixtures}
+    for c, d2 in vis.items():
+        if c in scene.walls:
+            cells.append(SeenCell(c[0], c[1], "wall"))
+        elif c in scene.owner:
+            fid = scene.owner[c]
+            cells.append(SeenCell(c[0], c[1], "fixture", fx_cls[fid], fid))
+            if fid not in fixtures or d2 < fixtures[fid][0]:
+                fixtures[fid] = (d2, c)
+        else:
+            cells.append(SeenCell(c[0], c[1], "floor"))
+    out = (tuple(cells), tuple((fid, c) for fid, (_, c) in fixtures.items()))
+    scene.cache[key] = out
+    return out
+
+
+def _seen(o_id: str, cls: str, cell: Cell, state: State) -> SeenObject:
+    o = state.obj(o_id)
+    return SeenObject(
+        o_id, cls, cell[0], cell[1], o.parent, o.is_open, o.is_on, o.is_sliced, o.is_hot,
+        o.is_cold, o.is_clean,
+    )  # fmt: skip
+
+
+def observe(state: State, noise: NoiseParams | None = None) -> Observation:
+    """What the agent sees now. Deterministic; with ``noise``, deterministic given its seed."""
+    scene = state.scene
+    vis = visibility(scene, state.agent)
+    cells, fixtures = _static_view(scene, state.agent)
+    small_r2 = SMALL_RANGE_CELLS * SMALL_RANGE_CELLS
+    seen: list[SeenObject] = [_seen(fid, state.obj(fid).cls, c, state) for fid, c in fixtures]
+    rng = (
+        random.Random(
+            f"{noise.seed}:{state.step}:{state.agent.x}:{state.agent.y}:{state.agent.heading}"
+        )
+        if noise is not None
+        else None
+    )
+    for o in state.objects:
+        if o.cell is None or o.parent is None:
+            continue  # fixtures are reported above, held things are in hand
+        d2 = vis.get(o.cell)
+        if d2 is None:
+            continue
+        ci = CLASSES[o.cls]
+        if ci.small and d2 > small_r2:
+            continue
+        if state.hidden(o.id):
+            continue
+        cls = o.cls
+        if rng is not None and noise is not None and ci.pickupable:
+            if rng.random() < noise.miss_prob:
+                continue
+            if rng.random() < noise.confuse_prob:
+                pool = sorted(ROOM_OBJECTS[scene.room_type] - {o.cls})
+                cls = pool[rng.randrange(len(pool))]
+        seen.append(_seen(o.id, cls, o.cell, state))
+    held = state.holding
+    return Observation(
+        state.agent, cells, tuple(seen), held, None if held is None else state.obj(held).cls
+    )
+
+
+def in_reach(state: State, object_id: str, pose: Pose | None = None) -> bool:
+    """True when the object is visible from ``pose`` (default: the agent's) within 1.5 m."""
+    pose = state.agent if pose is None else pose
+    vis = visibility(state.scene, pose)
+    r2 = INTERACT_RANGE_CELLS * INTERACT_RANGE_CELLS
+    for c in state.cells_of(object_id):
+        d2 = vis.get(c)
+        if d2 is not None and d2 <= r2:
+            return not state.hidden(object_id)
+    return False
