@@ -13,7 +13,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 from thinkbot.models.completer import CompleterConfig, LLMConfig
 from thinkbot.models.localizer import LocalizerConfig
 
-__all__ = ["Limits", "Settings"]
+__all__ = ["Limits", "Settings", "settings_rows", "settings_table"]
 
 
 class Limits(BaseModel):
@@ -62,3 +62,47 @@ class Settings(BaseSettings):
         if key is not None and not key.get_secret_value().strip():
             return None
         return key
+
+
+def _default_text(value: object) -> str:
+    if value is None:
+        return "unset"
+    if isinstance(value, SecretStr):
+        return "(secret)"
+    return f"`{getattr(value, 'value', value)}`"
+
+
+def settings_rows() -> list[tuple[str, str, str]]:
+    """``(variable, default, description)`` for every ``THINKBOT_*`` setting, in order.
+
+    The README's configuration table is generated from this, and a test keeps them equal.
+    """
+    rows: list[tuple[str, str, str]] = []
+    for name, field in Settings.model_fields.items():
+        section = field.annotation
+        if isinstance(section, type) and issubclass(section, BaseModel):
+            for sub, sub_field in section.model_fields.items():
+                rows.append(
+                    (
+                        f"THINKBOT_{name.upper()}__{sub.upper()}",
+                        _default_text(sub_field.get_default(call_default_factory=True)),
+                        sub_field.description or "",
+                    )
+                )
+        else:
+            rows.append(
+                (
+                    f"THINKBOT_{name.upper()}",
+                    _default_text(field.get_default(call_default_factory=True)),
+                    field.description or "",
+                )
+            )
+    return rows
+
+
+def settings_table() -> str:
+    """The configuration table as Markdown."""
+    lines = ["| variable | default | meaning |", "|---|---|---|"]
+    for variable, default, description in settings_rows():
+        lines.append(f"| `{variable}` | {default} | {description.replace('|', '/')} |")
+    return "\n".join(lines)
