@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any, Protocol
 
 import numpy as np
@@ -50,7 +51,6 @@ from thinkbot.client.schema import (
 from thinkbot.sim.capabilities import CLASSES
 from thinkbot.sim.dynamics import MAX_FAILURES, MAX_STEPS, LowAction, episode_over, step
 from thinkbot.sim.perception import in_reach, observe
-from thinkbot.sim.tasks import goal_conditions
 from thinkbot.sim.world import Pose, State
 
 # Bounds that keep a hopeless episode from spinning until MAX_STEPS.
@@ -119,18 +119,24 @@ class Executor:
         self.record = record
         self.max_steps = min(max_steps, MAX_STEPS)
 
-    def run(self, state: State, task: Any, goal: str, steps: list[str]) -> EpisodeRun:
-        """Executes the human ``steps`` of ``goal`` from ``state``; scores against ``task``."""
+    def execute(self, state: State, goal: str, steps: list[str]) -> tuple[State, EpisodeRun]:
+        """Executes the human ``steps`` of ``goal`` from ``state``: the final state and run."""
         ep = _Episode(self, state, goal, steps)
         try:
             ep.execute()
         except EpisodeOver as exc:
             ep.note(f"episode over: {exc}")
-        satisfied, total = goal_conditions(ep.state, task)
-        run = ep.run
+        ep.run.path_len = ep.actions
+        return ep.state, ep.run
+
+    def run(self, state: State, task: Any, goal: str, steps: list[str]) -> EpisodeRun:
+        """``execute`` scored against ``task`` with ALFRED's goal conditions."""
+        from thinkbot.sim.tasks import goal_conditions
+
+        final, run = self.execute(state, goal, steps)
+        satisfied, total = goal_conditions(final, task)
         run.success = total > 0 and satisfied >= total
         run.gc_satisfied, run.gc_total = int(satisfied), int(total)
-        run.path_len = ep.actions
         return run
 
 
@@ -274,7 +280,7 @@ class _Episode:
                 self.placed.add(held)
             return ok
         if action is Action.PICKUP:
-            base, sliced = sim_class(cls)
+            base, _ = sim_class(cls)
             held = self.state.holding
             if held is not None and self.state.obj(held).cls == base:
                 return True  # a re-ask repeated a pickup that already happened
@@ -465,7 +471,7 @@ class _Episode:
                 goals = self._reach_poses(oid, self.mapper.passable(optimistic=True))
             if not goals:
                 return False
-            self._walk(lambda g=goals: g, stop=lambda: in_reach(self.state, oid))
+            self._walk(partial(set, goals), stop=lambda: in_reach(self.state, oid))
         return in_reach(self.state, oid)
 
     def _walk(self, goals_fn: Callable[[], set[GridPose]], stop: Callable[[], bool]) -> bool:

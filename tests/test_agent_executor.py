@@ -1,0 +1,140 @@
+"""The executor solves scripted scenes through the real service, in process.
+
+Each scene hides what the sparse instruction needs behind a step nobody says: a mug in
+a closed fridge, a key chain in one of several closed drawers, an apple to heat in a
+closed microwave. The loop must recover the missing steps (/complete), find the
+objects (/localize or the map) and act; goal conditions come from GridHome's tasks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+
+from thinkbot.agent.ablations import Ablation, LocationSource, get_ablation
+from thinkbot.agent.executor import Executor
+from thinkbot.agent.service_runner import in_process
+from thinkbot.client import ThinkBotClient
+from thinkbot.client.schema import CompleterBackend, LocalizerModel
+from thinkbot.sim.scenes import Placement, build_state, from_ascii
+from thinkbot.sim.tasks import TaskSpec
+from thinkbot.sim.world import Pose, State
+
+KITCHEN = [
+    "#############",
+    "#CCCC....FF.#",
+    "#.........FF#",
+    "#...........#",
+    "#...TT......#",
+    "#...TT......#",
+    "#...........#",
+    "#dd.DD.M....#",
+    "#############",
+]
+
+
+@pytest.fixture(scope="module")
+def client() -> Iterator[ThinkBotClient]:
+    with in_process() as c:
+        yield c
+
+
+def _localizer_row(client: ThinkBotClient) -> Ablation:
+    """The full row when trained weights are installed, else the co-location baseline
+    (same loop, a weaker localizer), so the loop itself is still tested."""
+    full = get_ablation("full")
+    ready = client.readyz()
+    models = str(ready)
+    if "full" in models or ready.get("localizer_models") is None:
+        return full
+    return Ablation(
+        "full-colocation",
+        "ThinkBot (co-location localizer)",
+        CompleterBackend.KNOWLEDGE,
+        LocationSource.LOCALIZER,
+        LocalizerModel.COLOCATION,
+    )
+
+
+def _run(
+    client: ThinkBotClient,
+    ablation: Ablation,
+    state: State,
+    goal: str,
+    steps: list[str],
+    task: TaskSpec,
+):  # type: ignore[no-untyped-def]
+    run = Executor(client, ablation).run(state, task, goal, steps)
+    return run
+
+
+def test_mug_in_a_closed_fridge(client: ThinkBotClient) -> None:
+    scene = from_ascii(KITCHEN)
+    state = build_state(scene, Pose(6, 5, "S"), [Placement("Mug", "Fridge|1")])
+    task = TaskSpec("pick_and_place_simple", "Mug", "DiningTable")
+    steps = [
+        "Walk to the fridge.",
+        "Take the mug.",
+        "Go to the table.",
+        "Put the mug on the table.",
+    ]
+    run = _run(client, get_ablation("gt-location"), state, "Put a mug on the table.", steps, task)
+    assert run.success, run.log
+    opened = [s for s in run.subgoals_done if s.action.value == "OpenObject"]
+    assert opened and opened[0].object.value == "Fridge" and opened[0].recovered
+    assert run.complete_calls >= 4
+
+
+def test_literal_completer_cannot_open_the_fridge(client: ThinkBotClient) -> None:
+    scene = from_ascii(KITCHEN)
+    state = build_state(scene, Pose(6, 5, "S"), [Placement("Mug", "Fridge|1")])
+    task = TaskSpec("pick_and_place_simple", "Mug", "DiningTable")
+    steps = [
+        "Walk to the fridge.",
+        "Take the mug.",
+        "Go to the table.",
+        "Put the mug on the table.",
+    ]
+    run = _run(client, get_ablation("no-completer"), state, "Put a mug on the table.", steps, task)
+    assert not run.success
+    assert not any(s.action.value == "OpenObject" for s in run.subgoals_done)
+
+
+def test_key_chain_in_one_of_several_drawers(client: ThinkBotClient) -> None:
+    scene = from_ascii(KITCHEN)
+    state = build_state(scene, Pose(6, 4, "W"), [Placement("KeyChain", "Drawer|2")])
+    task = TaskSpec("pick_and_place_simple", "KeyChain", "DiningTable")
+    steps = [
+        "Go to the drawers.",
+        "Take the keys out of the drawer.",
+        "Turn to the table.",
+        "Put the keys on the table.",
+    ]
+    run = _run(client, _localizer_row(client), state, "Put the keys on the table.", steps, task)
+    assert run.success, run.log
+    assert run.localize_calls + run.complete_calls > 4
+
+
+def test_microwave_heat_chain(client: ThinkBotClient) -> None:
+    scene = from_ascii(KITCHEN)
+    state = build_state(scene, Pose(8, 3, "N"), [Placement("Apple", "CounterTop|1")])
+    task = TaskSpec("pick_heat_then_place_in_recep", "Apple", "DiningTable")
+    steps = [
+        "Go to the counter.",
+        "Pick up the apple.",
+        "Go to the microwave.",
+        "Heat the apple in the microwave.",
+        "Go to the table.",
+        "Put the apple on the table.",
+    ]
+    run = _run(client, _localizer_row(client), state, "Put a hot apple on the table.", steps, task)
+    assert run.success, run.log
+    actions = [(s.action.value, s.object.value) for s in run.subgoals_done]
+    for needed in (
+        ("OpenObject", "Microwave"),
+        ("ToggleObjectOn", "Microwave"),
+        ("ToggleObjectOff", "Microwave"),
+        ("PutObject", "Apple"),
+    ):
+        assert needed in actions, actions
