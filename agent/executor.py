@@ -164,6 +164,7 @@ class _Episode:
         self.focus: dict[str, str] = {}  # class -> the instance its sub-goals act on
         self.placed: set[str] = set()  # objects already put somewhere (not to take again)
         self.emptied: dict[str, set[str]] = {}  # wanted class -> containers opened without it
+        self.opened_for: dict[str, set[str]] = {}  # wanted class -> containers opened for it
         self.searched: dict[str, list[tuple[int, int]]] = {}
         self.mapper.update(observe(self.state))
         self._record()
@@ -276,17 +277,28 @@ class _Episode:
                 return False
             oid = self.reach(where, text, instruction)
             ok = self.act("PutObject", oid)
-            if ok:
-                self.placed.add(held)
+            if ok and not self._transforms(oid):
+                self.placed.add(held)  # delivered: a second pickup of its class is another one
             return ok
         if action is Action.PICKUP:
             base, _ = sim_class(cls)
             held = self.state.holding
             if held is not None and self.state.obj(held).cls == base:
                 return True  # a re-ask repeated a pickup that already happened
+            opened = self.opened_for.get(base, set())
+            if (
+                opened
+                and opened <= self.emptied.get(base, set())
+                and not self.mapper.instances(base)
+            ):
+                # The completer sent us to a container for it and it is not inside: ask
+                # again rather than search the room for something believed to be in there.
+                raise _NotFound(f"{cls} is not in {', '.join(sorted(self.opened_for[base]))}")
             oid = self.reach(cls, text, instruction, exclude=self.placed)
             ok = self.act("PickupObject", oid)
-            if not ok and self.focus.get(base) == oid:
+            if ok:
+                self.opened_for.pop(base, None)
+            elif self.focus.get(base) == oid:
                 del self.focus[base]
             return ok
         oid = self.reach(cls, text, instruction, hint=self._wanted(later))
@@ -305,8 +317,11 @@ class _Episode:
         ok = self.act(action.value, oid)
         if ok and action is Action.OPEN:
             wanted = self._wanted(later)
-            if wanted is not None and not self._seen_in(wanted, oid):
-                self.emptied.setdefault(sim_class(wanted)[0], set()).add(oid)
+            if wanted is not None:
+                base = sim_class(wanted)[0]
+                self.opened_for.setdefault(base, set()).add(oid)
+                if not self._seen_in(wanted, oid):
+                    self.emptied.setdefault(base, set()).add(oid)
         return ok
 
     def _wanted(self, later: list[SubGoal]) -> str | None:
@@ -332,6 +347,14 @@ class _Episode:
             return None
         nxt = self.ask(step_idx + 1, completed=[*self.run.subgoals_done, goto])
         return self._wanted(nxt)
+
+    def _transforms(self, receptacle_id: str) -> bool:
+        """Appliances (microwave, fridge, a basin with a faucet) change what is put in;
+        it comes back out afterwards, so it is not delivered."""
+        info = CLASSES[self.state.obj(receptacle_id).cls]
+        if info.heat_source or info.cold_source:
+            return True
+        return any(CLASSES[o.cls].water_source for o in self.state.children(receptacle_id))
 
     def _seen_in(self, wanted: str, container_id: str) -> bool:
         base, _ = sim_class(wanted)
@@ -372,10 +395,17 @@ class _Episode:
         tried: set[str] = set()
         searches = 0
         while True:
+            # Containers already opened in vain for the hinted object are out: look for
+            # another instance instead (the search below finds unseen ones).
+            skip = (
+                exclude | tried | self.emptied.get(sim_class(hint)[0], set())
+                if hint
+                else (exclude | tried)
+            )
             candidates = [
                 (oid, x, y)
                 for oid, x, y in self.mapper.instances(base)
-                if oid not in exclude and oid not in tried and self._usable(oid, sliced)
+                if oid not in skip and self._usable(oid, sliced)
             ]
             if candidates:
                 oid = self._choose(base, candidates, hint, instruction)
@@ -410,8 +440,6 @@ class _Episode:
         anchor: tuple[int, int] | None = None
         if hint is not None:
             hbase, _ = sim_class(hint)
-            emptied = self.emptied.get(hbase, set())
-            pool = [c for c in candidates if c[0] not in emptied] or candidates
             seen = self.mapper.instances(hbase)
             if seen:
                 anchor = (seen[0][1], seen[0][2])
