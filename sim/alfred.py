@@ -195,6 +195,9 @@ class HighPddl:
     object_id: str | None = None
     receptacle_object_id: str | None = None
     location: InteractionPose | None = None
+    # ALFRED's "coordinateReceptacleObjectId": the class and world position of the receptacle the
+    # step's object sits in (a PickupObject's source); an ObjectRef without a part.
+    coordinate_receptacle: ObjectRef | None = None
 
 
 @dataclass(frozen=True)
@@ -466,6 +469,14 @@ def _parse_location(loc: str) -> InteractionPose:
     )
 
 
+def _parse_coordinate(coord: Any) -> ObjectRef:
+    # [cls, [4x, 4x, 4z, 4z, 4y, 4y]]: ALFRED stores positions in quarter-metre units, x z y order.
+    if not (isinstance(coord, list) and len(coord) == 2 and len(coord[1]) == 6):
+        raise ValueError(f"unexpected coordinate object {coord!r}")
+    cls, v = str(coord[0]), [float(c) / 4.0 for c in coord[1]]
+    return ObjectRef(cls=cls, x=v[0], y=v[4], z=v[2], base_cls=cls)
+
+
 def _class_names(raw: dict[str, Any]) -> dict[str, str]:
     """lower-case -> CamelCase for every class this trajectory names (to resolve high_pddl
     args, which ALFRED writes in lower case)."""
@@ -503,6 +514,7 @@ def _parse_trajectory(raw: dict[str, Any], traj_id: str, split: str) -> Trajecto
                 # Unknown lower-case names keep ALFRED's spelling rather than a guessed casing.
                 target = lc.get(args[0].lower(), args[0])
             loc = pa.get("location")
+            coord = pa.get("coordinateReceptacleObjectId")
             high.append(
                 HighPddl(
                     high_idx=int(h["high_idx"]),
@@ -512,6 +524,7 @@ def _parse_trajectory(raw: dict[str, Any], traj_id: str, split: str) -> Trajecto
                     object_id=pa.get("objectId"),
                     receptacle_object_id=pa.get("receptacleObjectId"),
                     location=_parse_location(loc) if loc else None,
+                    coordinate_receptacle=_parse_coordinate(coord) if coord else None,
                 )
             )
         low = [
