@@ -41,14 +41,21 @@ def _table(summaries: list[dict[str, Any]], title: str) -> Any:
 
 
 def _episode_source(
-    split: str, n: int, hard: bool, alfred: Path | None, start: int
+    split: str, n: int, hard: bool, alfred: Path | None, start: int, console: Any
 ) -> tuple[list[Any], str]:
-    from thinkbot.agent.episodes import alfred_episodes, gridhome_episodes
+    from thinkbot.agent.episodes import AlfredSkips, alfred_episodes, gridhome_episodes
 
     if alfred is not None:
         if hard:
             raise typer.BadParameter("--hard selects a GridHome subset; it has no ALFRED meaning")
-        return list(alfred_episodes(alfred, split, n, start=start)), f"alfred:{split}"
+        skips = AlfredSkips({})
+        eps = list(alfred_episodes(alfred, split, n, start=start, skips=skips))
+        if skips.reasons:
+            console.print(
+                f"{len(skips.reasons)} ALFRED trajectories skipped (the importer could not "
+                "build or replay them)"
+            )
+        return eps, f"alfred:{split}"
     name = f"{split}{':hard' if hard else ''}"
     return list(gridhome_episodes(split, n, hard=hard, start=start)), name
 
@@ -128,7 +135,7 @@ def register(app: typer.Typer) -> None:
                 get_ablation(name)
             except ValueError as exc:
                 raise typer.BadParameter(str(exc), param_hint="--ablation") from None
-        eps, split_name = _episode_source(split, episodes, hard, alfred, start)
+        eps, split_name = _episode_source(split, episodes, hard, alfred, start, console)
         if not eps:
             raise typer.BadParameter(f"no episodes could be built for {split_name}")
         with _service(service) as client:

@@ -16,9 +16,10 @@ import json
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 from thinkbot.agent.ablations import Ablation
+from thinkbot.agent.episodes import EvalEpisode
 from thinkbot.agent.executor import EpisodeRun, Executor, PlanningService
 from thinkbot.sim.metrics import EpisodeResult, summarize
 
@@ -34,16 +35,6 @@ EPISODE_KEYS = (
     "localize_calls",
     "failed_actions",
 )
-
-
-class EpisodeLike(Protocol):
-    """What the evaluation reads from a GridHome or ALFRED-imported episode."""
-
-    id: str
-    state: Any
-    task: Any
-    annotations: Any
-    plan: Any
 
 
 @dataclass
@@ -74,22 +65,20 @@ class EpisodeRecord:
         )
 
 
-def run_episode(executor: Executor, episode: EpisodeLike, *, annotation: int = 0) -> EpisodeRecord:
+def run_episode(executor: Executor, episode: EvalEpisode, *, annotation: int = 0) -> EpisodeRecord:
     """Runs one episode with its ``annotation``-th human instructions and scores it."""
-    notes = list(episode.annotations)
-    if not notes:
+    if not episode.instructions:
         raise ValueError(f"episode {episode.id} has no instructions")
-    note = notes[annotation % len(notes)]
-    run = executor.run(episode.state, episode.task, note.goal, list(note.steps))
-    expert_len = len(episode.plan.low_actions)
+    goal, steps = episode.instructions[annotation % len(episode.instructions)]
+    run = executor.run(episode.state, episode.task, goal, list(steps))
     gc = run.gc_satisfied / run.gc_total if run.gc_total else 0.0
     return EpisodeRecord(
-        id=str(episode.id),
-        task_type=str(episode.task.task_type),
+        id=episode.id,
+        task_type=episode.task_type,
         success=run.success,
         gc=round(gc, 6),
         path_len=run.path_len,
-        expert_len=expert_len,
+        expert_len=episode.expert_len,
         complete_calls=run.complete_calls,
         localize_calls=run.localize_calls,
         failed_actions=run.failed_actions,
@@ -100,7 +89,7 @@ def run_episode(executor: Executor, episode: EpisodeLike, *, annotation: int = 0
 def evaluate(
     service: PlanningService,
     ablation: Ablation,
-    episodes: Iterable[EpisodeLike],
+    episodes: Iterable[EvalEpisode],
     *,
     on_episode: Callable[[EpisodeRecord], None] | None = None,
     record: bool = False,
@@ -193,7 +182,7 @@ def bar_chart(summaries: list[dict[str, Any]], path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def take(episodes: Iterable[EpisodeLike], n: int) -> Iterator[EpisodeLike]:
+def take(episodes: Iterable[EvalEpisode], n: int) -> Iterator[EvalEpisode]:
     for i, ep in enumerate(episodes):
         if i >= n:
             return
