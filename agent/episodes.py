@@ -8,10 +8,13 @@ metrics).
 
 from __future__ import annotations
 
+import random
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+ALFRED_ORDER_SEED = 0
 
 
 @dataclass(frozen=True)
@@ -79,8 +82,11 @@ def alfred_episodes(
         raise ValueError(
             f"ALFRED split {split!r} is not in {path}; it has {', '.join(source.splits())}"
         )
+    # ALFRED's ids sort by task type; a fixed shuffle makes any prefix a mix of all seven.
+    ids = sorted(source.trajectory_ids(split))
+    random.Random(ALFRED_ORDER_SEED).shuffle(ids)
     made = 0
-    for traj_id in source.trajectory_ids(split)[start:]:
+    for traj_id in ids[start:]:
         if made >= n:
             return
         try:

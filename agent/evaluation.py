@@ -21,7 +21,6 @@ from typing import Any
 from thinkbot.agent.ablations import Ablation
 from thinkbot.agent.episodes import EvalEpisode
 from thinkbot.agent.executor import EpisodeRun, Executor, PlanningService
-from thinkbot.sim.metrics import EpisodeResult, summarize
 
 SUMMARY_KEYS = ("SR", "GC", "PLWSR", "PLWGC", "episodes", "ablation", "split")
 EPISODE_KEYS = (
@@ -55,7 +54,10 @@ class EpisodeRecord:
     def as_json(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in EPISODE_KEYS}
 
-    def as_result(self) -> EpisodeResult:
+    def as_result(self) -> Any:
+        """The row as ``thinkbot.sim.metrics.EpisodeResult``."""
+        from thinkbot.sim.metrics import EpisodeResult
+
         return EpisodeResult(
             success=self.success,
             gc_satisfied=self.run.gc_satisfied,
@@ -111,6 +113,8 @@ def summary(records: list[EpisodeRecord], ablation: str, split: str) -> dict[str
     """The ``summary`` object: ALFRED's four metrics in percent plus what was run."""
     if not records:
         raise ValueError("no episodes were run; nothing to summarize")
+    from thinkbot.sim.metrics import summarize
+
     metrics = summarize([r.as_result() for r in records])
     out: dict[str, Any] = {k: round(float(metrics[k]), 2) for k in ("SR", "GC", "PLWSR", "PLWGC")}
     out.update(episodes=len(records), ablation=ablation, split=split)
