@@ -146,28 +146,33 @@ def uncertainty(heat: np.ndarray) -> float:
 def top_peaks(heat: np.ndarray, k: int) -> list[tuple[int, int, float]]:
     """Up to ``k`` distinct peaks as (x, y, score), best first.
 
-    Greedy non-maximum suppression in score order: a cell is taken only if no already taken
-    cell is among its 8 neighbours, so a plateau or a blob yields one peak, not adjacent
-    duplicates. Ties break by row-major order, so the result is deterministic.
+    A peak is a local maximum over its 8 neighbours; ties break by row-major order (a cell
+    loses to an equal neighbour that comes before it), so a plateau or a blob yields one
+    peak, never adjacent duplicates. Zero-score peaks count only when nothing scores above 0.
+    Fewer than ``k`` come back when there are fewer peaks (always at least one).
     """
     if heat.ndim != 2:
         raise ValueError(f"heatmap must be (H, W), got {heat.shape}")
     if k < 1:
         raise ValueError("k must be >= 1")
     h, w = heat.shape
-    flat = heat.ravel()
-    order = np.argsort(-flat, kind="stable")
-    blocked = np.zeros((h + 2, w + 2), dtype=bool)  # padded by one so borders need no checks
-    peaks: list[tuple[int, int, float]] = []
-    for idx in order:
-        y, x = divmod(int(idx), w)
-        if blocked[y + 1, x + 1]:
-            continue
-        peaks.append((x, y, float(flat[idx])))
-        if len(peaks) == k:
-            break
-        blocked[y : y + 3, x : x + 3] = True
-    return peaks
+    v = np.nan_to_num(heat.astype(np.float64), nan=-np.inf)
+    padded = np.pad(v, 1, constant_values=-np.inf)
+    beaten = np.zeros((h, w), dtype=bool)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy == 0 and dx == 0:
+                continue
+            nb = padded[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
+            earlier = dy < 0 or (dy == 0 and dx < 0)  # neighbour precedes in row-major order
+            beaten |= (nb >= v) if earlier else (nb > v)
+    keep = ~beaten
+    if (v > 0).any():
+        keep &= v > 0  # flat zero regions are not candidates when anything scores
+    ys, xs = np.nonzero(keep)
+    scores = v[ys, xs]
+    order = np.lexsort((ys * w + xs, -scores))[:k]  # best score first, then row-major
+    return [(int(xs[i]), int(ys[i]), float(heat[ys[i], xs[i]])) for i in order]
 
 
 def make_response(

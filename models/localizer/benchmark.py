@@ -1,0 +1,136 @@
+"""`thinkbot bench localizer`: full, no-graph and the baselines on GridHome or ALFRED maps.
+
+GridHome: maps and targets exactly as in training (``data.make_dataset``) on the split asked
+for. ALFRED: each trajectory's scene imported into GridHome (``sim.alfred_import``), the map
+revealed by a full turn in place at the start pose, the target = ``object_target``, the
+truth = the cells of the receptacle it sits in (and its own cell).
+
+Every model answers the same ``LocalizeRequest`` (map encoded as on the wire, the sub-goal
+text, the agent pose and the target class; the networks read only the map and the text).
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from thinkbot.client.maps import decode_map, encode_map
+from thinkbot.client.schema import AgentPose, LocalizeOptions, LocalizeRequest, ObjectClass
+from thinkbot.models.localizer.data import (
+    Dataset,
+    Example,
+    Snapshot,
+    rollout_maps,
+    subgoal_text,
+    truth_mask,
+)
+from thinkbot.models.localizer.evaluate import Score, score_heatmap, summarize
+from thinkbot.sim.dynamics import LowAction
+from thinkbot.sim.world import State
+
+ROWS = ("full", "no-graph", "random", "frontier", "colocation")
+
+
+def look_around(state: State) -> tuple[np.ndarray, tuple[int, int]]:
+    """The map after a full turn in place (4 x RotateRight) at the start pose, and the agent."""
+    taken: list[tuple[np.ndarray, tuple[int, int]]] = []
+    turn = [LowAction("RotateRight")] * 4
+    rollout_maps(state, turn, {4}, lambda _s, g, a: taken.append((g, a)))
+    return taken[-1]
+
+
+def alfred_dataset(path: str | Path, split: str, n: int, seed: int = 0) -> Dataset:
+    """Examples from the first ``n`` importable ALFRED trajectories of ``split``."""
+    from thinkbot.sim.alfred import open_alfred
+    from thinkbot.sim.alfred_import import import_trajectory
+    from thinkbot.sim.mapping import CATEGORIES
+
+    source = open_alfred(path)
+    data = Dataset(categories=list(CATEGORIES))
+    for traj in source.trajectories(split):
+        if len(data) >= n:
+            break
+        try:
+            ep = import_trajectory(source, traj)
+        except Exception:
+            continue
+        target = traj.pddl_params.object_target
+        truth = truth_mask(ep.state, target)
+        if not truth.any():
+            continue
+        rng = random.Random(f"{seed}:{traj.id}")
+        grid, agent = look_around(ep.state)
+        data.snapshots.append(Snapshot.pack(grid, agent))
+        text = subgoal_text("PickupObject", target, rng)
+        data.examples.append(
+            Example(len(data.snapshots) - 1, text, target, np.packbits(truth.ravel()), "alfred")
+        )
+    return data
+
+
+def _request(data: Dataset, i: int) -> tuple[LocalizeRequest, np.ndarray, np.ndarray]:
+    grid, text, truth, ex = data.item(i)
+    snap = data.snapshots[ex.snapshot]
+    target = ObjectClass(ex.target) if ex.target in ObjectClass.__members__ else None
+    request = LocalizeRequest(
+        map=encode_map(grid, data.categories),
+        text=text,
+        target=target,
+        agent=AgentPose(x=snap.agent[0], y=snap.agent[1]),
+        top_k=3,
+        options=LocalizeOptions(),
+    )
+    return request, decode_map(request.map), truth
+
+
+def run_benchmark(
+    data: Dataset,
+    weights_dir: str | None = None,
+    priors_path: str | None = None,
+    rows: tuple[str, ...] = ROWS,
+    progress: Callable[[int], None] | None = None,
+) -> dict[str, dict[str, float | int]]:
+    """One summary row per model over every example of ``data``."""
+    from thinkbot.client.schema import LocalizerModel
+    from thinkbot.models.localizer.base import LocalizerConfig
+    from thinkbot.models.localizer.factory import ThinkBotLocalizer
+    from thinkbot.models.localizer.inference import NetworkLocalizer, forward_heatmaps
+
+    localizer = ThinkBotLocalizer(
+        LocalizerConfig(
+            default_model=LocalizerModel.OBSERVED_MASK,
+            weights_dir=weights_dir,
+            priors_path=priors_path,
+        )
+    )
+    scores: dict[str, list[Score]] = {r: [] for r in rows}
+    timings: dict[str, float] = dict.fromkeys(rows, 0.0)
+    try:
+        batch = 32
+        for s in range(0, len(data), batch):
+            chunk = [_request(data, i) for i in range(s, min(len(data), s + batch))]
+            for row in rows:
+                model = localizer.model_for(LocalizerModel(row))
+                t = time.perf_counter()
+                if isinstance(model, NetworkLocalizer):
+                    prepared = [model.prepare(req, g) for req, g, _ in chunk]
+                    texts, grids = [p[0] for p in prepared], [p[1] for p in prepared]
+                    heats = forward_heatmaps(model.model, model.encoder, texts, grids)
+                else:
+                    heats = [model.heatmap(req, g) for req, g, _ in chunk]
+                timings[row] += time.perf_counter() - t
+                for heat, (_, _, truth) in zip(heats, chunk, strict=True):
+                    scores[row].append(score_heatmap(heat, truth))
+            if progress is not None:
+                progress(min(len(data), s + batch))
+    finally:
+        localizer.close()
+    table: dict[str, dict[str, float | int]] = {}
+    for row in rows:
+        table[row] = summarize(scores[row])
+        table[row]["ms_per_map"] = round(1000 * timings[row] / max(len(data), 1), 2)
+    return table

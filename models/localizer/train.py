@@ -1,0 +1,304 @@
+"""Training the localizer on GridHome's train split (CPU, minutes, seeded).
+
+Budgeted by wall time *and* a step count, whichever ends first: the CPU is shared, so wall
+time alone would make runs irreproducible, and steps alone could overrun the time limit.
+Validation (GridHome valid_seen) picks the checkpoint that is saved; valid_unseen is never
+looked at here (it is the benchmark's).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+import random
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F  # noqa: N812 (torch convention)
+
+from thinkbot.models.localizer.data import Dataset
+from thinkbot.models.localizer.evaluate import score_heatmap, summarize
+from thinkbot.models.localizer.network import LocalizerNet, LocalizerNetConfig, save_model
+from thinkbot.models.localizer.text import TextEncoder, pad_text
+
+DATA_VERSION = 1  # bump when the generator changes, so stale caches are not reused
+
+
+@dataclass
+class TrainConfig:
+    """Every knob of a training run; saved as train_config.json beside the weights."""
+
+    out: str = "models/localizer/weights/full"
+    minutes: float = 25.0  # wall budget for the whole run, data generation included
+    max_steps: int = 4000
+    seed: int = 0
+    use_graph: bool = True
+    batch_size: int = 16
+    lr: float = 2e-3
+    weight_decay: float = 1e-4
+    pos_weight: float = 4.0  # BCE weight on true cells: they are a few percent of a map
+    train_episodes: int = 1500
+    valid_episodes: int = 60
+    valid_examples: int = 300
+    eval_every: int = 150
+    threads: int = 2
+    cache_dir: str = field(default_factory=lambda: str(Path.home() / ".cache" / "thinkbot"))
+
+
+def cached_dataset(
+    split: str, n_episodes: int, seed: int, cache_dir: str, progress: Callable[[int], None] | None
+) -> Dataset:
+    """``make_dataset`` with an on-disk cache (a local pickle this code wrote; never shipped)."""
+    from thinkbot.models.localizer.data import make_dataset
+
+    path = Path(cache_dir) / f"localizer-data-v{DATA_VERSION}-{split}-{n_episodes}-{seed}.pkl"
+    if path.is_file():
+        with path.open("rb") as f:
+            data = pickle.load(f)
+        if isinstance(data, Dataset):
+            return data
+    data = make_dataset(split, n_episodes, seed=seed, progress=progress)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    with tmp.open("wb") as f:
+        pickle.dump(data, f, protocol=pickle.HIGHEST_PROTOCOL)
+    tmp.replace(path)
+    return data
+
+
+def make_batch(
+    data: Dataset,
+    indices: list[int],
+    text_features: dict[str, torch.Tensor],
+    rng: np.random.Generator | None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(grid (B,C,H,W), text (B,L,384), text_mask (B,L), truth (B,H,W), valid (B,H,W)).
+
+    Maps of different sizes are zero-padded right and bottom to the largest; ``valid`` marks
+    real cells. With ``rng``, each example is flipped at random (layouts have no preferred
+    orientation; the text does not mention directions).
+    """
+    items = [data.item(i) for i in indices]
+    h = max(g.shape[1] for g, *_ in items)
+    w = max(g.shape[2] for g, *_ in items)
+    c = items[0][0].shape[0]
+    grid = np.zeros((len(items), c, h, w), dtype=np.float32)
+    truth = np.zeros((len(items), h, w), dtype=np.float32)
+    valid = np.zeros((len(items), h, w), dtype=np.float32)
+    for b, (g, _, t, _) in enumerate(items):
+        if rng is not None:
+            if rng.random() < 0.5:
+                g, t = g[:, :, ::-1], t[:, ::-1]
+            if rng.random() < 0.5:
+                g, t = g[:, ::-1, :], t[::-1, :]
+        gh, gw = g.shape[1:]
+        grid[b, :, :gh, :gw] = g
+        truth[b, :gh, :gw] = t
+        valid[b, :gh, :gw] = 1
+    text, mask = pad_text([text_features[it[1]] for it in items])
+    return (
+        torch.from_numpy(grid),
+        text,
+        mask,
+        torch.from_numpy(truth),
+        torch.from_numpy(valid),
+    )
+
+
+def masked_bce(
+    logits: torch.Tensor, truth: torch.Tensor, valid: torch.Tensor, pos_weight: float
+) -> torch.Tensor:
+    """Mean BCE over real cells (paper: binary cross-entropy), true cells weighted up."""
+    loss = F.binary_cross_entropy_with_logits(
+        logits, truth, pos_weight=torch.tensor(pos_weight), reduction="none"
+    )
+    return (loss * valid).sum() / valid.sum().clamp_min(1.0)
+
+
+def evaluate(
+    model: LocalizerNet,
+    data: Dataset,
+    indices: list[int],
+    text_features: dict[str, torch.Tensor],
+    pos_weight: float,
+    batch_size: int = 32,
+) -> dict[str, float]:
+    """Mean loss and the benchmark's top1/top3/mean_dist_m on ``indices``."""
+    model.eval()
+    losses, scores = [], []
+    with torch.inference_mode():
+        for s in range(0, len(indices), batch_size):
+            chunk = indices[s : s + batch_size]
+            grid, text, mask, truth, valid = make_batch(data, chunk, text_features, None)
+            logits = model(grid, text, mask)
+            losses.append(float(masked_bce(logits, truth, valid, pos_weight)) * len(chunk))
+            heat = torch.sigmoid(logits).numpy()
+            for b, i in enumerate(chunk):
+                _, _, t, _ = data.item(i)
+                h, w = t.shape
+                scores.append(score_heatmap(heat[b, :h, :w], t))
+    model.train()
+    row = summarize(scores)
+    return {
+        "loss": sum(losses) / max(len(indices), 1),
+        "top1": float(row["top1"]),
+        "top3": float(row["top3"]),
+        "mean_dist_m": float(row["mean_dist_m"]),
+    }
+
+
+def save_curve(history: list[dict[str, float]], path: Path, title: str) -> None:
+    """Training loss and validation loss/top1 against steps, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # no display on a server
+    import matplotlib.pyplot as plt
+
+    steps = [h["step"] for h in history]
+    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=90)
+    ax.plot(steps, [h["train_loss"] for h in history], label="train loss")
+    ax.plot(steps, [h["valid_loss"] for h in history], label="valid_seen loss")
+    ax.set_xlabel("step")
+    ax.set_ylabel("BCE")
+    ax2 = ax.twinx()
+    ax2.plot(steps, [h["valid_top1"] for h in history], "g--", label="valid_seen top1")
+    ax2.set_ylabel("top1 (1 m)")
+    ax2.set_ylim(0, 1)
+    lines = ax.get_lines() + ax2.get_lines()
+    ax.legend(lines, [str(ln.get_label()) for ln in lines], loc="center right", fontsize=8)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
+    """Runs one training; writes weights, config, curve and a log into ``cfg.out``."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
+    t0 = time.monotonic()
+    deadline = t0 + cfg.minutes * 60.0
+    random.seed(cfg.seed)
+    np.random.seed(cfg.seed)
+    torch.manual_seed(cfg.seed)
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    name = "full" if cfg.use_graph else "no-graph"
+
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("{task.fields[info]}"),
+        disable=not show_progress,
+    ) as bar:
+        task = bar.add_task("data train", total=cfg.train_episodes, info="")
+        train_data = cached_dataset(
+            "train", cfg.train_episodes, cfg.seed, cfg.cache_dir,
+            lambda n: bar.update(task, completed=n),
+        )  # fmt: skip
+        bar.update(task, completed=cfg.train_episodes)
+        task_v = bar.add_task("data valid_seen", total=cfg.valid_episodes, info="")
+        valid_data = cached_dataset(
+            "valid_seen", cfg.valid_episodes, cfg.seed, cfg.cache_dir,
+            lambda n: bar.update(task_v, completed=n),
+        )  # fmt: skip
+        bar.update(task_v, completed=cfg.valid_episodes)
+        data_s = time.monotonic() - t0
+
+        encoder = TextEncoder()
+        texts = sorted(set(train_data.texts()) | set(valid_data.texts()))
+        text_features = dict(zip(texts, encoder.encode(texts), strict=True))
+
+        net_cfg = LocalizerNetConfig(
+            channels=list(train_data.categories), use_graph=cfg.use_graph, name=name
+        )
+        model = LocalizerNet(net_cfg)
+        model.train()
+        opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        warmup = 50
+
+        def lr_at(s: int) -> float:
+            if s < warmup:
+                return cfg.lr * (s + 1) / warmup
+            return cfg.lr * 0.5 * (1 + math.cos(math.pi * min(1.0, s / cfg.max_steps)))
+
+        vrng = random.Random(cfg.seed)
+        n_valid = min(cfg.valid_examples, len(valid_data))
+        valid_idx = sorted(vrng.sample(range(len(valid_data)), n_valid))
+        rng = np.random.default_rng(cfg.seed)
+        history: list[dict[str, float]] = []
+        best: dict[str, object] = {"top1": -1.0}
+        running: list[float] = []
+        step = 0
+        reserve = 45.0  # seconds kept for the final evaluation and saving
+        task_t = bar.add_task(f"train {name}", total=cfg.max_steps, info="")
+        while step < cfg.max_steps and time.monotonic() < deadline - reserve:
+            idx = rng.integers(0, len(train_data), cfg.batch_size).tolist()
+            grid, text, mask, truth, valid = make_batch(train_data, idx, text_features, rng)
+            for g in opt.param_groups:
+                g["lr"] = lr_at(step)
+            loss = masked_bce(model(grid, text, mask), truth, valid, cfg.pos_weight)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+            opt.step()
+            running.append(float(loss.detach()))
+            step += 1
+            last = step >= cfg.max_steps or time.monotonic() >= deadline - reserve
+            if step % cfg.eval_every == 0 or last:
+                metrics = evaluate(model, valid_data, valid_idx, text_features, cfg.pos_weight)
+                history.append(
+                    {
+                        "step": step,
+                        "minutes": (time.monotonic() - t0) / 60.0,
+                        "train_loss": float(np.mean(running[-cfg.eval_every :])),
+                        "valid_loss": metrics["loss"],
+                        "valid_top1": metrics["top1"],
+                        "valid_top3": metrics["top3"],
+                        "valid_mean_dist_m": metrics["mean_dist_m"],
+                    }
+                )
+                if metrics["top1"] > float(best["top1"]):  # type: ignore[arg-type]
+                    best = {"top1": metrics["top1"], "step": step, "metrics": metrics}
+                    best["state"] = {k: v.clone() for k, v in model.state_dict().items()}
+                info = f"loss {history[-1]['train_loss']:.3f} valid top1 {metrics['top1']:.3f}"
+                bar.update(task_t, info=info)
+            bar.update(task_t, completed=step)
+
+    if "state" in best:
+        model.load_state_dict(best["state"])
+    model.eval()
+    save_model(model, out)
+    save_curve(history, out / "curve.png", f"{name}: GridHome train, valid_seen curve")
+    summary: dict[str, object] = {
+        "model": name,
+        "steps": step,
+        "best_step": best.get("step"),
+        "best_valid_seen": best.get("metrics"),
+        "train_examples": len(train_data),
+        "train_snapshots": len(train_data.snapshots),
+        "valid_examples": len(valid_idx),
+        "distinct_texts": len(texts),
+        "data_seconds": round(data_s, 1),
+        "wall_minutes": round((time.monotonic() - t0) / 60.0, 2),
+        "parameters": sum(p.numel() for p in model.parameters()),
+        "history": history,
+        "config": asdict(cfg),
+    }
+    (out / "train_log.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
