@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from thinkbot.sim.alfred import (
@@ -35,6 +35,7 @@ from thinkbot.sim.alfred import (
     GridFrame,
     InteractionPose,
     Layout,
+    ObjectPose,
     ObjectRef,
     Trajectory,
     parse_object_id,
@@ -43,6 +44,7 @@ from thinkbot.sim.alfred import (
 from thinkbot.sim.capabilities import ATTACHED_ON, CLASSES
 from thinkbot.sim.dynamics import INTERACT_KINDS, LowAction, step
 from thinkbot.sim.perception import INTERACT_RANGE_CELLS, in_reach
+from thinkbot.sim.tasks import TaskSpec, goal_conditions
 from thinkbot.sim.world import (
     HEADING_DELTA,
     HEADINGS,
@@ -218,6 +220,56 @@ def _initially_open(
     return {g for g, is_open in first.items() if is_open and g in id_map.values()}
 
 
+def _picked_without_opening(traj: Trajectory) -> set[str]:
+    """Base objectIds whose first pickup has no OpenObject before it in the same step."""
+    out: set[str] = set()
+    seen: set[str] = set()
+    opened: set[int] = set()
+    for a in traj.low_actions:
+        if a.api_action == "OpenObject":
+            opened.add(a.high_idx)
+        elif a.api_action == "PickupObject" and a.object_id:
+            base = "|".join(a.object_id.split("|")[:4])
+            if base not in seen and a.high_idx not in opened:
+                out.add(base)
+            seen.add(base)
+    return out
+
+
+def _nest_in_mrecep(
+    traj: Trajectory,
+    objects: list[ObjectState],
+    id_map: dict[str, str],
+    kept: list[ObjectPose],
+    obj_gid: dict[str, str],
+) -> list[ObjectState]:
+    """A movable-receptacle plan that never picks up the target object found it already inside
+    the receptacle (a spoon in a cup): put the target nearest to that receptacle inside it."""
+    pp = traj.pddl_params
+    if traj.task_type != "pick_and_place_with_movable_recep" or not pp.mrecep_target:
+        return objects
+    picked = [
+        parse_object_id(a.object_id)
+        for a in traj.low_actions
+        if a.api_action == "PickupObject" and a.object_id
+    ]
+    if any(r.base_cls == pp.object_target for r in picked):
+        return objects
+    mrecep = next((r for r in picked if r.cls == pp.mrecep_target), None)
+    if mrecep is None:
+        return objects
+    mid = next((g for oid, g in id_map.items() if parse_object_id(oid) == mrecep), None)
+    targets = [(i, p) for i, p in enumerate(kept) if p.cls == pp.object_target]
+    if mid is None or not targets:
+        return objects
+    i, _ = min(targets, key=lambda ip: (math.hypot(ip[1].x - mrecep.x, ip[1].z - mrecep.z), ip[0]))
+    tid = obj_gid[str(i)]
+    by_id = {o.id: o for o in objects}
+    host = by_id[mid]
+    by_id[tid] = replace(by_id[tid], parent=mid, cell=host.cell)
+    return [by_id[o.id] for o in objects]
+
+
 def _ray_cell(frame: GridFrame, pose: InteractionPose, free: set[Cell]) -> Cell | None:
     """The first blocked cell straight ahead of an interaction pose (within 1.5 m)."""
     c = frame.world_to_cell(pose.x, pose.z)
@@ -387,9 +439,9 @@ def build_scene(layout: Layout, traj: Trajectory, margin: int = 2) -> SceneImpor
             statics.append(e)
             by_id[sid] = e
     for oid, pl in plan_poses.items():
-        e = by_id.get(oid)
-        if e is not None:
-            e.poses = pl + [p for p in e.poses if p not in pl]
+        if oid in by_id:
+            ent = by_id[oid]
+            ent.poses = pl + [p for p in ent.poses if p not in pl]
 
     # GridHome ids in a deterministic order; fixtures the plan touches get first pick of cells.
     fx_gid = _number((e.alfred_id, e.ref.cls) for e in statics)
@@ -415,11 +467,26 @@ def build_scene(layout: Layout, traj: Trajectory, margin: int = 2) -> SceneImpor
         att_host[e.alfred_id] = host
         id_map[e.alfred_id] = att_gid[e.alfred_id]
     pose_source = {id_map[base]: ref for base, ref in sources.items() if base in id_map}
+
+    def from_openable(base: str) -> bool:
+        # Taken from an openable without opening it: that one starts open (_initially_open).
+        src = sources.get(base)
+        return src is not None and src.cls in CLASSES and CLASSES[src.cls].openable
+
+    picked_in_open = {
+        id_map[b] for b in _picked_without_opening(traj) if b in id_map and not from_openable(b)
+    }
     obj_host: dict[str, str] = {}
     for i, p in enumerate(kept):
         gid = obj_gid[str(i)]
         cands = [g for g, r in fx_ref.items() if p.cls in CLASSES[r.cls].accepts]
         src = pose_source.get(gid)
+        if gid in picked_in_open:
+            # The plan takes it without opening anything: it is not inside a closed container
+            # (ALFRED has a floor; GridHome puts such things on the nearest open-topped fixture).
+            cands = [g for g in cands if not CLASSES[fx_ref[g].cls].openable] or [
+                g for g in fx_ref if not CLASSES[fx_ref[g].cls].openable
+            ]
         if src is not None:
             named = [g for g in cands if fx_ref[g].cls == src.cls]
             if named:
@@ -511,6 +578,8 @@ def build_scene(layout: Layout, traj: Trajectory, margin: int = 2) -> SceneImpor
             )
         )
 
+    objects = _nest_in_mrecep(traj, objects, id_map, kept, obj_gid)
+
     start = frame.world_to_cell(traj.init_action.x, traj.init_action.z)
     if start not in scene.free:
         start = min(scene.free, key=lambda c: ((c[0] - start[0]) ** 2 + (c[1] - start[1]) ** 2, c))
@@ -525,7 +594,7 @@ class ImportedEpisode:
 
     traj: Trajectory
     state: State
-    task: object  # thinkbot.sim.tasks.TaskSpec
+    task: TaskSpec
     annotations: list[Annotation]
     frame: GridFrame
     id_map: dict[str, str]
@@ -538,18 +607,19 @@ class ImportedEpisode:
 
 def import_trajectory(source: AlfredSource, traj: Trajectory) -> ImportedEpisode:
     """Scene + initial State + TaskSpec + the human annotations as instructions."""
-    from thinkbot.sim.tasks import TaskSpec
-
     imp = build_scene(source.layout(traj.floor_plan), traj)
     pp = traj.pddl_params
-    task = TaskSpec(
-        task_type=traj.task_type,
-        object_target=pp.object_target,
-        parent_target=pp.parent_target,
-        toggle_target=pp.toggle_target,
-        mrecep_target=pp.mrecep_target,
-        object_sliced=pp.object_sliced,
-    )
+    try:
+        task = TaskSpec(
+            task_type=traj.task_type,
+            object_target=pp.object_target,
+            parent_target=pp.parent_target,
+            toggle_target=pp.toggle_target,
+            mrecep_target=pp.mrecep_target,
+            object_sliced=pp.object_sliced,
+        )
+    except ValueError as exc:
+        raise AlfredImportError(f"GridHome has no such task: {exc}") from exc
     return ImportedEpisode(
         traj=traj,
         state=imp.state,
@@ -573,6 +643,7 @@ class ReplayResult:
     steps: int
     gc_satisfied: int = 0
     gc_total: int = 0
+    redirects: tuple[str, ...] = ()  # non-goal puts GridHome refused, moved to another fixture
     state: State | None = field(default=None, repr=False, compare=False)
 
 
@@ -637,8 +708,6 @@ def replay_expert(ep: ImportedEpisode) -> ReplayResult:
     next step's object is interactable; then the step's interaction low actions run with
     objectIds mapped to GridHome ids (re-planning a walk when a target is out of reach, e.g.
     because GridHome put a fixture's cell a little off ALFRED's). Success = GridHome's goal test."""
-    from thinkbot.sim.tasks import goal_conditions
-
     traj = ep.traj
     state = ep.state
     by_idx: dict[int, list[Any]] = {}
@@ -654,8 +723,11 @@ def replay_expert(ep: ImportedEpisode) -> ReplayResult:
             )
         return ep.id_map[oid]
 
+    redirects: list[str] = []
+    goal_classes = {ep.task.object_target, ep.task.mrecep_target} - {""}
+
     def fail(reason: str) -> ReplayResult:
-        return ReplayResult(False, reason, state.step, state=state)
+        return ReplayResult(False, reason, state.step, redirects=tuple(redirects), state=state)
 
     for h in traj.high_pddl:
         if h.action == "GotoLocation":
@@ -672,6 +744,24 @@ def replay_expert(ep: ImportedEpisode) -> ReplayResult:
             continue
         for a in by_idx.get(h.high_idx, []):
             tid = target_of(a)
+            held = state.obj(state.holding) if state.holding is not None else None
+            if (
+                a.api_action == "PutObject"
+                and held is not None
+                and held.cls not in goal_classes
+                and held.cls not in CLASSES[state.obj(tid).cls].accepts
+            ):
+                # ALFRED parks a used knife wherever it stands (in the fridge, in a pot); GridHome's
+                # table refuses some of those spots. The spot is no part of the goal, so put it on
+                # the nearest fixture that takes it instead, and say so in the result.
+                alt = _nearest_accepting(state, held.cls)
+                if alt is None:
+                    return fail(f"no fixture takes {held.id} (ALFRED put it in {tid})")
+                redirects.append(f"{held.id}: {tid} -> {alt[0]}")
+                state, err = _run(state, [*alt[1], LowAction("PutObject", alt[0])])
+                if err:
+                    return fail(f"redirected put of {held.id}: {err}")
+                continue
             if not in_reach(state, tid):
                 path = plan_path(state, tid)
                 if path is None:
@@ -683,8 +773,24 @@ def replay_expert(ep: ImportedEpisode) -> ReplayResult:
             if err:
                 return fail(err)
     sat, total = goal_conditions(state, ep.task)
-    if sat < total:
-        return ReplayResult(
-            False, f"goal not satisfied ({sat}/{total} conditions)", state.step, sat, total, state
-        )
-    return ReplayResult(True, "", state.step, sat, total, state)
+    reason = "" if sat == total else f"goal not satisfied ({sat}/{total} conditions)"
+    return ReplayResult(sat == total, reason, state.step, sat, total, tuple(redirects), state)
+
+
+def _nearest_accepting(state: State, cls: str) -> tuple[str, list[LowAction]] | None:
+    """The open-topped fixture taking ``cls`` with the shortest walk, and that walk."""
+    best: tuple[int, str, list[LowAction]] | None = None
+    a = state.agent
+    fixtures = sorted(
+        (
+            f
+            for f in state.scene.fixtures
+            if cls in CLASSES[f.cls].accepts and not CLASSES[f.cls].openable
+        ),
+        key=lambda f: min(abs(c[0] - a.x) + abs(c[1] - a.y) for c in f.cells),
+    )
+    for f in fixtures[:8]:  # the nearest few by grid distance; walking them all is slow
+        path = plan_path(state, f.id)
+        if path is not None and (best is None or len(path) < best[0]):
+            best = (len(path), f.id, path)
+    return None if best is None else (best[1], best[2])
