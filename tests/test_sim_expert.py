@@ -1,0 +1,124 @@
+"""Expert, splits and instructions: every generated task is solvable, deterministically."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from thinkbot.sim.dynamics import step
+from thinkbot.sim.instructions import FORBIDDEN
+from thinkbot.sim.splits import LAYOUT_POOLS, SPLITS, Episode, episodes, make_episode
+from thinkbot.sim.tasks import TASK_TYPES, goal_conditions, goal_satisfied
+from thinkbot.sim.world import State
+
+PER_TYPE = 2  # episodes per (split, task type); the hard subset adds as many again
+
+
+def _replay(ep: Episode) -> State:
+    s = ep.state
+    for a in ep.plan.low_actions:
+        s, res = step(s, a)
+        assert res.success, f"{ep.id}: {a} failed: {res.message}"
+    return s
+
+
+@pytest.mark.parametrize("split", SPLITS)
+def test_expert_solves_every_task_type(split: str) -> None:
+    for tt in TASK_TYPES:
+        for hard in (False, True):
+            for ep in episodes(split, PER_TYPE, hard=hard, task_type=tt):
+                assert ep.task.task_type == tt and ep.split == split
+                assert not goal_satisfied(ep.state, ep.task)
+                final = _replay(ep)
+                sat, total = goal_conditions(final, ep.task)
+                assert sat == total > 0, f"{ep.id} {ep.task.name}: {sat}/{total}"
+                assert len(ep.plan.high_idx) == len(ep.plan.low_actions)
+                assert ep.plan.high_pddl[-1].action == "NoOp"
+                if hard:
+                    assert ep.hard
+                    targets = [o for o in ep.state.objects if o.cls == ep.task.object_target]
+                    assert targets and all(ep.state.hidden(o.id) for o in targets)
+                    kinds = [sg.action for sg in ep.plan.subgoals]
+                    assert "OpenObject" in kinds and "CloseObject" in kinds
+
+
+def test_subgoals_include_open_and_close_around_hidden_pickups() -> None:
+    ep = make_episode("train", 0, hard=True, task_type="pick_and_place_simple")
+    kinds = [sg.action for sg in ep.plan.subgoals]
+    i = kinds.index("PickupObject")
+    assert kinds[0] == "GotoLocation"
+    assert kinds[i - 1] == "OpenObject" and kinds[i + 1] == "CloseObject"
+    opened = ep.plan.subgoals[i - 1].object_id
+    assert ep.state.obj(ep.plan.subgoals[i].object_id).parent == opened
+
+
+def test_episodes_are_deterministic_and_splits_differ() -> None:
+    a, b = make_episode("valid_seen", 7), make_episode("valid_seen", 7)
+    assert a.state.objects == b.state.objects and a.state.agent == b.state.agent
+    assert a.task == b.task and a.plan.low_actions == b.plan.low_actions
+    assert a.annotations == b.annotations
+    c = make_episode("train", 7)
+    assert (c.task, c.state.objects) != (a.task, a.state.objects)
+    # Lock-step: two rollouts of the same actions from the same seed stay identical.
+    sa, sb = a.state, b.state
+    for act in a.plan.low_actions:
+        sa, ra = step(sa, act)
+        sb, rb = step(sb, act)
+        assert ra == rb and sa.objects == sb.objects and sa.agent == sb.agent
+
+
+def test_unseen_splits_use_layouts_never_used_for_training() -> None:
+    train_style = LAYOUT_POOLS["train"][0]
+    assert LAYOUT_POOLS["valid_seen"][0] == LAYOUT_POOLS["test_seen"][0] == train_style
+    styles = {LAYOUT_POOLS[s][0] for s in ("valid_unseen", "test_unseen")}
+    assert train_style not in styles and len(styles) == 2
+    train_ids = {ep.state.scene.scene_id for ep in episodes("train", 40)}
+    for split in ("valid_unseen", "test_unseen"):
+        ids = {ep.state.scene.scene_id for ep in episodes(split, 10)}
+        assert not ids & train_ids
+    seen_ids = {ep.state.scene.scene_id for ep in episodes("valid_seen", 20)}
+    assert seen_ids & train_ids  # seen splits reuse the training layouts
+
+
+def test_natural_hard_fraction_and_type_coverage() -> None:
+    eps = list(episodes("train", 120))
+    hard = sum(ep.hard for ep in eps) / len(eps)
+    assert 0.18 <= hard <= 0.5, hard
+    assert {ep.task.task_type for ep in eps} == set(TASK_TYPES)
+    assert {ep.state.scene.room_type for ep in eps} == {
+        "kitchen",
+        "living_room",
+        "bedroom",
+        "bathroom",
+    }
+
+
+def test_instructions_follow_alfred_conventions() -> None:
+    synonyms = set()
+    for ep in episodes("train", 60):
+        assert len(ep.annotations) == 3
+        n_steps = len(ep.plan.high_pddl) - 1  # one per high action but the final NoOp
+        for ann in ep.annotations:
+            assert len(ann.steps) == n_steps
+            for text in (ann.goal, *ann.steps):
+                assert text and text[0].isupper() and text.endswith(".")
+                assert not FORBIDDEN.search(text), text
+            synonyms.update(
+                re.findall(r"\b(fridge|refrigerator|counter|countertop)\b", " ".join(ann.steps))
+            )
+        for i, h in enumerate(ep.plan.high_pddl[1:], start=1):
+            if h.action == "PickupObject" and h.target_id and ep.plan.states[i].hidden(h.target_id):
+                # A hidden target: the walk there names what to find, not its container.
+                walk = ep.annotations[0].steps[i - 1]
+                assert re.search(r"look for|find|search for", walk), walk
+    assert {"fridge", "refrigerator", "counter", "countertop"} <= synonyms
+
+
+def test_bad_split_and_index_raise() -> None:
+    with pytest.raises(ValueError, match="unknown split"):
+        make_episode("test", 0)
+    with pytest.raises(ValueError, match="index"):
+        make_episode("train", -1)
+    with pytest.raises(ValueError, match="task type"):
+        make_episode("train", 0, task_type="dance")
