@@ -144,3 +144,52 @@ def test_open_unpacked_root_matches_tarball(source: AlfredSource, tmp_path: Path
     assert d.trajectory("train", HEAT_SLICED) == source.trajectory("train", HEAT_SLICED)
     with pytest.raises(ValueError):
         open_alfred(tmp_path)
+
+
+def test_reads_a_real_checkout_layout(source: AlfredSource, tmp_path: Path) -> None:
+    """A real ALFRED checkout keeps trajectories in data/json_2.1.0 and layouts in gen/layouts."""
+    import tarfile
+
+    traj_rel = f"json_2.1.0/train/{HEAT_SLICED}/traj_data.json"
+    want = {
+        f"alfred_lite/{traj_rel}": f"data/{traj_rel}",
+        **{
+            f"alfred_lite/layouts/FloorPlan13-{s}": f"gen/layouts/FloorPlan13-{s}"
+            for s in ("layout.npy", "objects.json", "openable.json")
+        },
+    }
+    tar_path = next(ALFRED_DIR.glob("*.tar.gz"))
+    with tarfile.open(tar_path, "r|gz") as tf:
+        for member in tf:
+            if member.name in want:
+                fh = tf.extractfile(member)
+                assert fh is not None
+                dest = tmp_path / want[member.name]
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                dest.write_bytes(fh.read())
+    checkout = open_alfred(tmp_path)
+    assert checkout.splits() == ["train"]
+    assert checkout.trajectory_ids("train") == [HEAT_SLICED]
+    assert checkout.trajectory("train", HEAT_SLICED) == source.trajectory("train", HEAT_SLICED)
+    got, ref = checkout.layout("FloorPlan13"), source.layout("FloorPlan13")
+    assert np.array_equal(got.reachable, ref.reachable) and got.receptacles == ref.receptacles
+
+
+def test_tarball_cache_built_once_and_memory_fallback(
+    source: AlfredSource, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    tar_path = next(ALFRED_DIR.glob("*.tar.gz"))
+    monkeypatch.setenv("THINKBOT_CACHE", str(tmp_path / "cache"))
+    fresh = open_alfred(tar_path)
+    blobs = list((tmp_path / "cache" / "alfred").glob("*.blob"))
+    assert len(blobs) == 1 and len(list(blobs[0].parent.glob("*.index.json"))) == 1
+    assert not list(blobs[0].parent.glob("*.tmp"))
+    again = open_alfred(tar_path)  # reads the cache
+    t = source.trajectory("train", HEAT_SLICED)
+    assert fresh.trajectory("train", HEAT_SLICED) == t == again.trajectory("train", HEAT_SLICED)
+    # A cache location that cannot be created (a file in the way): members stay in memory.
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    monkeypatch.setenv("THINKBOT_CACHE", str(blocker))
+    in_memory = open_alfred(tar_path)
+    assert in_memory.trajectory("train", HEAT_SLICED) == t
