@@ -111,7 +111,7 @@ def test_instructions_follow_alfred_conventions() -> None:
             if h.action == "PickupObject" and h.target_id and ep.plan.states[i].hidden(h.target_id):
                 # A hidden target: the walk there names what to find, not its container.
                 walk = ep.annotations[0].steps[i - 1]
-                assert re.search(r"look for|find|search for", walk), walk
+                assert re.search(r"look for|find|search for", walk, re.I), walk
     assert {"fridge", "refrigerator", "counter", "countertop"} <= synonyms
 
 
