@@ -1,0 +1,806 @@
+"""The ``knowledge`` backend: a deterministic thought-chain reasoner (the default completer).
+
+Per request it reads the task progress (what is held, what is open, what was sliced, where
+the agent went last), parses the current human step and fits it to the observed objects
+with the knowledge base. Each conclusion is written down as a line of the thought chain,
+and each sub-goal the human did not state is marked ``recovered``.
+
+It follows ALFRED's expert, one high-level step at a time: a GotoLocation step goes to the
+place of the next interaction (the receptacle holding the next object, the put target, the
+appliance, the lamp, or the object itself when it must be sliced); taking from or putting
+into a closed container opens it first and closes it after; heating, cooling and cleaning
+are the expert's fixed chains.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from thinkbot.client.schema import (
+    Action,
+    CompleteRequest,
+    CompleteResponse,
+    ObjectClass,
+    ObservedObject,
+    Point,
+    SubGoal,
+)
+from thinkbot.models.completer.knowledge_base import (
+    BESIDE_COUNTER,
+    GOAL_WORDS,
+    SLICED,
+    Cap,
+    has,
+    likely_containers,
+)
+from thinkbot.models.completer.parser import Mention, ParsedStep, Verb, parse_step
+
+C = ObjectClass
+_NEAR_CELLS = 1.5  # an object this close to a receptacle's cell is on or in it
+
+
+@dataclass(slots=True)
+class Progress:
+    """What the completed sub-goals say about the world now."""
+
+    holding: ObjectClass | None = None
+    open_now: set[ObjectClass] = field(default_factory=set)
+    closed_once: set[ObjectClass] = field(default_factory=set)  # closed at least once
+    sliced: set[ObjectClass] = field(default_factory=set)
+    heated: bool = False
+    cooled: bool = False
+    cleaned: bool = False
+    at: ObjectClass | None = None  # the last GotoLocation target
+
+    @classmethod
+    def of(cls, completed: list[SubGoal]) -> Progress:
+        p = cls()
+        chilling: ObjectClass | None = None
+        for sg in completed:
+            obj = sg.object
+            if sg.action is Action.GOTO:
+                p.at = obj
+            elif sg.action is Action.PICKUP:
+                p.holding = obj
+                if obj is chilling:
+                    p.cooled = True  # taken back out of the fridge: the cooling chain is done
+            elif sg.action is Action.PUT:
+                where = sg.receptacle or obj
+                chilling = obj if has(where, Cap.COOLER) else None
+                p.holding = None
+            elif sg.action is Action.OPEN:
+                p.open_now.add(obj)
+            elif sg.action is Action.CLOSE:
+                p.open_now.discard(obj)
+                p.closed_once.add(obj)
+            elif sg.action is Action.TOGGLE_ON:
+                if has(obj, Cap.HEATER):
+                    p.heated = True
+                elif obj is C.Faucet:
+                    p.cleaned = True
+            elif sg.action is Action.SLICE:
+                p.sliced.add(obj)
+        return p
+
+    def is_closed(self, cls: ObjectClass) -> bool:
+        """Openable and not open now (laptops start open: closed only once closed)."""
+        if not has(cls, Cap.OPENABLE):
+            return False
+        if has(cls, Cap.STARTS_OPEN):
+            return cls in self.closed_once and cls not in self.open_now
+        return cls not in self.open_now
+
+
+class Scene:
+    """The observed objects, indexed by class."""
+
+    def __init__(self, observed: list[ObservedObject]) -> None:
+        self.cells: dict[ObjectClass, list[tuple[int, int]]] = {}
+        for o in observed:
+            self.cells.setdefault(o.object, []).append((o.x, o.y))
+
+    def seen(self, cls: ObjectClass) -> bool:
+        return cls in self.cells
+
+    def resolve(
+        self, candidates: tuple[ObjectClass, ...], anchor: ObjectClass | None = None
+    ) -> ObjectClass:
+        """The observed candidate (nearest to ``anchor`` when several are), else the first."""
+        seen = [c for c in candidates if c in self.cells]
+        if not seen:
+            return candidates[0]
+        if anchor is None or anchor not in self.cells or len(seen) == 1:
+            return seen[0]
+        anchors = self.cells[anchor]
+        return min(
+            seen,
+            key=lambda c: (
+                min(_dist(a, b) for a in anchors for b in self.cells[c]),
+                candidates.index(c),
+            ),
+        )
+
+    def position(self, cls: ObjectClass, near: ObjectClass | None = None) -> Point | None:
+        """Where ``cls`` is: the instance nearest to ``near``'s instances when given."""
+        cells = self.cells.get(cls)
+        if not cells:
+            return None
+        if near is not None and near in self.cells and near is not cls:
+            anchors = self.cells[near]
+            cells = sorted(cells, key=lambda c: min(_dist(c, a) for a in anchors))
+        return Point(x=cells[0][0], y=cells[0][1])
+
+    def near(self, cls: ObjectClass, anchor: ObjectClass) -> bool:
+        """Whether an observed ``cls`` lies on or beside an observed ``anchor``."""
+        a_cells = self.cells.get(anchor, [])
+        return any(_dist(c, a) <= _NEAR_CELLS for c in self.cells.get(cls, []) for a in a_cells)
+
+    def nearest_receptacle(self, cls: ObjectClass) -> ObjectClass | None:
+        """The observed open receptacle closest to an observed ``cls`` (what it lies on)."""
+        best: tuple[float, ObjectClass] | None = None
+        for c in self.cells.get(cls, []):
+            for rcls, rcells in self.cells.items():
+                if rcls is cls or not has(rcls, Cap.RECEPTACLE) or has(rcls, Cap.PICKUP):
+                    continue
+                d = min(_dist(c, r) for r in rcells)
+                if best is None or d < best[0]:
+                    best = (d, rcls)
+        return best[1] if best is not None and best[0] <= 2 * _NEAR_CELLS else None
+
+
+def _dist(a: tuple[int, int], b: tuple[int, int]) -> float:
+    return float(((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2) ** 0.5)
+
+
+@dataclass(slots=True)
+class _Plan:
+    """Sub-goals with the thought chain that led to them."""
+
+    scene: Scene
+    step: ParsedStep
+    thoughts: list[str] = field(default_factory=list)
+    subgoals: list[SubGoal] = field(default_factory=list)
+
+    def think(self, line: str) -> None:
+        self.thoughts.append(line)
+
+    def add(
+        self,
+        action: Action,
+        obj: ObjectClass,
+        receptacle: ObjectClass | None = None,
+        *,
+        stated: bool,
+        near: ObjectClass | None = None,
+    ) -> None:
+        where = receptacle if action is Action.PUT and receptacle is not None else obj
+        self.subgoals.append(
+            SubGoal(
+                action=action,
+                object=obj,
+                receptacle=receptacle,
+                text=_describe(action, obj, receptacle),
+                recovered=not stated,
+                position=self.scene.position(where, near),
+            )
+        )
+
+
+def _describe(action: Action, obj: ObjectClass, receptacle: ObjectClass | None) -> str:
+    verb = {
+        Action.GOTO: "go to the",
+        Action.PICKUP: "pick up the",
+        Action.PUT: "put the",
+        Action.OPEN: "open the",
+        Action.CLOSE: "close the",
+        Action.TOGGLE_ON: "turn on the",
+        Action.TOGGLE_OFF: "turn off the",
+        Action.SLICE: "slice the",
+    }[action]
+    text = f"{verb} {obj.value}"
+    if action is Action.PUT and receptacle is not None:
+        text += f" in/on the {receptacle.value}"
+    return text
+
+
+def _fmt(scene: Scene, cls: ObjectClass) -> str:
+    pos = scene.position(cls)
+    return f"{cls.value} at ({pos.x}, {pos.y})" if pos else f"{cls.value} (not observed)"
+
+
+class KnowledgeReasoner:
+    """Plans one step; pure and deterministic (the same request gives the same plan)."""
+
+    def plan(self, request: CompleteRequest) -> tuple[str, list[SubGoal]]:
+        steps = request.instructions or [request.task]
+        index = min(request.current_step, len(steps) - 1)
+        step = parse_step(steps[index])
+        nxt = parse_step(steps[index + 1]) if index + 1 < len(steps) else None
+        progress = Progress.of(request.completed)
+        scene = Scene(request.observed)
+        goal = parse_step(request.task)
+        plan = _Plan(scene=scene, step=step)
+        plan.think(f'Current step {index + 1}/{len(steps)}: "{step.text.strip()}".')
+        if progress.holding is not None:
+            plan.think(f"I am holding the {progress.holding.value}.")
+        if progress.at is not None:
+            plan.think(f"I am at the {progress.at.value}.")
+        verb = self._step_verb(step, progress, goal)
+        plan.think(f"The step asks to {verb.value.replace('_', ' ')}.")
+        handler = getattr(self, f"_do_{verb.value}")
+        handler(plan, step, progress, goal, nxt)
+        if not plan.subgoals:
+            plan.think("I find nothing in this step that I can act on.")
+        subgoals = plan.subgoals[: request.options.max_subgoals]
+        return " ".join(plan.thoughts), subgoals
+
+    # -- what the step asks -------------------------------------------------------------
+
+    def _chain_kind(self, step: ParsedStep, progress: Progress, goal: ParsedStep) -> Verb | None:
+        """Heat / cool / clean when the step does the goal's transformation now."""
+        held = progress.holding
+        if held is None:
+            return None
+        knife_goal = any(w in goal.words for w in ("knife", "knives"))
+        if has(held, Cap.KNIFE) and Verb.CLEAN not in step.verbs and not knife_goal:
+            return None  # a slicing task's knife is put down anywhere, fridge included
+        words = GOAL_WORDS
+        gw = goal.words
+        places = [
+            c for _, c in self._receptacle_mentions(step, held, None) if not has(c, Cap.PICKUP)
+        ]
+        first = places[0] if places else None
+        if not progress.heated and (
+            Verb.HEAT in step.verbs or (words.says(gw, words.heat) and first is C.Microwave)
+        ):
+            return Verb.HEAT
+        if not progress.cooled and (
+            Verb.COOL in step.verbs or (words.says(gw, words.cool) and first is C.Fridge)
+        ):
+            return Verb.COOL
+        sink = first in (C.SinkBasin, C.BathtubBasin) or C.Faucet in step.classes()
+        if not progress.cleaned and (
+            Verb.CLEAN in step.verbs or (words.says(gw, words.clean) and sink)
+        ):
+            return Verb.CLEAN
+        return None
+
+    def _step_verb(self, step: ParsedStep, progress: Progress, goal: ParsedStep) -> Verb:
+        verbs = step.verbs
+        holding = progress.holding is not None
+        lamp = any(has(c, Cap.LIGHT) for c in step.classes())
+        if Verb.TOGGLE_ON in verbs and (lamp or not (verbs & {Verb.PICKUP, Verb.PUT, Verb.GOTO})):
+            return Verb.TOGGLE_ON
+        chain = self._chain_kind(step, progress, goal)
+        if chain is not None and (chain in verbs or verbs & {Verb.PUT, Verb.OPEN}):
+            return chain
+        if (
+            Verb.SLICE in verbs
+            and progress.holding is not None
+            and has(progress.holding, Cap.KNIFE)
+        ):
+            return Verb.SLICE
+        if holding and Verb.PUT in verbs:
+            return Verb.PUT
+        if Verb.CARRY in verbs and holding:
+            return Verb.GOTO
+        if not holding and Verb.PICKUP in verbs:
+            return Verb.PICKUP
+        if holding and Verb.PICKUP in verbs and "to" in step.words:
+            return Verb.GOTO  # "take the mug to the table" is a walk with the mug
+        if Verb.GOTO in verbs:
+            return Verb.GOTO
+        for verb in (Verb.PICKUP, Verb.PUT, Verb.SLICE, Verb.OPEN, Verb.CLOSE, Verb.TOGGLE_OFF):
+            if verb in verbs:
+                return verb
+        if chain is not None:
+            return chain
+        return Verb.GOTO
+
+    # -- resolving names ----------------------------------------------------------------
+
+    def _objects(
+        self, plan: _Plan, step: ParsedStep, cap: Cap
+    ) -> list[tuple[Mention, ObjectClass]]:
+        """Mentions with a candidate that has ``cap``, each resolved against the scene."""
+        out = []
+        for m in step.mentions:
+            usable = tuple(c for c in m.candidates if has(c, cap))
+            if usable:
+                out.append((m, plan.scene.resolve(usable)))
+        return out
+
+    def _say_synonym(self, plan: _Plan, mention: Mention, cls: ObjectClass) -> None:
+        said = mention.phrase.replace(" ", "")
+        if cls.value.lower() in (said, said.rstrip("s")):
+            return
+        why = " (the one observed)" if plan.scene.seen(cls) and len(mention.candidates) > 1 else ""
+        plan.think(f'"{mention.phrase}" means the {cls.value}{why}.')
+
+    def _target(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        say: bool = True,
+    ) -> ObjectClass | None:
+        """The object a pickup or slice step is about."""
+        scene = plan.scene
+        at = progress.at
+        found = [m for m in step.mentions if any(has(c, Cap.PICKUP) for c in m.candidates)]
+        if not found:
+            found = [m for m in goal.mentions if any(has(c, Cap.PICKUP) for c in m.candidates)]
+        if not found:
+            return None
+        if Verb.SLICE in step.verbs:
+            food = [m for m in found if any(has(c, Cap.SLICEABLE) for c in m.candidates)]
+            found = food or found
+        else:
+            # Prefer what is not a landmark ("the apple next to the bowl").
+            found = sorted(found, key=lambda m: m.landmark)
+        mention = found[0]
+        usable = tuple(c for c in mention.candidates if has(c, Cap.PICKUP))
+        sliced = [c for c in usable if c in progress.sliced]
+        if sliced:
+            cls = sliced[0]
+        elif (
+            at is not None and progress.is_closed(at) and not any(scene.near(c, at) for c in usable)
+        ):
+            cls = usable[0]  # it is inside the closed container: the usual name wins
+        else:
+            near_at = [c for c in usable if at is not None and scene.near(c, at)]
+            cls = near_at[0] if near_at else scene.resolve(usable, at)
+        if say:
+            self._say_synonym(plan, mention, cls)
+        return cls
+
+    def _receptacle_mentions(
+        self,
+        step: ParsedStep,
+        exclude: ObjectClass | None,
+        scene: Scene | None,
+        anchor: ObjectClass | None = None,
+    ) -> list[tuple[Mention, ObjectClass]]:
+        """Receptacles named in the step, places first and landmarks last."""
+        out = []
+        for m in sorted(step.mentions, key=lambda m: m.landmark):
+            usable = tuple(c for c in m.candidates if has(c, Cap.RECEPTACLE) and c is not exclude)
+            if usable:
+                out.append((m, scene.resolve(usable, anchor) if scene else usable[0]))
+        return out
+
+    def _places(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        exclude: ObjectClass | None,
+        anchor: ObjectClass | None = None,
+        landmarks: bool = True,
+    ) -> list[ObjectClass]:
+        """Fixed receptacles (not movable ones) named in the step, places first."""
+        return [
+            c
+            for m, c in self._receptacle_mentions(step, exclude, plan.scene, anchor)
+            if not has(c, Cap.PICKUP) and (landmarks or not m.landmark)
+        ]
+
+    # -- step handlers ------------------------------------------------------------------
+
+    def _do_goto(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        nxt: ParsedStep | None,
+    ) -> None:
+        target = self._goto_target(plan, step, progress, goal, nxt)
+        if target is None:
+            return
+        plan.think(f"So I go to the {_fmt(plan.scene, target)}.")
+        stated = bool(step.verbs & {Verb.GOTO, Verb.CARRY, Verb.PICKUP})
+        plan.add(Action.GOTO, target, stated=stated)
+
+    def _goto_target(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        nxt: ParsedStep | None,
+    ) -> ObjectClass | None:
+        scene = plan.scene
+        holding = progress.holding
+        here_any = [c for _, c in self._receptacle_mentions(step, holding, scene)]
+        if nxt is None:
+            return here_any[0] if here_any else None
+        nverb = self._step_verb(nxt, progress, goal)
+        plan.think(f'The next step ("{nxt.text.strip()}") will {nverb.value.replace("_", " ")}.')
+        if nverb is Verb.HEAT:
+            plan.think("Heating is done in the Microwave.")
+            return C.Microwave
+        if nverb is Verb.COOL:
+            plan.think("Cooling is done in the Fridge.")
+            return C.Fridge
+        if nverb is Verb.CLEAN:
+            tub = C.BathtubBasin in nxt.classes() + step.classes() and scene.seen(C.BathtubBasin)
+            basin = C.BathtubBasin if tub and not scene.seen(C.SinkBasin) else C.SinkBasin
+            plan.think(f"Cleaning is done in the {basin.value} with the faucet.")
+            return basin
+        if nverb is Verb.TOGGLE_ON:
+            lamps = [c for c in nxt.classes() + step.classes() if has(c, Cap.LIGHT)]
+            lamp = scene.resolve(tuple(lamps) if lamps else (C.DeskLamp, C.FloorLamp))
+            plan.think(f"To light the way I need the {lamp.value}.")
+            return lamp
+        if nverb is Verb.SLICE:
+            obj = self._target(plan, nxt, progress, goal)
+            if obj is not None:
+                plan.think(f"I slice the {obj.value} where it lies, so I go to it.")
+            return obj
+        if nverb is Verb.PUT:
+            there = self._receptacle_mentions(nxt, holding, scene)
+            if there:
+                # The step's own name for the place wins when it agrees with the next step.
+                named = {cc for mm, _ in there for cc in mm.candidates}
+                for c in here_any:
+                    if c in named:
+                        return c
+                return there[0][1]
+            return here_any[0] if here_any else None
+        if nverb is Verb.PICKUP:
+            obj = self._target(plan, nxt, progress, goal)
+            named_next = self._places(plan, nxt, obj, obj, landmarks=False)
+            if named_next:
+                what = obj.value if obj else "object"
+                plan.think(f"The next step says the {what} is at the {named_next[0].value}.")
+                return named_next[0]
+            here = self._places(plan, step, obj, obj)
+            if here:
+                place = here[0]
+                if (
+                    obj is not None
+                    and place in BESIDE_COUNTER
+                    and scene.seen(obj)
+                    and scene.seen(C.CounterTop)
+                    and not scene.near(obj, place)
+                ):
+                    plan.think(
+                        f"No {obj.value} is observed at the {place.value}; it stands on the "
+                        f"counter, so the {obj.value} is on the CounterTop beside it."
+                    )
+                    return C.CounterTop
+                return place
+            if obj is None:
+                return None
+            if scene.seen(obj):
+                rec = scene.nearest_receptacle(obj)
+                if rec is not None:
+                    plan.think(f"The {obj.value} is observed beside the {_fmt(scene, rec)}.")
+                    return rec
+                return obj
+            box = self._likely_container(plan, obj, step)
+            return box if box is not None else obj
+        return here_any[0] if here_any else None
+
+    def _likely_container(
+        self, plan: _Plan, obj: ObjectClass, step: ParsedStep
+    ) -> ObjectClass | None:
+        options = [c for c in likely_containers(obj) if plan.scene.seen(c)]
+        named = [c for c in step.classes() if c in options]
+        choice = (named or options or [None])[0]
+        if choice is not None:
+            plan.think(
+                f"The {obj.value} is not observed; {obj.value}s are often kept in the "
+                f"{choice.value}, and I observe the {_fmt(plan.scene, choice)}."
+            )
+        return choice
+
+    def _do_pickup(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        nxt: ParsedStep | None,
+    ) -> None:
+        obj = self._target(plan, step, progress, goal)
+        if obj is None:
+            return
+        self._take(plan, obj, progress, step, stated=True)
+
+    def _take(
+        self,
+        plan: _Plan,
+        obj: ObjectClass,
+        progress: Progress,
+        step: ParsedStep,
+        *,
+        stated: bool,
+    ) -> None:
+        scene = plan.scene
+        at = progress.at
+        if obj in progress.sliced and obj in SLICED:
+            plan.think(f"The {obj.value} was sliced, so I take a piece: {SLICED[obj].value}.")
+            obj = SLICED[obj]
+        box: ObjectClass | None = None
+        close_after: ObjectClass | None = None
+        if has(obj, Cap.STARTS_OPEN) and obj not in progress.closed_once:
+            plan.think(f"A {obj.value} stands open; it must be closed before it is carried.")
+            plan.add(Action.CLOSE, obj, stated=Verb.CLOSE in step.verbs)
+        elif at is not None and at in progress.open_now and not scene.near(obj, at):
+            plan.think(f"The {at.value} is still open: I take the {obj.value} and close it.")
+            close_after = at
+        else:
+            box = close_after = self._hidden_in(plan, obj, progress, step)
+            if box is not None and at is not None and box is not at and at is not obj:
+                plan.add(Action.GOTO, box, stated=False)
+        if box is not None:
+            plan.add(Action.OPEN, box, stated=Verb.OPEN in step.verbs)
+        plan.add(Action.PICKUP, obj, stated=stated, near=box or at)
+        if close_after is not None:
+            plan.think(f"ALFRED's expert closes what it opened: close the {close_after.value}.")
+            plan.add(Action.CLOSE, close_after, stated=Verb.CLOSE in step.verbs)
+
+    def _hidden_in(
+        self, plan: _Plan, obj: ObjectClass, progress: Progress, step: ParsedStep
+    ) -> ObjectClass | None:
+        """The closed container ``obj`` must be inside, if it must be inside one."""
+        scene = plan.scene
+        at = progress.at
+        if at is not None and at is not obj and progress.is_closed(at):
+            plan.think(
+                f"I am at the {at.value}, which is closed: the {obj.value} must be inside, "
+                f"so I open the {at.value} first."
+            )
+            return at
+        named = [
+            c
+            for m in step.mentions
+            if not m.landmark
+            for c in m.candidates[:1]
+            if has(c, Cap.OPENABLE) and progress.is_closed(c) and c is not obj
+        ]
+        if named:
+            plan.think(
+                f"The step says the {obj.value} is in the {named[0].value}, which is closed: "
+                "I open it first."
+            )
+            return named[0]
+        if scene.seen(obj) or obj in SLICED.values() or obj in progress.sliced:
+            return None
+        if at is not None and at is not obj and has(at, Cap.RECEPTACLE):
+            return None  # I went where it is: it is there under another name
+        box = self._likely_container(plan, obj, step)
+        return box if box is not None and progress.is_closed(box) else None
+
+    def _do_put(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        nxt: ParsedStep | None,
+    ) -> None:
+        held = progress.holding
+        if held is None:
+            held = self._target(plan, step, progress, goal)
+            if held is None:
+                return
+            plan.think(f"I hold nothing, so I pick up the {held.value} first.")
+            self._take(plan, held, progress, step, stated=False)
+        at = progress.at
+        scene = plan.scene
+        named = self._receptacle_mentions(step, held, scene, at)
+        target: ObjectClass | None = None
+        if named:
+            first = named[0][1]
+            if has(first, Cap.PICKUP) and (scene.seen(first) or first is at):
+                target = first  # "put the pen in the mug on the desk"
+            elif (at is not None and any(at in m.candidates for m, _ in named)) or (
+                at is not None and has(at, Cap.RECEPTACLE) and not has(at, Cap.PICKUP)
+            ):
+                target = at
+            else:
+                target = first
+        elif at is not None and has(at, Cap.RECEPTACLE):
+            target = at
+        if target is None:
+            plan.think("The step does not say where, and I am at no receptacle.")
+            return
+        plan.think(f"I put the {held.value} in/on the {_fmt(scene, target)}.")
+        if has(target, Cap.OPENABLE) and progress.is_closed(target):
+            plan.think(f"The {target.value} is closed: open it first, close it after.")
+            plan.add(Action.OPEN, target, stated=Verb.OPEN in step.verbs)
+            plan.add(Action.PUT, held, target, stated=True)
+            plan.add(Action.CLOSE, target, stated=Verb.CLOSE in step.verbs)
+            return
+        if has(target, Cap.PICKUP):
+            box = self._hidden_in(plan, target, progress, step)
+            if box is not None:
+                plan.think(f"The {target.value} is inside the {box.value}; I leave it open.")
+                plan.add(Action.OPEN, box, stated=Verb.OPEN in step.verbs)
+        plan.add(Action.PUT, held, target, stated=True)
+
+    def _do_heat(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        nxt: ParsedStep | None,
+    ) -> None:
+        obj = progress.holding
+        if obj is None:
+            return
+        oven = C.Microwave
+        plan.think(
+            f"Heating means the {oven.value}: open it, put the {obj.value} in, close it, "
+            "switch it on and off, open it, take the food back and close it."
+        )
+        said = step.verbs
+        if progress.is_closed(oven):
+            plan.add(Action.OPEN, oven, stated=Verb.OPEN in said)
+        plan.add(Action.PUT, obj, oven, stated=Verb.PUT in said)
+        plan.add(Action.CLOSE, oven, stated=Verb.CLOSE in said)
+        plan.add(Action.TOGGLE_ON, oven, stated=Verb.HEAT in said or Verb.TOGGLE_ON in said)
+        plan.add(Action.TOGGLE_OFF, oven, stated=Verb.TOGGLE_OFF in said)
+        plan.add(Action.OPEN, oven, stated=False)
+        plan.add(Action.PICKUP, obj, stated=Verb.PICKUP in said)
+        plan.add(Action.CLOSE, oven, stated=False)
+
+    def _do_cool(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        nxt: ParsedStep | None,
+    ) -> None:
+        obj = progress.holding
+        if obj is None:
+            return
+        fridge = C.Fridge
+        plan.think(
+            f"Cooling means the {fridge.value}: open it, put the {obj.value} in, close it, "
+            "wait, open it, take it back and close it."
+        )
+        said = step.verbs
+        if progress.is_closed(fridge):
+            plan.add(Action.OPEN, fridge, stated=Verb.OPEN in said)
+        plan.add(Action.PUT, obj, fridge, stated=Verb.PUT in said or Verb.COOL in said)
+        plan.add(Action.CLOSE, fridge, stated=Verb.CLOSE in said)
+        plan.add(Action.OPEN, fridge, stated=False)
+        plan.add(Action.PICKUP, obj, stated=Verb.PICKUP in said)
+        plan.add(Action.CLOSE, fridge, stated=False)
+
+    def _do_clean(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        nxt: ParsedStep | None,
+    ) -> None:
+        obj = progress.holding
+        if obj is None:
+            return
+        basin = C.SinkBasin
+        if progress.at in (C.BathtubBasin, C.SinkBasin):
+            basin = progress.at
+        plan.think(
+            f"Cleaning means the {basin.value} with the faucet: put the {obj.value} in, "
+            "run the water, stop it, take it back."
+        )
+        said = step.verbs
+        plan.add(Action.PUT, obj, basin, stated=Verb.PUT in said)
+        plan.add(Action.TOGGLE_ON, C.Faucet, stated=Verb.TOGGLE_ON in said or Verb.CLEAN in said)
+        plan.add(Action.TOGGLE_OFF, C.Faucet, stated=Verb.TOGGLE_OFF in said)
+        plan.add(Action.PICKUP, obj, stated=Verb.PICKUP in said)
+
+    def _do_slice(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        nxt: ParsedStep | None,
+    ) -> None:
+        obj = self._target(plan, step, progress, goal)
+        if obj is None or not has(obj, Cap.SLICEABLE):
+            plan.think("Nothing sliceable is named.")
+            return
+        held = progress.holding
+        if held is None or not has(held, Cap.KNIFE):
+            knife = plan.scene.resolve((C.Knife, C.ButterKnife))
+            plan.think(f"Slicing needs a knife in hand: I take the {knife.value} first.")
+            plan.add(Action.PICKUP, knife, stated=False)
+        at = progress.at
+        box = self._hidden_in(plan, obj, progress, step)
+        if box is not None:
+            plan.add(Action.OPEN, box, stated=Verb.OPEN in step.verbs)
+        plan.add(Action.SLICE, obj, stated=True, near=at)
+        if box is not None:
+            plan.add(Action.CLOSE, box, stated=False)
+
+    def _do_toggle_on(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        nxt: ParsedStep | None,
+    ) -> None:
+        toggles = [c for c in step.classes() if has(c, Cap.TOGGLE)]
+        if progress.at is not None and has(progress.at, Cap.TOGGLE):
+            target = progress.at
+        elif toggles:
+            target = plan.scene.resolve(tuple(toggles))
+        else:
+            target = plan.scene.resolve((C.DeskLamp, C.FloorLamp))
+        plan.think(f"I switch on the {_fmt(plan.scene, target)}.")
+        plan.add(Action.TOGGLE_ON, target, stated=True)
+
+    def _do_toggle_off(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        nxt: ParsedStep | None,
+    ) -> None:
+        toggles = [c for c in step.classes() if has(c, Cap.TOGGLE)]
+        if toggles:
+            target = plan.scene.resolve(tuple(toggles))
+            plan.add(Action.TOGGLE_OFF, target, stated=True)
+
+    def _do_open(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        nxt: ParsedStep | None,
+    ) -> None:
+        for m, cls in self._objects(plan, step, Cap.OPENABLE):
+            self._say_synonym(plan, m, cls)
+            plan.add(Action.OPEN, cls, stated=True)
+            return
+
+    def _do_close(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        nxt: ParsedStep | None,
+    ) -> None:
+        for _, cls in self._objects(plan, step, Cap.OPENABLE):
+            plan.add(Action.CLOSE, cls, stated=True)
+            return
+
+
+class KnowledgeCompleter:
+    """The default completer; also the guard's fallback for LLM answers."""
+
+    name = "knowledge"
+
+    def __init__(self) -> None:
+        self.reasoner = KnowledgeReasoner()
+
+    def answer(self, request: CompleteRequest) -> CompleteResponse:
+        start = time.perf_counter()
+        chain, subgoals = self.reasoner.plan(request)
+        return CompleteResponse(
+            thought_chain=chain,
+            subgoals=subgoals,
+            backend=self.name,
+            latency_ms=(time.perf_counter() - start) * 1000,
+        )
+
+    async def complete(self, request: CompleteRequest) -> CompleteResponse:
+        return self.answer(request)
+
+    async def aclose(self) -> None:
+        return None

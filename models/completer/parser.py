@@ -1,0 +1,245 @@
+"""The instruction parser shared by the knowledge and literal backends (and the guard).
+
+It turns one human step into words, the object mentions in it (each with its candidate
+classes, preferred first) and the verbs it uses. It decides nothing about the world: that
+is the reasoner's job, with the task progress and the observed objects at hand.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from enum import StrEnum
+from functools import lru_cache
+
+from thinkbot.client.schema import ObjectClass
+from thinkbot.models.completer.knowledge_base import NAMES
+
+_MAX_PHRASE_WORDS = max(len(p.split()) for p in NAMES)
+_WORD = re.compile(r"[a-z]+")
+
+
+class Verb(StrEnum):
+    """What a step asks for, before the reasoner fits it to the world."""
+
+    GOTO = "goto"
+    PICKUP = "pickup"
+    PUT = "put"
+    OPEN = "open"
+    CLOSE = "close"
+    TOGGLE_ON = "toggle_on"
+    TOGGLE_OFF = "toggle_off"
+    SLICE = "slice"
+    HEAT = "heat"
+    COOL = "cool"
+    CLEAN = "clean"
+    CARRY = "carry"  # "take the mug to the table": a walk while holding
+
+
+_VERB_WORDS: dict[Verb, frozenset[str]] = {
+    Verb.GOTO: frozenset(
+        [
+            "go",
+            "goes",
+            "walk",
+            "walking",
+            "turn",
+            "head",
+            "move",
+            "proceed",
+            "face",
+            "step",
+            "travel",
+            "approach",
+            "continue",
+            "come",
+            "navigate",
+            "veer",
+            "hang",
+            "look",
+        ]
+    ),
+    Verb.CARRY: frozenset(["carry", "bring", "bringing", "carrying"]),
+    Verb.PICKUP: frozenset(
+        [
+            "pick",
+            "picking",
+            "take",
+            "taking",
+            "grab",
+            "grabbing",
+            "get",
+            "remove",
+            "lift",
+            "retrieve",
+            "collect",
+            "obtain",
+            "hold",
+        ]
+    ),
+    Verb.PUT: frozenset(
+        [
+            "put",
+            "putting",
+            "place",
+            "placing",
+            "set",
+            "drop",
+            "leave",
+            "insert",
+            "deposit",
+            "throw",
+            "toss",
+            "return",
+            "rest",
+            "dispose",
+            "discard",
+            "stick",
+        ]
+    ),
+    Verb.OPEN: frozenset(["open"]),
+    Verb.CLOSE: frozenset(["close", "shut"]),
+    Verb.SLICE: frozenset(["cut", "chop", "dice"]),
+    Verb.HEAT: frozenset(["heat", "warm", "cook", "bake", "nuke", "zap"]),
+    Verb.COOL: frozenset(["cool", "chill", "refrigerate", "freeze"]),
+    Verb.CLEAN: frozenset(["clean", "wash", "rinse", "scrub"]),
+}
+_SWITCH_WORDS = frozenset(["turn", "switch", "flip", "click", "power", "press", "light"])
+_SLICE_NOUN_BEFORE = frozenset(
+    ["a", "the", "one", "another", "of", "some", "two", "slice", "piece", "sliced"]
+)
+
+
+@dataclass(frozen=True, slots=True)
+class Mention:
+    """An object named in the text: its word span, the phrase and its candidate classes."""
+
+    start: int
+    end: int
+    phrase: str
+    candidates: tuple[ObjectClass, ...]
+    landmark: bool = False  # "next to the sink": a reference point, not the place itself
+
+
+@dataclass(frozen=True, slots=True)
+class ParsedStep:
+    text: str
+    words: tuple[str, ...]
+    mentions: tuple[Mention, ...]
+    verbs: frozenset[Verb]
+    mentions_slice: bool  # "a slice of bread", "the sliced apple": the pieces, not the whole
+
+    def classes(self) -> list[ObjectClass]:
+        """Every candidate class of every mention, in text order (duplicates removed)."""
+        out: list[ObjectClass] = []
+        for m in self.mentions:
+            out.extend(c for c in m.candidates if c not in out)
+        return out
+
+    def has_word(self, *stems: str) -> bool:
+        return any(w.startswith(s) for w in self.words for s in stems)
+
+
+def words_of(text: str) -> tuple[str, ...]:
+    return tuple(_WORD.findall(text.lower()))
+
+
+_LANDMARK_WORDS = frozenset(
+    [
+        "near",
+        "beside",
+        "by",
+        "next",
+        "left",
+        "right",
+        "front",
+        "behind",
+        "between",
+        "past",
+        "above",
+        "below",
+        "beneath",
+        "across",
+        "facing",
+        "toward",
+        "towards",
+        "beyond",
+        "besides",
+        "opposite",
+    ]
+)
+_PLACE_WORDS = frozenset(
+    ["from", "on", "off", "in", "inside", "into", "onto", "at", "out", "top", "within"]
+)
+
+
+def _is_landmark(words: tuple[str, ...], start: int) -> bool:
+    """Whether the words just before a mention make it a reference point."""
+    for w in reversed(words[max(0, start - 3) : start]):
+        if w in _PLACE_WORDS:
+            return False
+        if w in _LANDMARK_WORDS:
+            return True
+    return False
+
+
+def find_mentions(words: tuple[str, ...]) -> tuple[Mention, ...]:
+    """Longest-first phrase matches over the words, left to right, non-overlapping."""
+    found: list[Mention] = []
+    i = 0
+    n = len(words)
+    while i < n:
+        for size in range(min(_MAX_PHRASE_WORDS, n - i), 0, -1):
+            phrase = " ".join(words[i : i + size])
+            classes = NAMES.get(phrase)
+            if classes is not None:
+                found.append(Mention(i, i + size, phrase, classes, _is_landmark(words, i)))
+                i += size
+                break
+        else:
+            i += 1
+    return tuple(found)
+
+
+def _verbs(words: tuple[str, ...]) -> frozenset[Verb]:
+    verbs: set[Verb] = set()
+    for i, word in enumerate(words):
+        if word == "return" and i + 1 < len(words) and words[i + 1] in ("to", "back"):
+            verbs.add(Verb.GOTO)  # "return to the stove" is a walk, not a put
+            continue
+        for verb, vocab in _VERB_WORDS.items():
+            if word in vocab:
+                verbs.add(verb)
+        if word == "microwave" and (i == 0 or words[i - 1] in ("and", "then", "to")):
+            verbs.add(Verb.HEAT)  # "microwave the egg": the noun used as a verb
+        verb_position = i == 0 or words[i - 1] not in _SLICE_NOUN_BEFORE
+        not_noun = i + 1 >= len(words) or words[i + 1] != "of"
+        if word in ("slice", "slices") and verb_position and not_noun:
+            verbs.add(Verb.SLICE)
+    # "turn on the lamp", "switch the light on", "turn the lamp off".
+    if any(w in _SWITCH_WORDS for w in words):
+        if "on" in words:
+            verbs.add(Verb.TOGGLE_ON)
+        if "off" in words:
+            verbs.add(Verb.TOGGLE_OFF)
+    # "turn" alone is a walk ("turn left"); "turn on" is not.
+    walk_words = (_VERB_WORDS[Verb.GOTO] - {"turn"}) | {"left", "right", "around"}
+    if Verb.TOGGLE_ON in verbs and not walk_words & set(words):
+        verbs.discard(Verb.GOTO)
+    return frozenset(verbs)
+
+
+@lru_cache(maxsize=4096)
+def parse_step(text: str) -> ParsedStep:
+    """Parses one human step; cached because an episode asks about the same steps often."""
+    words = words_of(text)
+    slice_noun = any(w in ("slice", "slices", "sliced", "piece", "pieces") for w in words) and not (
+        len(words) > 0 and words[0] in ("slice", "cut")
+    )
+    return ParsedStep(
+        text=text,
+        words=words,
+        mentions=find_mentions(words),
+        verbs=_verbs(words),
+        mentions_slice=slice_noun,
+    )
