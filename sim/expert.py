@@ -195,7 +195,7 @@ class _Builder:
         """ALFRED's GotoLocation target for an object: its receptacle (a fixture), if any."""
         return self.anchor(object_id)
 
-    def pickup(self, object_id: str) -> None:
+    def pickup(self, object_id: str, close_after: tuple[str, ...] = ()) -> None:
         obj = self.state.obj(object_id)
         parent = obj.parent
         self.high(
@@ -211,10 +211,11 @@ class _Builder:
         for c in opened:
             self.sub("OpenObject", c)
         self.sub("PickupObject", object_id)
-        for c in reversed(opened):
+        for c in reversed([*close_after, *opened]):
             self.sub("CloseObject", c)
 
-    def put(self, receptacle_id: str) -> None:
+    def put(self, receptacle_id: str, keep_open: bool = False) -> list[str]:
+        """PutObject with the Opens it needs; returns containers left open with ``keep_open``."""
         held = self.state.holding
         if held is None:
             raise ExpertError("put with empty hands")
@@ -226,8 +227,11 @@ class _Builder:
         for c in opened:
             self.sub("OpenObject", c)
         self.sub("PutObject", receptacle_id)
+        if keep_open:
+            return opened
         for c in reversed(opened):
             self.sub("CloseObject", c)
+        return []
 
     def nearest(self, candidates: Iterable[str]) -> str:
         best: tuple[int, str] | None = None
@@ -385,8 +389,9 @@ def expert_plan(state: State, task: TaskSpec) -> ExpertPlan:
         ]
         mrecep = b.nearest(mreceps)
         b.goto(mrecep, b.location_of(mrecep))
-        b.put(mrecep)
-        b.pickup(mrecep)
+        # The container around the movable receptacle stays open until it is taken out.
+        left_open = b.put(mrecep, keep_open=True)
+        b.pickup(mrecep, close_after=tuple(left_open))
         _place(b, task.parent_target)
     else:
         _get(b, target)

@@ -108,7 +108,12 @@ def test_instructions_follow_alfred_conventions() -> None:
                 re.findall(r"\b(fridge|refrigerator|counter|countertop)\b", " ".join(ann.steps))
             )
         for i, h in enumerate(ep.plan.high_pddl[1:], start=1):
-            if h.action == "PickupObject" and h.target_id and ep.plan.states[i].hidden(h.target_id):
+            after_walk = ep.plan.high_pddl[i - 1].action == "GotoLocation"
+            if (
+                after_walk
+                and h.action == "PickupObject"
+                and ep.plan.states[i].hidden(h.target_id or "")
+            ):
                 # A hidden target: the walk there names what to find, not its container.
                 walk = ep.annotations[0].steps[i - 1]
                 assert re.search(r"look for|find|search for", walk, re.I), walk
