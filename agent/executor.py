@@ -50,7 +50,7 @@ from thinkbot.client.schema import (
 )
 from thinkbot.sim.capabilities import CLASSES
 from thinkbot.sim.dynamics import MAX_FAILURES, MAX_STEPS, LowAction, episode_over, step
-from thinkbot.sim.perception import in_reach, observe
+from thinkbot.sim.perception import SMALL_RANGE_CELLS, in_reach, observe, visibility
 from thinkbot.sim.world import Pose, State
 
 # Bounds that keep a hopeless episode from spinning until MAX_STEPS.
@@ -320,6 +320,7 @@ class _Episode:
             if wanted is not None:
                 base = sim_class(wanted)[0]
                 self.opened_for.setdefault(base, set()).add(oid)
+                self._look_inside(oid, wanted)
                 if not self._seen_in(wanted, oid):
                     self.emptied.setdefault(base, set()).add(oid)
         return ok
@@ -347,6 +348,26 @@ class _Episode:
             return None
         nxt = self.ask(step_idx + 1, completed=[*self.run.subgoals_done, goto])
         return self._wanted(nxt)
+
+    def _look_inside(self, container_id: str, wanted: str) -> None:
+        """Looks at every cell of an opened container until ``wanted`` shows up: a big
+        fixture (a fridge) can hide its own far cells from where it was opened."""
+        r2 = SMALL_RANGE_CELLS * SMALL_RANGE_CELLS
+        for cell in self.state.cells_of(container_id):
+            if self._seen_in(wanted, container_id):
+                return
+            if visibility(self.state.scene, self.state.agent).get(cell, r2 + 1) <= r2:
+                continue
+            goals = self._poses_near(
+                [cell], self.mapper.passable(optimistic=False), partial(self._sees, cell, r2)
+            )
+            if goals:
+                self._walk(partial(set, goals), stop=lambda: self._seen_in(wanted, container_id))
+
+    def _sees(self, cell: tuple[int, int], r2: int, pose: GridPose) -> bool:
+        """Whether ``cell`` is in view within ``r2`` (squared cells) from ``pose``."""
+        vis = visibility(self.state.scene, Pose(pose.x, pose.y, pose.heading))
+        return vis.get(cell, r2 + 1) <= r2
 
     def _transforms(self, receptacle_id: str) -> bool:
         """Appliances (microwave, fridge, a basin with a faucet) change what is put in;
@@ -462,11 +483,25 @@ class _Episode:
 
     def _reach_poses(self, oid: str, passable: np.ndarray) -> set[GridPose]:
         """Standing poses near the instance's known cells from which it is in reach."""
+        return self._poses_near(
+            self._known_cells(oid),
+            passable,
+            lambda pose: in_reach(self.state, oid, Pose(pose.x, pose.y, pose.heading)),
+        )
+
+    def _poses_near(
+        self,
+        cells: list[tuple[int, int]],
+        passable: np.ndarray,
+        accept: Callable[[GridPose], bool],
+    ) -> set[GridPose]:
+        """Up to six reachable poses facing ``cells`` from close by that ``accept`` takes,
+        nearest first."""
         h, w = passable.shape
         dist = path_distances((self.pose.x, self.pose.y), passable)
         options: list[tuple[int, GridPose]] = []
         seen: set[GridPose] = set()
-        for tx, ty in self._known_cells(oid):
+        for tx, ty in cells:
             for heading, (fx, fy) in DELTAS.items():
                 sx_, sy_ = -fy, fx  # the heading's sideways direction
                 for f in range(1, REACH_RADIUS + 1):
@@ -483,7 +518,7 @@ class _Episode:
         options.sort()
         goals: set[GridPose] = set()
         for _, pose in options:
-            if in_reach(self.state, oid, Pose(pose.x, pose.y, pose.heading)):
+            if accept(pose):
                 goals.add(pose)
                 if len(goals) >= 6:
                     break
