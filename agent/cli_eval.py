@@ -138,8 +138,15 @@ def register(app: typer.Typer) -> None:
         eps, split_name = _episode_source(split, episodes, hard, alfred, start, console)
         if not eps:
             raise typer.BadParameter(f"no episodes could be built for {split_name}")
-        with _service(service) as client:
-            rows = run_rows(client, names, eps, split_name, console)
+        from thinkbot.client import ThinkBotError
+
+        try:
+            with _service(service) as client:
+                rows = run_rows(client, names, eps, split_name, console)
+        except ThinkBotError as exc:
+            # e.g. a row whose localizer has no trained weights on this service
+            console.print(f"[red]the service refused a request: {exc}[/]")
+            raise typer.Exit(2) from exc
         console.print(_table([s for s, _ in rows], f"ThinkBot on {split_name}"))
         if len(rows) == 1:
             summ, records = rows[0]
