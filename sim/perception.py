@@ -10,11 +10,12 @@ computed once per pose and cached on the scene: that keeps ``step`` and ``observ
 from __future__ import annotations
 
 import random
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 
 from thinkbot.sim.capabilities import CLASSES, ROOM_OBJECTS
-from thinkbot.sim.world import Cell, Pose, Scene, State
+from thinkbot.sim.world import Cell, ObjectState, Pose, Scene, State
 
 VIEW_RANGE_CELLS = 14  # 3.5 m
 SMALL_RANGE_CELLS = 6  # 1.5 m: small things only up close
@@ -150,12 +151,20 @@ def _static_view(
     return out
 
 
-def _seen(o_id: str, cls: str, cell: Cell, state: State) -> SeenObject:
-    o = state.obj(o_id)
+def _seen(o: ObjectState, cls: str, cell: Cell) -> SeenObject:
     return SeenObject(
-        o_id, cls, cell[0], cell[1], o.parent, o.is_open, o.is_on, o.is_sliced, o.is_hot,
+        o.id, cls, cell[0], cell[1], o.parent, o.is_open, o.is_on, o.is_sliced, o.is_hot,
         o.is_cold, o.is_clean,
     )  # fmt: skip
+
+
+def _hidden(o: ObjectState, objs: tuple[ObjectState, ...], index: Mapping[str, int]) -> bool:
+    """State.hidden without the id lookups (this runs for every object on every step)."""
+    while o.parent is not None:
+        o = objs[index[o.parent]]
+        if not o.is_open and CLASSES[o.cls].openable:
+            return True
+    return False
 
 
 def observe(state: State, noise: NoiseParams | None = None) -> Observation:
@@ -164,7 +173,11 @@ def observe(state: State, noise: NoiseParams | None = None) -> Observation:
     vis = visibility(scene, state.agent)
     cells, fixtures = _static_view(scene, state.agent)
     small_r2 = SMALL_RANGE_CELLS * SMALL_RANGE_CELLS
-    seen: list[SeenObject] = [_seen(fid, state.obj(fid).cls, c, state) for fid, c in fixtures]
+    objs, index = state.objects, state.index
+    seen: list[SeenObject] = []
+    for fid, c in fixtures:
+        fo = objs[index[fid]]
+        seen.append(_seen(fo, fo.cls, c))
     rng = (
         random.Random(
             f"{noise.seed}:{state.step}:{state.agent.x}:{state.agent.y}:{state.agent.heading}"
@@ -181,7 +194,7 @@ def observe(state: State, noise: NoiseParams | None = None) -> Observation:
         ci = CLASSES[o.cls]
         if ci.small and d2 > small_r2:
             continue
-        if state.hidden(o.id):
+        if _hidden(o, objs, index):
             continue
         cls = o.cls
         if rng is not None and noise is not None and ci.pickupable:
@@ -190,7 +203,7 @@ def observe(state: State, noise: NoiseParams | None = None) -> Observation:
             if rng.random() < noise.confuse_prob:
                 pool = sorted(ROOM_OBJECTS[scene.room_type] - {o.cls})
                 cls = pool[rng.randrange(len(pool))]
-        seen.append(_seen(o.id, cls, o.cell, state))
+        seen.append(_seen(o, cls, o.cell))
     held = state.holding
     return Observation(
         state.agent, cells, tuple(seen), held, None if held is None else state.obj(held).cls

@@ -1,0 +1,107 @@
+"""GridHome throughput: dynamics steps/s, env steps/s (with observation), expert planning time.
+
+Run: ``.venv/bin/python bench/bench_sim.py [--steps N] [--episodes N]``. Single process, one core.
+The scene is a generated kitchen of 20x20 cells (walls included); the action stream is random
+(80% navigation, 20% interactions on random objects, most of which fail as out of reach), with
+the state reset whenever the episode ends. Caches warm up during a short untimed prelude.
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import statistics
+import time
+
+from thinkbot.sim.dynamics import INTERACT_KINDS, NAV_KINDS, LowAction, episode_over, step
+from thinkbot.sim.env import EnvParams, GridHomeEnv
+from thinkbot.sim.expert import expert_plan
+from thinkbot.sim.perception import observe
+from thinkbot.sim.splits import Episode, make_episode
+
+
+def kitchen_20x20() -> Episode:
+    """The first train kitchen episode whose room is 20x20 cells."""
+    for i in range(2000):
+        ep = make_episode("train", i)
+        sc = ep.state.scene
+        if sc.room_type == "kitchen" and (sc.width, sc.height) == (20, 20):
+            return ep
+    raise RuntimeError("no 20x20 kitchen among the first 2000 train episodes")
+
+
+def actions(ep: Episode, n: int, seed: int = 0) -> list[LowAction]:
+    rng = random.Random(seed)
+    ids = [o.id for o in ep.state.objects]
+    out = []
+    for _ in range(n):
+        if rng.random() < 0.8:
+            out.append(LowAction(rng.choice(NAV_KINDS)))
+        else:
+            out.append(LowAction(rng.choice(INTERACT_KINDS), rng.choice(ids)))
+    return out
+
+
+def bench_dynamics(ep: Episode, acts: list[LowAction], with_obs: bool) -> float:
+    s = ep.state
+    t0 = time.perf_counter()
+    for a in acts:
+        if episode_over(s):
+            s = ep.state
+        s, _ = step(s, a)
+        if with_obs:
+            observe(s)
+    return len(acts) / (time.perf_counter() - t0)
+
+
+def bench_env(ep: Episode, acts: list[LowAction]) -> float:
+    env = GridHomeEnv(EnvParams())
+    env.reset(options={"episode": ep})
+    t0 = time.perf_counter()
+    for a in acts:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset(options={"episode": ep})
+    return len(acts) / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--steps", type=int, default=100_000)
+    ap.add_argument("--episodes", type=int, default=100)
+    args = ap.parse_args()
+    ep = kitchen_20x20()
+    acts = actions(ep, args.steps)
+    bench_dynamics(ep, actions(ep, 20_000, seed=1), True)  # warm the visibility caches
+    bench_env(ep, actions(ep, 5_000, seed=2))
+    print(
+        f"scene {ep.state.scene.scene_id} ({ep.state.scene.width}x{ep.state.scene.height}), "
+        f"{len(ep.state.objects)} objects, {args.steps} random actions"
+    )
+    print(f"dynamics only          : {bench_dynamics(ep, acts, False):>10,.0f} steps/s")
+    print(f"dynamics + observe     : {bench_dynamics(ep, acts, True):>10,.0f} steps/s")
+    print(f"GridHomeEnv.step (obs) : {bench_env(ep, acts):>10,.0f} steps/s")
+    times, lens = [], []
+    for i in range(args.episodes):
+        e = make_episode("valid_seen", i)
+        t0 = time.perf_counter()
+        plan = expert_plan(e.state, e.task)
+        times.append(time.perf_counter() - t0)
+        lens.append(len(plan.low_actions))
+    print(
+        f"expert planning        : {1000 * statistics.mean(times):.2f} ms/task mean, "
+        f"{1000 * max(times):.2f} ms max over {args.episodes} valid_seen tasks "
+        f"(mean expert length {statistics.mean(lens):.1f} actions)"
+    )
+    t0 = time.perf_counter()
+    for i in range(args.episodes):
+        make_episode("valid_seen", 10_000 + i)
+    print(
+        f"episode generation     : "
+        f"{1000 * (time.perf_counter() - t0) / args.episodes:.2f} ms/episode "
+        "(layout, placement, expert, instructions; layouts cached)"
+    )
+
+
+if __name__ == "__main__":
+    main()
