@@ -7,9 +7,10 @@ Geometry (see ``thinkbot.sim.alfred.GridFrame`` for the frame: x = column, y = r
 - fixtures are the layout's receptacles (``-openable.json``) plus the fixtures the plan names that
   the layout lacks (ALFRED's layouts omit some GarbageCans, Toilets, CoffeeMachines, FloorLamps).
   GridHome gives every cell at most one owner, so each fixture gets an anchor cell, chosen in order:
-  the first blocked cell ahead of a pose ALFRED used to interact with it, else the nearest untaken
-  blocked cell next to free floor, else the nearest untaken blocked cell; then blocked cells within
-  ``FOOTPRINT_M`` of its position that no other fixture is nearer to (a counter becomes a run);
+  the first blocked cell ahead of a pose ALFRED used to interact with it, else the nearest
+  untaken blocked cell next to free floor (however far), else the nearest untaken blocked cell;
+  then blocked cells within ``FOOTPRINT_M`` of its position that no other fixture is nearer to
+  (a counter becomes a run);
 - movable objects (``object_poses``) go into their containing receptacle: the one the plan picks
   them up from (``coordinateReceptacleObjectId``, or the container opened right before the
   pickup), else the nearest fixture (3D distance) whose class accepts them; they sit on its cell
@@ -146,8 +147,8 @@ def _interaction_poses(traj: Trajectory) -> dict[str, list[InteractionPose]]:
 
 def _source_receptacles(traj: Trajectory) -> dict[str, ObjectRef]:
     """Base objectId of each picked object -> the receptacle it was picked from, when the plan says:
-    the container opened just before the pickup in the same step, else the high step's
-    coordinateReceptacleObjectId (class and position, no id)."""
+    the container opened just before the pickup (or slicing) in the same step, else the high
+    step's coordinateReceptacleObjectId (class and position, no id)."""
     out: dict[str, ObjectRef] = {}
     coord = {h.high_idx: h.coordinate_receptacle for h in traj.high_pddl}
     opened: dict[int, str] = {}
@@ -155,6 +156,12 @@ def _source_receptacles(traj: Trajectory) -> dict[str, ObjectRef]:
     for a in traj.low_actions:
         if a.api_action == "OpenObject" and a.object_id:
             opened[a.high_idx] = a.object_id
+        if a.api_action == "SliceObject" and a.object_id and a.high_idx in opened:
+            # Sliced inside an opened container (a tomato sliced in the fridge).
+            base = "|".join(a.object_id.split("|")[:4])
+            if base not in picked:
+                picked.add(base)
+                out[base] = parse_object_id(opened[a.high_idx])
         if a.api_action == "PickupObject" and a.object_id:
             base = "|".join(a.object_id.split("|")[:4])
             if base in picked:
@@ -220,16 +227,23 @@ def _initially_open(
     return {g for g, is_open in first.items() if is_open and g in id_map.values()}
 
 
-def _picked_without_opening(traj: Trajectory) -> set[str]:
-    """Base objectIds whose first pickup has no OpenObject before it in the same step."""
+def _used_without_opening(traj: Trajectory) -> set[str]:
+    """Base objectIds whose first use in the plan (picked up, sliced, put into) has no
+    OpenObject before it in the same step: they cannot start inside a closed container."""
     out: set[str] = set()
     seen: set[str] = set()
     opened: set[int] = set()
     for a in traj.low_actions:
         if a.api_action == "OpenObject":
             opened.add(a.high_idx)
-        elif a.api_action == "PickupObject" and a.object_id:
-            base = "|".join(a.object_id.split("|")[:4])
+            continue
+        ids = [a.object_id] if a.api_action in ("PickupObject", "SliceObject") else []
+        if a.api_action == "PutObject":
+            ids = [a.receptacle_object_id]
+        for oid in ids:
+            if not oid:
+                continue
+            base = "|".join(oid.split("|")[:4])
             if base not in seen and a.high_idx not in opened:
                 out.add(base)
             seen.add(base)
@@ -319,7 +333,9 @@ def _assign_cells(
                 anchor = c
                 break
         if anchor is None:
-            pool = [b for b in frontier if b not in taken and world_d(b, e.ref) <= 1.5]
+            # A cell next to free floor can always be seen and reached; a farther one of those
+            # beats a near one deep inside furniture, which walls or tall shelves may hide.
+            pool = [b for b in frontier if b not in taken]
             if not pool:
                 pool = [b for b in blocked if b not in taken]
             if not pool:
@@ -473,16 +489,35 @@ def build_scene(layout: Layout, traj: Trajectory, margin: int = 2) -> SceneImpor
         src = sources.get(base)
         return src is not None and src.cls in CLASSES and CLASSES[src.cls].openable
 
+    carried = {
+        "|".join(a.object_id.split("|")[:4])
+        for a in traj.low_actions
+        if a.api_action == "PickupObject" and a.object_id
+    }
+    settled = {
+        id_map[b]
+        for b in (
+            "|".join(a.object_id.split("|")[:4])
+            for a in traj.low_actions
+            if a.api_action == "SliceObject" and a.object_id
+        )
+        if b in id_map and b not in carried and traj.pddl_params.parent_target
+    }
     picked_in_open = {
-        id_map[b] for b in _picked_without_opening(traj) if b in id_map and not from_openable(b)
+        id_map[b] for b in _used_without_opening(traj) if b in id_map and not from_openable(b)
     }
     obj_host: dict[str, str] = {}
     for i, p in enumerate(kept):
         gid = obj_gid[str(i)]
         cands = [g for g, r in fx_ref.items() if p.cls in CLASSES[r.cls].accepts]
         src = pose_source.get(gid)
+        if gid in settled:
+            # The plan slices the target where it lies and never carries it: it already lay on
+            # the goal receptacle (ALFRED only records plans that reach the goal).
+            on_goal = [g for g in cands if fx_ref[g].cls == traj.pddl_params.parent_target]
+            cands = on_goal or cands
         if gid in picked_in_open:
-            # The plan takes it without opening anything: it is not inside a closed container
+            # The plan uses it without opening anything: it is not inside a closed container
             # (ALFRED has a floor; GridHome puts such things on the nearest open-topped fixture).
             cands = [g for g in cands if not CLASSES[fx_ref[g].cls].openable] or [
                 g for g in fx_ref if not CLASSES[fx_ref[g].cls].openable
