@@ -47,6 +47,7 @@ from thinkbot.sim.dynamics import INTERACT_KINDS, LowAction, step
 from thinkbot.sim.perception import INTERACT_RANGE_CELLS, in_reach
 from thinkbot.sim.tasks import TaskSpec, goal_conditions
 from thinkbot.sim.world import (
+    CELL_M,
     HEADING_DELTA,
     HEADINGS,
     Cell,
@@ -71,7 +72,6 @@ __all__ = [
     "replay_expert",
 ]
 
-CELL = 0.25  # ALFRED's MoveAhead step, GridHome's cell
 FOOTPRINT_M = 1.0  # blocked cells this close to a fixture's position join its footprint
 MATCH_M = 0.05  # an objectId names an object_pose when their positions agree this closely
 ALIAS_M = 0.3  # a plan's receptacle id not in the layout is the same fixture when this close
@@ -191,8 +191,8 @@ def expert_walk(traj: Trajectory) -> list[tuple[float, float]]:
             rot += 90.0
         elif a.api_action == "MoveAhead":
             rad = math.radians(rot)
-            x, z = x + CELL * math.sin(rad), z + CELL * math.cos(rad)
-            x, z = round(x / CELL) * CELL, round(z / CELL) * CELL
+            x, z = x + CELL_M * math.sin(rad), z + CELL_M * math.cos(rad)
+            x, z = round(x / CELL_M) * CELL_M, round(z / CELL_M) * CELL_M
             out.append((x, z))
     return out
 
