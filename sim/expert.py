@@ -228,6 +228,11 @@ class _Builder:
             self.sub("OpenObject", c)
         self.sub("PutObject", receptacle_id)
         if keep_open:
+            # Only the containers around it stay open: a box being filled is closed at once,
+            # since it cannot be closed once it is in hand.
+            if opened and opened[-1] == receptacle_id:
+                self.sub("CloseObject", receptacle_id)
+                opened = opened[:-1]
             return opened
         for c in reversed(opened):
             self.sub("CloseObject", c)

@@ -7,10 +7,12 @@ import re
 import pytest
 
 from thinkbot.sim.dynamics import step
+from thinkbot.sim.expert import expert_plan
 from thinkbot.sim.instructions import FORBIDDEN
+from thinkbot.sim.scenes import Placement, build_state, from_ascii
 from thinkbot.sim.splits import LAYOUT_POOLS, SPLITS, Episode, episodes, make_episode
-from thinkbot.sim.tasks import TASK_TYPES, goal_conditions, goal_satisfied
-from thinkbot.sim.world import State
+from thinkbot.sim.tasks import TASK_TYPES, TaskSpec, goal_conditions, goal_satisfied
+from thinkbot.sim.world import Pose, State
 
 PER_TYPE = 2  # episodes per (split, task type); the hard subset adds as many again
 
@@ -127,3 +129,36 @@ def test_bad_split_and_index_raise() -> None:
         make_episode("train", -1)
     with pytest.raises(ValueError, match="task type"):
         make_episode("train", 0, task_type="dance")
+
+
+def test_expert_fills_a_box_and_carries_it() -> None:
+    scene = from_ascii(
+        [
+            "##########",
+            "#OOO..cc.#",
+            "#........#",
+            "#.s......#",
+            "#........#",
+            "##########",
+        ],
+        room_type="living_room",
+    )
+    state = build_state(
+        scene,
+        Pose(5, 4, "W"),
+        [Placement("Box", "Sofa|1"), Placement("KeyChain", "SideTable|1")],
+    )
+    task = TaskSpec(
+        "pick_and_place_with_movable_recep", "KeyChain", "CoffeeTable", mrecep_target="Box"
+    )
+    plan = expert_plan(state, task)
+    kinds = [(sg.action, sg.object_cls) for sg in plan.subgoals if sg.action != "GotoLocation"]
+    assert kinds == [
+        ("PickupObject", "KeyChain"),
+        ("OpenObject", "Box"),
+        ("PutObject", "KeyChain"),
+        ("CloseObject", "Box"),
+        ("PickupObject", "Box"),
+        ("PutObject", "Box"),
+    ]
+    assert [h.action for h in plan.high_pddl].count("GotoLocation") == 3
