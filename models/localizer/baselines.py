@@ -111,7 +111,9 @@ def frontier_heatmap(request: LocalizeRequest, grid: np.ndarray) -> np.ndarray:
     walk = _bfs_distances(free | frontier, start)
     straight = np.hypot(xs - start[0], ys - start[1])
     dist = np.where(np.isfinite(walk), walk, straight + h + w)  # unreachable ranks after
-    return np.where(frontier, 1.0 / (1.0 + dist - dist[frontier].min()), 0.0).astype(np.float32)
+    heat = np.zeros(frontier.shape, dtype=np.float32)
+    heat[frontier] = 1.0 / (1.0 + dist[frontier] - dist[frontier].min())
+    return heat
 
 
 class ColocationPrior:

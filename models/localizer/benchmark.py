@@ -44,17 +44,24 @@ def look_around(state: State) -> tuple[np.ndarray, tuple[int, int]]:
 
 
 def alfred_dataset(path: str | Path, split: str, n: int, seed: int = 0) -> Dataset:
-    """Examples from the first ``n`` importable ALFRED trajectories of ``split``."""
+    """Examples from ``n`` importable ALFRED trajectories of ``split``, a seeded sample.
+
+    The split's trajectories are listed task by task, so the first ``n`` would all share a
+    few target classes; a seeded shuffle spreads them over the split.
+    """
     from thinkbot.sim.alfred import open_alfred
     from thinkbot.sim.alfred_import import import_trajectory
     from thinkbot.sim.mapping import CATEGORIES
 
     source = open_alfred(path)
     data = Dataset(categories=list(CATEGORIES))
-    for traj in source.trajectories(split):
+    ids = list(source.trajectory_ids(split))
+    random.Random(seed).shuffle(ids)
+    for traj_id in ids:
         if len(data) >= n:
             break
         try:
+            traj = source.trajectory(split, traj_id)
             ep = import_trajectory(source, traj)
         except Exception:
             continue
@@ -118,8 +125,8 @@ def run_benchmark(
                 t = time.perf_counter()
                 if isinstance(model, NetworkLocalizer):
                     prepared = [model.prepare(req, g) for req, g, _ in chunk]
-                    texts, grids = [p[0] for p in prepared], [p[1] for p in prepared]
-                    heats = forward_heatmaps(model.model, model.encoder, texts, grids)
+                    texts, grids, targets = (list(col) for col in zip(*prepared, strict=True))
+                    heats = forward_heatmaps(model.model, model.encoder, texts, grids, targets)
                 else:
                     heats = [model.heatmap(req, g) for req, g, _ in chunk]
                 timings[row] += time.perf_counter() - t

@@ -228,10 +228,10 @@ def episode_examples(
     state, plan = episode.state, episode.plan
     plan_targets: list[tuple[str, str]] = []
     for sub in plan.subgoals:
-        action, cls = str(sub[0]), str(sub[1])
-        plan_targets.append((action, cls))
-        if len(sub) > 3 and sub[3]:
-            plan_targets.append(("PutObject", str(sub[3])))
+        if sub.action == "PutObject" and sub.receptacle_cls:
+            plan_targets.append(("PutObject", sub.receptacle_cls))  # localize where it goes
+        else:
+            plan_targets.append((sub.action, sub.object_cls))
 
     def add(s: State, grid: np.ndarray, agent: tuple[int, int], source: str) -> None:
         snap_index = len(dataset.snapshots)

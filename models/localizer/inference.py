@@ -31,15 +31,30 @@ def model_text(text: str, instruction: str | None, use_instruction: bool) -> str
     return text
 
 
+def target_index(model: LocalizerNet, target: str | None) -> int:
+    """The target's channel in ``model`` (-1 when unknown or not given: text alone)."""
+    channels = model.config.channels
+    return channels.index(target) if target is not None and target in channels else -1
+
+
 def forward_heatmaps(
-    model: LocalizerNet, encoder: TextEncoder, texts: list[str], grids: list[np.ndarray]
+    model: LocalizerNet,
+    encoder: TextEncoder,
+    texts: list[str],
+    grids: list[np.ndarray],
+    targets: list[int] | None = None,
 ) -> list[np.ndarray]:
     """Sigmoid heatmaps (H, W) for maps already in the model's channel order.
 
-    Maps of equal shape go through one forward pass each group; order is preserved.
+    ``targets`` are channel indices (-1 = unknown); maps of equal shape go through one
+    forward pass per group; order is preserved.
     """
     if len(texts) != len(grids):
         raise ValueError(f"{len(texts)} texts for {len(grids)} maps")
+    if targets is None:
+        targets = [-1] * len(grids)
+    if len(targets) != len(grids):
+        raise ValueError(f"{len(targets)} targets for {len(grids)} maps")
     features = encoder.encode(texts)
     groups: dict[tuple[int, ...], list[int]] = defaultdict(list)
     for i, g in enumerate(grids):
@@ -49,7 +64,8 @@ def forward_heatmaps(
         for idx in groups.values():
             batch = torch.from_numpy(np.stack([grids[i] for i in idx])).float()  # (B, C, H, W)
             text, mask = pad_text([features[i] for i in idx])  # (B, L, 384), (B, L)
-            heat = torch.sigmoid(model(batch, text, mask)).numpy()  # (B, H, W)
+            target = torch.tensor([targets[i] for i in idx], dtype=torch.long)  # (B,)
+            heat = torch.sigmoid(model(batch, text, mask, target)).numpy()  # (B, H, W)
             for j, i in enumerate(idx):
                 out[i] = heat[j]
     return [h for h in out if h is not None]
@@ -59,6 +75,7 @@ def forward_heatmaps(
 class _Job:
     text: str
     grid: np.ndarray  # (C_model, H, W) float32
+    target: int  # channel index, -1 = unknown
     future: Future[np.ndarray] = field(default_factory=Future)
 
 
@@ -86,18 +103,19 @@ class NetworkLocalizer:
         self._thread.daemon = True  # never keeps the interpreter alive on exit
         self._thread.start()
 
-    def prepare(self, request: LocalizeRequest, grid: np.ndarray) -> tuple[str, np.ndarray]:
-        """The model's text and its (C_model, H, W) map for ``request``."""
+    def prepare(self, request: LocalizeRequest, grid: np.ndarray) -> tuple[str, np.ndarray, int]:
+        """The model's text, its (C_model, H, W) map and the target index for ``request``."""
         cfg = self.model.config
         mapped = map_channels(grid, request.map.categories, cfg.channels)
-        return model_text(request.text, request.instruction, cfg.use_instruction), mapped
+        target = target_index(self.model, None if request.target is None else request.target.value)
+        text = model_text(request.text, request.instruction, cfg.use_instruction)
+        return text, mapped, target
 
     def heatmap(self, request: LocalizeRequest, grid: np.ndarray) -> np.ndarray:
         """The (H, W) heatmap, computed in the batcher together with concurrent calls."""
         if self._closed:
             raise RuntimeError(f"localizer {self.name!r} is closed")
-        text, mapped = self.prepare(request, grid)
-        job = _Job(text, mapped)
+        job = _Job(*self.prepare(request, grid))
         self._jobs.put(job)
         return job.future.result()
 
@@ -131,7 +149,11 @@ class NetworkLocalizer:
             jobs = self._collect(first)
             try:
                 heats = forward_heatmaps(
-                    self.model, self.encoder, [j.text for j in jobs], [j.grid for j in jobs]
+                    self.model,
+                    self.encoder,
+                    [j.text for j in jobs],
+                    [j.grid for j in jobs],
+                    [j.target for j in jobs],
                 )
                 self.batches_run += len({j.grid.shape for j in jobs})
             except Exception as exc:  # every waiting caller gets the error, the thread lives on

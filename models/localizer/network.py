@@ -68,6 +68,7 @@ class LocalizerNetConfig:
     use_graph: bool = True  # the object correlation graph (False = the no-graph ablation)
     early_fusion: bool = True  # text-selected channel mix as an extra stem input
     use_instruction: bool = False  # append the human step to the sub-goal text
+    use_target: bool = True  # read the request's target class when given (text alone works)
     name: str = "full"  # model name reported in responses
 
     def __post_init__(self) -> None:
@@ -150,6 +151,9 @@ class LocalizerNet(nn.Module):
             _conv(config.stem_dim, config.mid_dim, stride=2), _conv(config.mid_dim, config.mid_dim)
         )
         self.down2 = nn.Sequential(_conv(config.mid_dim, d, stride=2), _conv(d, d), _conv(d, d))
+        if config.use_target:
+            # One learned token per class, appended to the text tokens when the target is known.
+            self.target_token = nn.Embedding(c, d)
         self.graph = CorrelationGraph(len(config.graph_classes), d) if config.use_graph else None
         self.norm_q = nn.LayerNorm(d)
         self.attn = nn.MultiheadAttention(d, config.heads, batch_first=True)
@@ -162,9 +166,17 @@ class LocalizerNet(nn.Module):
         self.head = nn.Conv2d(config.stem_dim, 1, 3, padding=1)
 
     def forward(
-        self, grid: torch.Tensor, text: torch.Tensor, text_mask: torch.Tensor | None = None
+        self,
+        grid: torch.Tensor,
+        text: torch.Tensor,
+        text_mask: torch.Tensor | None = None,
+        target: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """grid (B, C, H, W) in [0, 1]; text (B, L, 384); text_mask (B, L) True = real token.
+
+        ``target`` (B,) long: the target's channel index, -1 where unknown (then, and when
+        None, the text alone decides). With a target, the early-fusion mix is its channel and
+        a learned class token joins the text tokens.
 
         Returns logits (B, H, W). Any H, W up to ``MAX_SIDE``: padded to the stride, cropped back.
         """
@@ -190,6 +202,10 @@ class LocalizerNet(nn.Module):
         x_in = grid
         if self.config.early_fusion:
             select = torch.softmax(self.channel_select(pooled_text), dim=-1)  # (B, C)
+            if target is not None and self.config.use_target:
+                known = (target >= 0).unsqueeze(-1)  # (B, 1)
+                onehot = F.one_hot(target.clamp_min(0), select.shape[1]).to(select.dtype)
+                select = torch.where(known, onehot, select)
             mix = torch.einsum("bc,bchw->bhw", select, grid).unsqueeze(1)  # (B, 1, H, W)
             x_in = torch.cat([grid, mix], dim=1)
         f0 = self.stem(x_in)  # (B, stem, H, W)
@@ -203,6 +219,10 @@ class LocalizerNet(nn.Module):
             tokens = self.graph(tokens, masks.flatten(2).transpose(1, 2))  # (B, N, d)
 
         xs = self.text_proj(text)  # Xs (B, L, d)
+        if target is not None and self.config.use_target:
+            token = self.target_token(target.clamp_min(0)).unsqueeze(1)  # (B, 1, d)
+            xs = torch.cat([xs, token], dim=1)  # (B, L+1, d)
+            text_mask = torch.cat([text_mask, (target >= 0).unsqueeze(1)], dim=1)
         attended, _ = self.attn(
             self.norm_q(tokens), xs, xs, key_padding_mask=~text_mask, need_weights=False
         )  # H (B, N, d): map queries, text keys and values

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import pickle
 import random
 import time
@@ -42,6 +43,7 @@ class TrainConfig:
     lr: float = 2e-3
     weight_decay: float = 1e-4
     pos_weight: float = 4.0  # BCE weight on true cells: they are a few percent of a map
+    target_rate: float = 0.5  # share of examples that also get the target class
     train_episodes: int = 1500
     valid_episodes: int = 60
     valid_examples: int = 300
@@ -64,7 +66,7 @@ def cached_dataset(
             return data
     data = make_dataset(split, n_episodes, seed=seed, progress=progress)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")  # concurrent runs never share a temp file
     with tmp.open("wb") as f:
         pickle.dump(data, f, protocol=pickle.HIGHEST_PROTOCOL)
     tmp.replace(path)
@@ -76,12 +78,15 @@ def make_batch(
     indices: list[int],
     text_features: dict[str, torch.Tensor],
     rng: np.random.Generator | None,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(grid (B,C,H,W), text (B,L,384), text_mask (B,L), truth (B,H,W), valid (B,H,W)).
+    target_rate: float = 1.0,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(grid (B,C,H,W), text (B,L,384), text_mask (B,L), truth (B,H,W), valid (B,H,W),
+    target (B,) channel index or -1).
 
     Maps of different sizes are zero-padded right and bottom to the largest; ``valid`` marks
     real cells. With ``rng``, each example is flipped at random (layouts have no preferred
-    orientation; the text does not mention directions).
+    orientation; the text does not mention directions) and the target class is given with
+    probability ``target_rate`` (else -1), so the network learns to work from the text alone.
     """
     items = [data.item(i) for i in indices]
     h = max(g.shape[1] for g, *_ in items)
@@ -101,12 +106,23 @@ def make_batch(
         truth[b, :gh, :gw] = t
         valid[b, :gh, :gw] = 1
     text, mask = pad_text([text_features[it[1]] for it in items])
+    channels = data.categories
+    target = torch.tensor(
+        [
+            channels.index(ex.target)
+            if ex.target in channels and (rng is None or rng.random() < target_rate)
+            else -1
+            for *_, ex in items
+        ],
+        dtype=torch.long,
+    )
     return (
         torch.from_numpy(grid),
         text,
         mask,
         torch.from_numpy(truth),
         torch.from_numpy(valid),
+        target,
     )
 
 
@@ -127,15 +143,21 @@ def evaluate(
     text_features: dict[str, torch.Tensor],
     pos_weight: float,
     batch_size: int = 32,
+    with_target: bool = True,
 ) -> dict[str, float]:
-    """Mean loss and the benchmark's top1/top3/mean_dist_m on ``indices``."""
+    """Mean loss and the benchmark's top1/top3/mean_dist_m on ``indices``.
+
+    ``with_target`` gives the target class as the benchmark's requests do; False = text only.
+    """
     model.eval()
     losses, scores = [], []
     with torch.inference_mode():
         for s in range(0, len(indices), batch_size):
             chunk = indices[s : s + batch_size]
-            grid, text, mask, truth, valid = make_batch(data, chunk, text_features, None)
-            logits = model(grid, text, mask)
+            grid, text, mask, truth, valid, target = make_batch(data, chunk, text_features, None)
+            if not with_target:
+                target = torch.full_like(target, -1)
+            logits = model(grid, text, mask, target)
             losses.append(float(masked_bce(logits, truth, valid, pos_weight)) * len(chunk))
             heat = torch.sigmoid(logits).numpy()
             for b, i in enumerate(chunk):
@@ -232,10 +254,17 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         warmup = 50
 
+        reserve = 45.0  # seconds kept for the final evaluation and saving
+        train_t0 = time.monotonic()
+        train_s = max(deadline - reserve - train_t0, 1.0)
+
         def lr_at(s: int) -> float:
+            # Cosine over whichever budget runs out first (steps or wall time), so a run
+            # slowed by a busy CPU still ends at a low learning rate.
             if s < warmup:
                 return cfg.lr * (s + 1) / warmup
-            return cfg.lr * 0.5 * (1 + math.cos(math.pi * min(1.0, s / cfg.max_steps)))
+            done = max(s / cfg.max_steps, (time.monotonic() - train_t0) / train_s)
+            return cfg.lr * 0.5 * (1 + math.cos(math.pi * min(1.0, done)))
 
         vrng = random.Random(cfg.seed)
         n_valid = min(cfg.valid_examples, len(valid_data))
@@ -245,14 +274,16 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         best: dict[str, object] = {"top1": -1.0}
         running: list[float] = []
         step = 0
-        reserve = 45.0  # seconds kept for the final evaluation and saving
         task_t = bar.add_task(f"train {name}", total=cfg.max_steps, info="")
         while step < cfg.max_steps and time.monotonic() < deadline - reserve:
             idx = rng.integers(0, len(train_data), cfg.batch_size).tolist()
-            grid, text, mask, truth, valid = make_batch(train_data, idx, text_features, rng)
+            grid, text, mask, truth, valid, target = make_batch(
+                train_data, idx, text_features, rng, cfg.target_rate
+            )
             for g in opt.param_groups:
                 g["lr"] = lr_at(step)
-            loss = masked_bce(model(grid, text, mask), truth, valid, cfg.pos_weight)
+            logits = model(grid, text, mask, target)
+            loss = masked_bce(logits, truth, valid, cfg.pos_weight)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -282,6 +313,9 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
 
     if "state" in best:
         model.load_state_dict(best["state"])
+    text_only = evaluate(
+        model, valid_data, valid_idx, text_features, cfg.pos_weight, with_target=False
+    )
     model.eval()
     save_model(model, out)
     save_curve(history, out / "curve.png", f"{name}: GridHome train, valid_seen curve")
@@ -290,6 +324,7 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         "steps": step,
         "best_step": best.get("step"),
         "best_valid_seen": best.get("metrics"),
+        "best_valid_seen_text_only": text_only,
         "train_examples": len(train_data),
         "train_snapshots": len(train_data.snapshots),
         "valid_examples": len(valid_idx),

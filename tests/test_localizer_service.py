@@ -1,0 +1,71 @@
+"""The service answers /localize with the shipped trained weights (and every baseline)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+
+from thinkbot.client.maps import decode_heatmap, encode_map
+from thinkbot.client.schema import LocalizeResponse
+from thinkbot.models.localizer.factory import SHIPPED_WEIGHTS
+
+pytestmark = pytest.mark.skipif(
+    not (SHIPPED_WEIGHTS / "full" / "model.safetensors").is_file(),
+    reason="trained localizer weights are not installed",
+)
+
+
+def kitchen_body(model: str | None = None) -> dict[str, Any]:
+    from thinkbot.sim.mapping import CATEGORIES
+
+    cats = list(CATEGORIES)
+    g = np.zeros((len(cats), 16, 20), dtype=np.float32)
+    g[cats.index("obstacle"), 0, :] = 1
+    g[cats.index("explored"), :, :12] = 1
+    g[cats.index("obstacle"), 1, 2:8] = 1
+    g[cats.index("CounterTop"), 1, 2:8] = 1  # a counter along the top wall
+    g[cats.index("obstacle"), 8:10, 4:6] = 1
+    g[cats.index("Fridge"), 8:10, 4:6] = 1
+    g[cats.index("agent"), 12, 6] = 1
+    body: dict[str, Any] = {
+        "map": encode_map(g, cats).model_dump(mode="json"),
+        "text": "Open the fridge",
+        "agent": {"x": 6, "y": 12, "heading": "N"},
+        "top_k": 3,
+    }
+    if model is not None:
+        body["options"] = {"model": model}
+    return body
+
+
+@pytest.fixture
+def client(make_client: Callable[..., Any]) -> Any:
+    from thinkbot.client.schema import LocalizerModel
+    from thinkbot.models.localizer import LocalizerConfig
+    from thinkbot.service.settings import Settings
+
+    return make_client(Settings(localizer=LocalizerConfig(default_model=LocalizerModel.FULL)))
+
+
+def test_localize_serves_the_trained_model_by_default(client: Any) -> None:
+    response = client.post("/localize", json=kitchen_body())
+    assert response.status_code == 200, response.text
+    answer = LocalizeResponse.model_validate(response.json())
+    assert answer.model == "full"
+    heat = decode_heatmap(answer.heatmap)
+    assert heat.shape == (16, 20)
+    assert heat.min() >= 0.0 and heat.max() <= 1.0
+    # The fridge is in plain sight: the trained model must point at it, from the text alone.
+    assert 8 <= answer.best.y <= 9 and 4 <= answer.best.x <= 5
+    assert 1 <= len(answer.top_k) <= 3
+    assert 0.0 <= answer.uncertainty <= 1.0
+
+
+@pytest.mark.parametrize("model", ["no-graph", "random", "frontier", "observed-mask"])
+def test_localize_answers_with_each_requested_model(client: Any, model: str) -> None:
+    response = client.post("/localize", json=kitchen_body(model))
+    assert response.status_code == 200, response.text
+    assert response.json()["model"] == model
