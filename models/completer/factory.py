@@ -1,59 +1,98 @@
-"""Builds the completer the service holds for its lifetime."""
+"""Builds the completer the service holds for its lifetime.
+
+``build_completer`` returns one ``ThinkBotCompleter``: it picks the backend per request
+(``options.backend``, else ``CompleterConfig.default_backend``), serves repeated requests from
+an LRU cache, and builds the LLM backends lazily on first use, so a service configured for
+the knowledge backend never needs an LLM.
+"""
 
 from __future__ import annotations
 
-import re
 import time
 
 from thinkbot.client.schema import (
-    Action,
+    CompleterBackend,
     CompleteRequest,
     CompleteResponse,
-    ObjectClass,
-    SubGoal,
+    Fallback,
 )
 from thinkbot.models.completer.base import Completer, CompleterConfig, LLMConfig
+from thinkbot.models.completer.cache import ResponseCache
+from thinkbot.models.completer.knowledge import KnowledgeCompleter
+from thinkbot.models.completer.literal import LiteralCompleter
+from thinkbot.models.completer.llm import LocalCompleter, OpenAICompleter, Usage
 
-# Stand-in until the knowledge backend lands: the instruction's own sub-goal, nothing
-# recovered. Its answers say backend="literal" so nobody mistakes it for ThinkBot.
-_VERBS: tuple[tuple[str, Action], ...] = (
-    (r"\b(pick|take|grab|get)\b", Action.PICKUP),
-    (r"\b(put|place|set|drop)\b", Action.PUT),
-    (r"\b(open)\b", Action.OPEN),
-    (r"\b(close|shut)\b", Action.CLOSE),
-    (r"\b(turn on|switch on)\b", Action.TOGGLE_ON),
-    (r"\b(turn off|switch off)\b", Action.TOGGLE_OFF),
-    (r"\b(slice|cut)\b", Action.SLICE),
-    (r"\b(go|walk|move|head|turn)\b", Action.GOTO),
-)
-_CLASS_WORDS = {c.value.lower(): c for c in ObjectClass}
+__all__ = ["LiteralCompleter", "ThinkBotCompleter", "build_completer"]
 
 
-class LiteralCompleter:
+class ThinkBotCompleter:
+    """Routes each request to its backend, through the cache."""
+
+    def __init__(self, config: CompleterConfig, llm: LLMConfig) -> None:
+        self.config = config
+        self.llm = llm
+        self.knowledge = KnowledgeCompleter()
+        self.literal = LiteralCompleter()
+        self._openai: OpenAICompleter | None = None
+        self._local: LocalCompleter | None = None
+        self.cache = ResponseCache(config.cache_size)
+
+    def _backend(self, which: CompleterBackend) -> Completer:
+        if which is CompleterBackend.KNOWLEDGE:
+            return self.knowledge
+        if which is CompleterBackend.LITERAL:
+            return self.literal
+        if which is CompleterBackend.OPENAI:
+            if self._openai is None:
+                self._openai = OpenAICompleter(self.config, self.llm, self.knowledge)
+            return self._openai
+        if which is CompleterBackend.LOCAL:
+            if self._local is None:
+                self._local = LocalCompleter(self.config, self.llm, self.knowledge)
+            return self._local
+        raise ValueError(f"unknown completer backend {which!r}")
+
+    def usage(self) -> Usage:
+        """LLM token counts over both LLM backends (for the benchmark)."""
+        total = Usage()
+        for b in (self._openai, self._local):
+            if b is not None:
+                total.calls += b.usage.calls
+                total.prompt_tokens += b.usage.prompt_tokens
+                total.completion_tokens += b.usage.completion_tokens
+        return total
+
     async def complete(self, request: CompleteRequest) -> CompleteResponse:
         start = time.perf_counter()
-        steps = request.instructions or [request.task]
-        text = steps[min(request.current_step, len(steps) - 1)]
-        lowered = text.lower()
-        words = re.findall(r"[a-z]+", lowered.replace(" ", ""))
-        found = [c for w, c in _CLASS_WORDS.items() if w in "".join(words)]
-        subgoals: list[SubGoal] = []
-        for pattern, action in _VERBS:
-            if re.search(pattern, lowered) and found:
-                subgoals = [SubGoal(action=action, object=found[0], text=text)]
-                break
-        return CompleteResponse(
-            thought_chain="literal stand-in: the step is taken as stated, nothing recovered",
-            subgoals=subgoals,
-            backend="literal",
-            latency_ms=(time.perf_counter() - start) * 1000,
-        )
+        which = CompleterBackend(request.options.backend or self.config.default_backend)
+        key = self.cache.key(request, which.value)
+        hit = self.cache.get(key)
+        if hit is not None:
+            return hit.model_copy(
+                update={"cached": True, "latency_ms": (time.perf_counter() - start) * 1000}
+            )
+        if which is CompleterBackend.OPENAI and not self.llm.base_url:
+            # Misconfiguration is reported in the answer, not as a 5xx.
+            answer = self.knowledge.answer(request)
+            return answer.model_copy(
+                update={
+                    "fallback": Fallback(
+                        used=True, reason="openai backend: no LLM base_url configured"
+                    )
+                }
+            )
+        response = await self._backend(which).complete(request)
+        # Fallbacks are not cached: the LLM may answer the same question next time.
+        if not response.fallback.used:
+            self.cache.put(key, response)
+        return response
 
     async def aclose(self) -> None:
-        return None
+        for b in (self._openai, self._local):
+            if b is not None:
+                await b.aclose()
 
 
-def build_completer(config: CompleterConfig, llm: LLMConfig) -> Completer:
-    """The completer for ``config``; backends not built yet are answered by the stand-in."""
-    del config, llm
-    return LiteralCompleter()
+def build_completer(config: CompleterConfig, llm: LLMConfig) -> ThinkBotCompleter:
+    """The completer for ``config``: every backend, chosen per request, behind one cache."""
+    return ThinkBotCompleter(config, llm)

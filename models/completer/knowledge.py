@@ -534,7 +534,7 @@ class KnowledgeReasoner:
             close_after = at
         else:
             box = close_after = self._hidden_in(plan, obj, progress, step)
-            if box is not None and at is not None and box is not at and at is not obj:
+            if box is not None and box is not at and at is not obj:
                 plan.add(Action.GOTO, box, stated=False)
         if box is not None:
             plan.add(Action.OPEN, box, stated=Verb.OPEN in step.verbs)

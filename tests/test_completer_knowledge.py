@@ -1,0 +1,369 @@
+"""The knowledge backend: recovered opens, the expert's chains, synonyms, literal, cache."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from thinkbot.client.schema import (
+    Action,
+    CompleteOptions,
+    CompleterBackend,
+    CompleteRequest,
+    ObjectClass,
+    ObservedObject,
+    SubGoal,
+)
+from thinkbot.models.completer import CompleterConfig, LLMConfig, build_completer
+from thinkbot.models.completer.knowledge import KnowledgeCompleter
+from thinkbot.models.completer.literal import LiteralCompleter
+from thinkbot.models.completer.parser import Verb, parse_step
+
+A = Action
+C = ObjectClass
+
+KITCHEN = {
+    "Fridge": (12, 3),
+    "Microwave": (9, 2),
+    "Cabinet": (3, 2),
+    "Drawer": (5, 6),
+    "CounterTop": (7, 5),
+    "SinkBasin": (6, 2),
+    "Faucet": (6, 1),
+    "DiningTable": (4, 9),
+    "GarbageCan": (1, 9),
+    "Bread": (7, 6),
+    "Apple": (7, 4),
+}
+
+
+def _observed(names: dict[str, tuple[int, int]]) -> list[ObservedObject]:
+    return [ObservedObject(object=C(n), x=x, y=y) for n, (x, y) in names.items()]
+
+
+def _done(*pairs: tuple[str, str] | tuple[str, str, str]) -> list[SubGoal]:
+    out = []
+    for p in pairs:
+        out.append(
+            SubGoal(action=A(p[0]), object=C(p[1]), receptacle=C(p[2]) if len(p) > 2 else None)
+        )
+    return out
+
+
+def plan(
+    steps: list[str],
+    current: int,
+    done: list[SubGoal] | None = None,
+    task: str = "Do the task.",
+    observed: dict[str, tuple[int, int]] | None = None,
+) -> list[tuple[str, str, str | None]]:
+    request = CompleteRequest(
+        task=task,
+        instructions=steps,
+        current_step=current,
+        completed=done or [],
+        observed=_observed(KITCHEN if observed is None else observed),
+    )
+    answer = KnowledgeCompleter().answer(request)
+    return [
+        (sg.action.value, sg.object.value, sg.receptacle.value if sg.receptacle else None)
+        for sg in answer.subgoals
+    ]
+
+
+# ------------------------------------------------------------------ closed containers
+
+
+@pytest.mark.parametrize(
+    ("container", "obj"),
+    [
+        ("Fridge", "Egg"),
+        ("Cabinet", "Mug"),
+        ("Microwave", "Potato"),
+        ("Drawer", "Spoon"),
+        ("Safe", "CreditCard"),
+    ],
+)
+def test_recovers_open_and_close_around_a_pickup_from_a_closed_container(
+    container: str, obj: str
+) -> None:
+    seen = {**KITCHEN, "Safe": (10, 8)}
+    got = plan(
+        [f"Go to the {container.lower()}.", f"Take the {obj.lower()}."],
+        1,
+        _done(("GotoLocation", container)),
+        observed=seen,
+    )
+    assert got == [
+        ("OpenObject", container, None),
+        ("PickupObject", obj, None),
+        ("CloseObject", container, None),
+    ]
+
+
+def test_no_open_when_the_container_was_opened_and_the_object_lies_outside() -> None:
+    # The apple is observed on the counter and the agent stands at the counter.
+    got = plan(
+        ["Walk to the counter.", "Pick up the apple."], 1, _done(("GotoLocation", "CounterTop"))
+    )
+    assert got == [("PickupObject", "Apple", None)]
+
+
+def test_an_opened_container_is_not_opened_twice_but_closed_after() -> None:
+    got = plan(
+        ["Open the fridge.", "Take the egg and close the door."],
+        1,
+        _done(("GotoLocation", "Fridge"), ("OpenObject", "Fridge")),
+    )
+    assert got == [("PickupObject", "Egg", None), ("CloseObject", "Fridge", None)]
+
+
+def test_unobserved_object_goes_to_the_plausible_closed_container_first() -> None:
+    # Nothing says where the mug is; mugs are kept in cabinets, and a cabinet is observed.
+    answer = KnowledgeCompleter().answer(
+        CompleteRequest(
+            task="Get a mug.", instructions=["Take a mug."], observed=_observed(KITCHEN)
+        )
+    )
+    got = [(sg.action, sg.object) for sg in answer.subgoals]
+    assert got == [
+        (A.GOTO, C.Cabinet),
+        (A.OPEN, C.Cabinet),
+        (A.PICKUP, C.Mug),
+        (A.CLOSE, C.Cabinet),
+    ]
+    assert [sg.recovered for sg in answer.subgoals] == [True, True, False, True]
+    assert answer.subgoals[0].position is not None
+    assert (answer.subgoals[0].position.x, answer.subgoals[0].position.y) == KITCHEN["Cabinet"]
+    assert "not observed" in answer.thought_chain and "Cabinet" in answer.thought_chain
+
+
+def test_put_into_a_closed_container_opens_and_closes_it() -> None:
+    got = plan(
+        ["Take the apple.", "Walk to the fridge.", "Put the apple in the fridge."],
+        2,
+        _done(("PickupObject", "Apple"), ("GotoLocation", "Fridge")),
+    )
+    assert got == [
+        ("OpenObject", "Fridge", None),
+        ("PutObject", "Apple", "Fridge"),
+        ("CloseObject", "Fridge", None),
+    ]
+
+
+def test_goto_step_goes_to_the_receptacle_of_the_next_interaction() -> None:
+    steps = ["Turn around and walk over there.", "Put the apple in the trash."]
+    got = plan(steps, 0, _done(("PickupObject", "Apple")))
+    assert got == [("GotoLocation", "GarbageCan", None)]
+
+
+# ------------------------------------------------------------------ the expert's chains
+
+
+def test_heat_chain() -> None:
+    got = plan(
+        ["Go to the microwave.", "Heat the apple in the microwave."],
+        1,
+        _done(("PickupObject", "Apple"), ("GotoLocation", "Microwave")),
+        task="Put a heated apple on the table.",
+    )
+    assert got == [
+        ("OpenObject", "Microwave", None),
+        ("PutObject", "Apple", "Microwave"),
+        ("CloseObject", "Microwave", None),
+        ("ToggleObjectOn", "Microwave", None),
+        ("ToggleObjectOff", "Microwave", None),
+        ("OpenObject", "Microwave", None),
+        ("PickupObject", "Apple", None),
+        ("CloseObject", "Microwave", None),
+    ]
+
+
+def test_cool_chain_from_the_goal_words_alone() -> None:
+    # The step only says "put it in the fridge"; the goal says chilled: a cooling chain.
+    got = plan(
+        ["Go to the fridge.", "Put the mug in the fridge, then take it out."],
+        1,
+        _done(("PickupObject", "Mug"), ("GotoLocation", "Fridge")),
+        task="Put a chilled mug on the table.",
+    )
+    assert got == [
+        ("OpenObject", "Fridge", None),
+        ("PutObject", "Mug", "Fridge"),
+        ("CloseObject", "Fridge", None),
+        ("OpenObject", "Fridge", None),
+        ("PickupObject", "Mug", None),
+        ("CloseObject", "Fridge", None),
+    ]
+
+
+def test_putting_in_the_fridge_without_a_cooling_goal_is_a_placement() -> None:
+    got = plan(
+        ["Go to the fridge.", "Put the mug in the fridge."],
+        1,
+        _done(("PickupObject", "Mug"), ("GotoLocation", "Fridge")),
+        task="Put a mug in the fridge.",
+    )
+    assert got == [
+        ("OpenObject", "Fridge", None),
+        ("PutObject", "Mug", "Fridge"),
+        ("CloseObject", "Fridge", None),
+    ]
+
+
+def test_clean_chain() -> None:
+    got = plan(
+        ["Go to the sink.", "Rinse the plate in the sink."],
+        1,
+        _done(("PickupObject", "Plate"), ("GotoLocation", "SinkBasin")),
+        task="Put a clean plate on the table.",
+    )
+    assert got == [
+        ("PutObject", "Plate", "SinkBasin"),
+        ("ToggleObjectOn", "Faucet", None),
+        ("ToggleObjectOff", "Faucet", None),
+        ("PickupObject", "Plate", None),
+    ]
+
+
+def test_slice_chain_takes_a_knife_first_when_none_is_held() -> None:
+    seen = {**KITCHEN, "Knife": (7, 7)}
+    got = plan(["Slice the bread."], 0, _done(("GotoLocation", "Bread")), observed=seen)
+    assert got == [("PickupObject", "Knife", None), ("SliceObject", "Bread", None)]
+
+
+def test_slice_with_a_held_knife_then_take_a_piece() -> None:
+    done = _done(("PickupObject", "Knife"), ("GotoLocation", "Bread"))
+    assert plan(["Cut the bread."], 0, done) == [("SliceObject", "Bread", None)]
+    done += _done(("SliceObject", "Bread"), ("PutObject", "Knife", "CounterTop"))
+    done += _done(("GotoLocation", "CounterTop"))
+    got = plan(["Cut the bread.", "Pick up a slice of bread."], 1, done)
+    assert got == [("PickupObject", "BreadSliced", None)]
+
+
+def test_light_chain_holds_the_object_and_switches_the_lamp_on() -> None:
+    bedroom = {"Desk": (3, 3), "DeskLamp": (3, 2), "AlarmClock": (8, 8), "Dresser": (8, 9)}
+    steps = ["Pick up the clock.", "Walk to the desk.", "Turn on the lamp."]
+    done = _done(("GotoLocation", "Dresser"), ("PickupObject", "AlarmClock"))
+    assert plan(steps, 1, done, observed=bedroom) == [("GotoLocation", "DeskLamp", None)]
+    done += _done(("GotoLocation", "DeskLamp"))
+    assert plan(steps, 2, done, observed=bedroom) == [("ToggleObjectOn", "DeskLamp", None)]
+
+
+# ------------------------------------------------------------------ synonyms
+
+
+@pytest.mark.parametrize(
+    ("phrase", "cls"),
+    [
+        ("refrigerator", "Fridge"),
+        ("oven", "Microwave"),
+        ("trash can", "GarbageCan"),
+        ("garbage", "GarbageCan"),
+        ("counter", "CounterTop"),
+        ("cupboard", "Cabinet"),
+        ("coffee maker", "CoffeeMachine"),
+        ("couch", "Sofa"),
+    ],
+)
+def test_synonyms_name_the_receptacle(phrase: str, cls: str) -> None:
+    got = plan(
+        [f"Walk to the {phrase}."],
+        0,
+        observed={**KITCHEN, "CoffeeMachine": (8, 1), "Sofa": (2, 12)},
+    )
+    assert got == [("GotoLocation", cls, None)]
+
+
+def test_knife_means_butter_knife_when_only_a_butter_knife_is_observed() -> None:
+    only_butter = {**KITCHEN, "ButterKnife": (7, 5)}
+    done = _done(("GotoLocation", "CounterTop"))
+    assert plan(["Pick up the knife."], 0, done, observed=only_butter) == [
+        ("PickupObject", "ButterKnife", None)
+    ]
+    both = {**only_butter, "Knife": (7, 6)}
+    assert plan(["Pick up the knife."], 0, done, observed=both) == [("PickupObject", "Knife", None)]
+
+
+def test_landmarks_are_not_places() -> None:
+    step = parse_step("Pick up the apple next to the sink on the counter.")
+    by_phrase = {m.phrase: m.landmark for m in step.mentions}
+    assert by_phrase == {"apple": False, "sink": True, "counter": False}
+    assert Verb.PICKUP in step.verbs
+
+
+# ------------------------------------------------------------------ literal, routing, cache
+
+
+def test_literal_backend_takes_the_step_as_stated() -> None:
+    request = CompleteRequest(
+        task="Get a mug.",
+        instructions=["Go to the fridge.", "Take the mug."],
+        current_step=1,
+        completed=_done(("GotoLocation", "Fridge")),
+        observed=_observed(KITCHEN),
+    )
+    answer = LiteralCompleter().answer(request)
+    assert answer.backend == "literal"
+    assert [(sg.action, sg.object, sg.recovered) for sg in answer.subgoals] == [
+        (A.PICKUP, C.Mug, False)
+    ]
+
+
+def test_router_defaults_to_knowledge_and_caches_identical_requests() -> None:
+    completer = build_completer(CompleterConfig(cache_size=4), LLMConfig())
+    request = CompleteRequest(
+        task="Get a mug.",
+        instructions=["Go to the fridge.", "Take the mug."],
+        current_step=1,
+        completed=_done(("GotoLocation", "Fridge")),
+        observed=_observed(KITCHEN),
+    )
+
+    async def run() -> None:
+        first = await completer.complete(request)
+        again = await completer.complete(request)
+        literal = await completer.complete(
+            request.model_copy(
+                update={"options": CompleteOptions(backend=CompleterBackend.LITERAL)}
+            )
+        )
+        assert first.backend == "knowledge" and not first.cached
+        assert again.cached and again.subgoals == first.subgoals
+        assert literal.backend == "literal" and not literal.cached
+        # Another progress is another question.
+        other = request.model_copy(update={"completed": []})
+        assert not (await completer.complete(other)).cached
+        await completer.aclose()
+
+    asyncio.run(run())
+    assert completer.cache.hits == 1
+
+
+def test_cache_evicts_the_least_recently_used() -> None:
+    completer = build_completer(CompleterConfig(cache_size=2), LLMConfig())
+
+    def req(i: int) -> CompleteRequest:
+        return CompleteRequest(task=f"Task {i}.", instructions=["Take the apple."])
+
+    async def run() -> list[bool]:
+        out = []
+        for i in (0, 1, 0, 2, 1, 0):
+            out.append((await completer.complete(req(i))).cached)
+        return out
+
+    # 0, 1 miss; 0 hit; 2 evicts 1; 1 misses and evicts 0; 0 misses.
+    assert asyncio.run(run()) == [False, False, True, False, False, False]
+
+
+def test_openai_without_a_base_url_falls_back_with_the_reason() -> None:
+    completer = build_completer(CompleterConfig(), LLMConfig(base_url=None))
+    request = CompleteRequest(
+        task="Get a mug.",
+        instructions=["Take the mug."],
+        options=CompleteOptions(backend=CompleterBackend.OPENAI),
+    )
+    answer = asyncio.run(completer.complete(request))
+    assert answer.fallback.used and "base_url" in (answer.fallback.reason or "")
+    assert answer.backend == "knowledge" and answer.subgoals
