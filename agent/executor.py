@@ -432,6 +432,7 @@ class _Episode:
                 oid = self._choose(base, candidates, hint, instruction)
                 if self._approach(oid):
                     self.focus[base] = oid
+                    self.searched.pop(base, None)  # a later search is for another instance
                     return oid
                 tried.add(oid)
                 continue
@@ -578,7 +579,12 @@ class _Episode:
 
     def _oracle_cells(self, cls: str) -> list[tuple[int, int]]:
         """Ground-truth cells of every instance of ``cls``, nearest first (gt-location)."""
-        cells = [c for o in self.state.objects if o.cls == cls for c in self.state.cells_of(o.id)]
+        cells = [
+            c
+            for o in self.state.objects
+            if o.cls == cls and o.id not in self.placed and o.id != self.state.holding
+            for c in self.state.cells_of(o.id)
+        ]
         dist = path_distances((self.pose.x, self.pose.y), self.mapper.passable(optimistic=True))
         return sorted(set(cells), key=lambda c: (_reach_cost(dist, *c), c))
 
