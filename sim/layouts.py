@@ -328,7 +328,7 @@ _ESSENTIAL: dict[str, tuple[tuple[str, int, int], ...]] = {
 }
 
 
-@lru_cache(maxsize=512)
+@lru_cache(maxsize=128)
 def generate_scene(room_type: str, style: str, seed: int) -> Scene:
     """A deterministic layout for (room type, style, seed); cached, so treat it as immutable."""
     if room_type not in ROOM_TYPES:

@@ -35,6 +35,8 @@ class SeenCell:
 
 @dataclass(frozen=True, slots=True)
 class SeenObject:
+    """A visible object (fixtures included, with ``parent`` None) at its cell."""
+
     id: str
     cls: str
     x: int
@@ -46,6 +48,10 @@ class SeenObject:
     is_hot: bool = False
     is_cold: bool = False
     is_clean: bool = False
+
+    @property
+    def cell(self) -> Cell:
+        return (self.x, self.y)
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,6 +110,34 @@ def _rays(
     return tuple(out)
 
 
+def _cell_table(scene: Scene) -> list[Cell]:
+    """One shared tuple per cell (row-major): every cached table points at these, which keeps
+    a fully explored 40x40 scene's visibility cache to tens of megabytes."""
+    table = scene.cache.get("cells")
+    if table is None:
+        table = [(x, y) for y in range(scene.height) for x in range(scene.width)]
+        scene.cache["cells"] = table
+    return table
+
+
+def _seen_cells(scene: Scene) -> dict[Cell, SeenCell]:
+    """One shared SeenCell per cell of the scene."""
+    table = scene.cache.get("seen-cells")
+    if table is None:
+        fx_cls = {f.id: f.cls for f in scene.fixtures}
+        table = {}
+        for c in _cell_table(scene):
+            if c in scene.walls:
+                table[c] = SeenCell(c[0], c[1], "wall")
+            elif c in scene.owner:
+                fid = scene.owner[c]
+                table[c] = SeenCell(c[0], c[1], "fixture", fx_cls[fid], fid)
+            else:
+                table[c] = SeenCell(c[0], c[1], "floor")
+        scene.cache["seen-cells"] = table
+    return table
+
+
 def visibility(scene: Scene, pose: Pose) -> dict[Cell, int]:
     """Cells visible from ``pose`` mapped to squared distance in cells (cached per scene)."""
     key = ("vis", pose.x, pose.y, pose.heading)
@@ -112,14 +146,16 @@ def visibility(scene: Scene, pose: Pose) -> dict[Cell, int]:
         return hit
     occ = scene.occluding
     x0, y0 = pose.x, pose.y
+    cells = _cell_table(scene)
+    w, h = scene.width, scene.height
     vis: dict[Cell, int] = {}
     for dx, dy, d2, between in _rays(pose.heading, VIEW_RANGE_CELLS):
-        c = (x0 + dx, y0 + dy)
-        if not scene.in_bounds(c):
+        x, y = x0 + dx, y0 + dy
+        if not (0 <= x < w and 0 <= y < h):
             continue
         if any((x0 + bx, y0 + by) in occ for bx, by in between):
             continue
-        vis[c] = d2
+        vis[cells[y * w + x]] = d2
     scene.cache[key] = vis
     return vis
 
@@ -133,19 +169,16 @@ def _static_view(
     if hit is not None:
         return hit
     vis = visibility(scene, pose)
+    table = _seen_cells(scene)
     cells: list[SeenCell] = []
     fixtures: dict[str, tuple[int, Cell]] = {}
-    fx_cls = {f.id: f.cls for f in scene.fixtures}
     for c, d2 in vis.items():
-        if c in scene.walls:
-            cells.append(SeenCell(c[0], c[1], "wall"))
-        elif c in scene.owner:
-            fid = scene.owner[c]
-            cells.append(SeenCell(c[0], c[1], "fixture", fx_cls[fid], fid))
-            if fid not in fixtures or d2 < fixtures[fid][0]:
-                fixtures[fid] = (d2, c)
-        else:
-            cells.append(SeenCell(c[0], c[1], "floor"))
+        sc = table[c]
+        cells.append(sc)
+        if sc.object_id is not None and (
+            sc.object_id not in fixtures or d2 < fixtures[sc.object_id][0]
+        ):
+            fixtures[sc.object_id] = (d2, c)
     out = (tuple(cells), tuple((fid, c) for fid, (_, c) in fixtures.items()))
     scene.cache[key] = out
     return out
