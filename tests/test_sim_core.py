@@ -220,3 +220,34 @@ def test_mapper_agrees_with_the_simulator() -> None:
     objs = {oid: (cls, x, y) for cls, x, y, oid in m.observed_objects()}
     assert objs["Apple|1"] == ("Apple", 2, 1)
     assert "Mug|1" not in objs  # inside the closed cabinet
+
+
+def test_reach_poses_agree_with_in_reach_everywhere() -> None:
+    from thinkbot.sim.expert import reach_poses
+    from thinkbot.sim.layouts import generate_scene
+    from thinkbot.sim.perception import in_reach
+
+    for room, style, seed in (("kitchen", "A", 1), ("bedroom", "C", 2)):
+        scene = generate_scene(room, style, seed)
+        state = build_state(scene, Pose(*sorted(scene.free)[0], "N"))
+        for fx in scene.fixtures[::3]:
+            poses = reach_poses(scene, fx.cells)
+            assert poses, f"{fx.id} unreachable"
+            for x, y in sorted(scene.free)[::5]:
+                for h in ("N", "E", "S", "W"):
+                    s = State(scene, Pose(x, y, h), state.objects)
+                    assert ((x, y, h) in poses) == in_reach(s, fx.id), (fx.id, x, y, h)
+
+
+def test_mapper_forgets_what_the_agent_carries_away() -> None:
+    s = kitchen(Pose(3, 5, "N"))
+    m = MapAccumulator(s.scene.width, s.scene.height)
+    m.update(observe(s))
+    knife = m.categories.index("Knife")
+    assert m.grid[knife, 4, 3] == 1
+    s = run(s, ("PickupObject", "Knife|1"))
+    m.update(observe(s))
+    assert m.grid[knife].sum() == 0
+    assert "Knife|1" not in {oid for *_, oid in m.observed_objects()}
+    with pytest.raises(KeyError, match="unknown map channel"):
+        m.channel("Dragon")
