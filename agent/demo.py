@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from thinkbot.agent.ablations import get_ablation
 from thinkbot.agent.episodes import gridhome_episodes
 from thinkbot.agent.evaluation import EpisodeRecord, document, evaluate, summary, write_json
-from thinkbot.agent.service_runner import local_server
+from thinkbot.agent.service_runner import local_server, localizer_available
+from thinkbot.client.schema import LocalizerModel
 
 
 @dataclass
@@ -40,6 +41,14 @@ def run_demo(*, episodes: int, split: str, out: Path, console: Any | None = None
     with local_server() as (url, client):
         if console is not None:
             console.print(f"ThinkBot service listening on {url}")
+        if not localizer_available(client, ablation.model):
+            # A checkout without trained weights still demonstrates the loop, and says so.
+            ablation = replace(ablation, name="full+colocation", model=LocalizerModel.COLOCATION)
+            if console is not None:
+                console.print(
+                    "[yellow]no trained localizer weights in this service: the demo uses "
+                    "the co-location baseline as its localizer[/]"
+                )
 
         def show(rec: EpisodeRecord) -> None:
             if console is not None:

@@ -19,7 +19,16 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+import numpy as np
+
 from thinkbot.client import NotReadyError, ThinkBotClient
+from thinkbot.client.schema import (
+    LocalizeOptions,
+    LocalizeRequest,
+    LocalizerModel,
+    MapChannel,
+    ObjectClass,
+)
 
 READY_TIMEOUT_S = 180.0  # the localizer's text encoder loads in the background at start-up
 
@@ -105,3 +114,23 @@ def remote(url: str) -> Iterator[ThinkBotClient]:
     with ThinkBotClient(url.rstrip("/")) as client:
         wait_ready(client)
         yield client
+
+
+def localizer_available(client: ThinkBotClient, model: LocalizerModel | None) -> bool:
+    """Whether the service can answer /localize with ``model`` (trained weights ship
+    separately from the code, so a fresh checkout may lack them)."""
+    from thinkbot.client import ThinkBotError
+    from thinkbot.client.maps import encode_map
+
+    probe = encode_map(np.zeros((1, 2, 2), dtype=np.uint8), [MapChannel.EXPLORED.value])
+    request = LocalizeRequest(
+        map=probe,
+        text="find the mug",
+        target=ObjectClass.Mug,
+        options=LocalizeOptions(model=model),
+    )
+    try:
+        client.localize(request)
+    except ThinkBotError:
+        return False
+    return True
