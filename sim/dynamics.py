@@ -181,11 +181,7 @@ def _apply_source(state: State, source_id: str) -> State:
     ci = CLASSES[src.cls]
     if ci.heat_source:
         return state.with_objects(
-            [
-                replace(o, is_hot=True, is_cold=False)
-                for o in state.descendants(src.id)
-                if CLASSES[o.cls].heatable
-            ]
+            [replace(o, is_hot=True) for o in state.descendants(src.id) if CLASSES[o.cls].heatable]
         )
     if ci.water_source and src.parent is not None:
         return state.with_objects(

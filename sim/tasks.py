@@ -2,6 +2,8 @@
 
 ``goal_conditions(state, task)`` returns ``(satisfied, total)``; the task succeeds when all are
 satisfied. Containment is direct (the object's ``parent``), as THOR's ``receptacleObjectIds``.
+State flags follow ALFRED's env: ``is_hot``/``is_cold``/``is_clean`` record that the object was
+in a microwave switched on / a fridge being closed / a basin whose faucet was switched on.
 A sliced variant adds one condition (some object of the target class is sliced) and requires the
 placed object to be a sliced one. GridHome slicing keeps the object (flag ``is_sliced``) instead of
 spawning ``AppleSliced`` pieces, so pick_two has no sliced variant here.
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from thinkbot.sim.perception import visibility
 from thinkbot.sim.world import ObjectState, State
 
 TASK_TYPES: tuple[str, ...] = (
@@ -86,7 +89,15 @@ def goal_conditions(state: State, task: TaskSpec) -> tuple[int, int]:
         s += any(_in_class(state, o, task.parent_target) for o in targets)
     elif tt == "look_at_obj_in_light":
         ts += 2
-        s += any(o.cls == task.toggle_target and o.is_on for o in state.objects)
+        # ALFRED: some light of the class is on *and visible* from where the agent stands.
+        vis = visibility(state.scene, state.agent)
+        s += any(
+            o.cls == task.toggle_target
+            and o.is_on
+            and any(c in vis for c in state.cells_of(o.id))
+            and not state.hidden(o.id)
+            for o in state.objects
+        )
         s += state.holding is not None and any(o.id == state.holding for o in targets)
     elif tt in (
         "pick_clean_then_place_in_recep",
@@ -120,7 +131,9 @@ def goal_conditions(state: State, task: TaskSpec) -> tuple[int, int]:
         }
         s += bool(in_mrecep)
         s += bool(mreceps_placed)
-        s += any(o.parent in mreceps_placed for o in in_mrecep)
+        # ALFRED's third condition is literally "some target is in some mrecep and some mrecep
+        # is in some parent" (not necessarily the same stack); kept as is for comparability.
+        s += bool(in_mrecep) and bool(mreceps_placed)
     return s, ts
 
 

@@ -52,6 +52,9 @@ def test_look_at_obj_in_light() -> None:
     assert goal_conditions(lamp_on, task) == (1, 2)
     held = replace(put(lamp_on, "Book|1", None), holding="Book|1")
     assert goal_conditions(held, task) == (2, 2)
+    # ALFRED wants the light visible: with the lamp behind the agent it does not count.
+    facing_away = replace(held, agent=Pose(5, 3, "S"))
+    assert goal_conditions(facing_away, task) == (1, 2)
 
 
 @pytest.mark.parametrize(
@@ -105,6 +108,18 @@ def test_movable_receptacle() -> None:
     bowl_on_table = put(s, "Bowl|1", "DiningTable|1")
     assert goal_conditions(bowl_on_table, task) == (1, 3)
     assert goal_conditions(put(in_bowl, "Bowl|1", "DiningTable|1"), task) == (3, 3)
+    # ALFRED's third condition does not ask for the same stack: apple in one bowl, another
+    # bowl on the table still counts (kept for comparable numbers).
+    two_bowls = build_state(
+        from_ascii(ROOM),
+        Pose(5, 3, "N"),
+        [
+            Placement("Bowl", "CounterTop|1"),
+            Placement("Bowl", "Cabinet|1"),
+            Placement("Apple", "Bowl|1"),
+        ],
+    )
+    assert goal_conditions(put(two_bowls, "Bowl|2", "DiningTable|1"), task) == (3, 3)
 
 
 def test_task_spec_validation() -> None:
