@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import asyncio
-import json
 import os
 import random
 import time
 import uuid
 from collections.abc import Mapping
 from types import TracebackType
-from typing import Any, Protocol, Self, TypeVar
+from typing import Protocol, Self, TypeVar
 
 import httpx
 from pydantic import BaseModel, ValidationError
@@ -25,6 +24,7 @@ from thinkbot.client._retry import RetryPolicy, retry_delay, should_retry
 from thinkbot.client.schema import (
     CompleteRequest,
     CompleteResponse,
+    HealthStatus,
     LocalizeRequest,
     LocalizeResponse,
     Problem,
@@ -199,17 +199,17 @@ class ThinkBotClient(_Base):
         """Where the target probably is on the map (POST /localize)."""
         return self._call("/localize", request, LocalizeResponse)
 
-    def healthz(self) -> dict[str, Any]:
-        """The liveness document; raises if the process is unhealthy."""
+    def healthz(self) -> HealthStatus:
+        """Liveness; raises ``NotReadyError`` when the service could not load its models."""
         response = self._send("GET", "/healthz", None)
         _raise_for_status(response)
-        return dict(json.loads(response.content))
+        return _parse(response, HealthStatus, "/healthz")
 
-    def readyz(self) -> dict[str, Any]:
-        """The readiness document; raises ``NotReadyError`` while models load."""
+    def readyz(self) -> HealthStatus:
+        """Readiness; raises ``NotReadyError`` while the models load."""
         response = self._send("GET", "/readyz", None)
         _raise_for_status(response)
-        return dict(json.loads(response.content))
+        return _parse(response, HealthStatus, "/readyz")
 
     def close(self) -> None:
         if self._owns_http:
@@ -285,17 +285,17 @@ class AsyncThinkBotClient(_Base):
         """Where the target probably is on the map (POST /localize)."""
         return await self._call("/localize", request, LocalizeResponse)
 
-    async def healthz(self) -> dict[str, Any]:
-        """The liveness document; raises if the process is unhealthy."""
+    async def healthz(self) -> HealthStatus:
+        """Liveness; raises ``NotReadyError`` when the service could not load its models."""
         response = await self._send("GET", "/healthz", None)
         _raise_for_status(response)
-        return dict(json.loads(response.content))
+        return _parse(response, HealthStatus, "/healthz")
 
-    async def readyz(self) -> dict[str, Any]:
-        """The readiness document; raises ``NotReadyError`` while models load."""
+    async def readyz(self) -> HealthStatus:
+        """Readiness; raises ``NotReadyError`` while the models load."""
         response = await self._send("GET", "/readyz", None)
         _raise_for_status(response)
-        return dict(json.loads(response.content))
+        return _parse(response, HealthStatus, "/readyz")
 
     async def aclose(self) -> None:
         if self._owns_http:

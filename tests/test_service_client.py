@@ -54,8 +54,8 @@ def test_sync_client_in_process(make_client: MakeClient) -> None:
     http = make_client(Settings())
     complete, localize = _requests()
     with ThinkBotClient(http_client=http, retry=NO_RETRY) as client:
-        assert client.healthz()["status"] == "ok"
-        assert client.readyz()["status"] == "ready"
+        assert client.healthz().status == "ok"
+        assert client.readyz().status == "ready"
         completion = client.complete(complete)
         assert completion.backend
         located = client.localize(localize)
@@ -108,7 +108,7 @@ async def test_async_client_over_the_asgi_transport() -> None:
 def test_sync_client_against_thinkbot_serve(live_server: str) -> None:
     complete, localize = _requests(MapEncoding.LIST)
     with ThinkBotClient(live_server, retry=NO_RETRY) as client:
-        assert client.readyz()["status"] == "ready"
+        assert client.readyz().status == "ready"
         assert client.complete(complete).backend
         located = client.localize(localize)
         assert (located.best.x, located.best.y) == (4, 2)
