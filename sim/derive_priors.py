@@ -98,7 +98,11 @@ def derive(root: Path) -> dict[str, Any]:
     return {
         "source": "ALFRED json_2.1.0 train split and gen/layouts of its floor plans",
         "placement": {
-            room: {obj: dict(c.most_common()) for obj, c in sorted(objs.items())}
+            # Ties broken by name, so a tarball and an unpacked tree give the same file.
+            room: {
+                obj: dict(sorted(c.items(), key=lambda kv: (-kv[1], kv[0])))
+                for obj, c in sorted(objs.items())
+            }
             for room, objs in sorted(placement.items())
         },
         "receptacles": {
