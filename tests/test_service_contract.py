@@ -404,3 +404,15 @@ def test_bad_settings_fail_at_start_up(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("THINKBOT_LIMITS__MAX_BODY_BYTES", "-1")
     with pytest.raises(ValueError, match="max_body_bytes"):
         Settings()
+
+
+@pytest.mark.parametrize("literal", ["NaN", "-Infinity", "1e400"])
+def test_non_finite_map_sizes_are_a_422(client: TestClient, literal: str) -> None:
+    # JSON itself has no NaN, but Python's parser (and many clients) accept these literals.
+    text = json.dumps(map_body()).replace('"height": 12', f'"height": {literal}')
+    assert literal in text
+    response = client.post(
+        "/localize", content=text.encode(), headers={"content-type": "application/json"}
+    )
+    p = problem(response, 422, "validation-error")
+    assert p.errors is not None and any(e.loc[:3] == ["body", "map", "height"] for e in p.errors)
