@@ -63,13 +63,37 @@ class Observation:
     holding_cls: str | None
 
 
+_LOOKALIKES: tuple[tuple[str, ...], ...] = (
+    ("Mug", "Cup"),
+    ("Knife", "ButterKnife"),
+    ("Fork", "Spoon"),
+    ("Pen", "Pencil"),
+    ("SaltShaker", "PepperShaker"),
+    ("SoapBottle", "SprayBottle"),
+    ("WineBottle", "Glassbottle"),
+    ("Bowl", "Plate"),
+    ("Pan", "Pot"),
+    ("Apple", "Tomato", "Potato"),
+    ("Cloth", "Towel", "HandTowel"),
+    ("CellPhone", "RemoteControl", "CreditCard"),
+    ("Book", "Newspaper", "Laptop"),
+    ("Vase", "Statue", "Candle"),
+    ("TissueBox", "Box"),
+    ("SoapBar", "DishSponge"),
+)
+# What a noisy detector may report a class as.
+CONFUSABLE: dict[str, frozenset[str]] = {
+    cls: frozenset(group) - {cls} for group in _LOOKALIKES for cls in group
+}
+
+
 @dataclass(frozen=True)
 class NoiseParams:
     """Seeded detection noise (off unless passed to ``observe``).
 
-    Each visible pickupable object is missed with ``miss_prob`` or reported as another class of
-    the room with ``confuse_prob``. The draw depends only on (seed, step, pose), so a replay of
-    the same episode sees the same noise.
+    Each visible pickupable object is missed with ``miss_prob`` or reported as another class with
+    ``confuse_prob`` (a look-alike from ``CONFUSABLE`` when it has one, else a class of the
+    room). The draw depends only on (seed, step, pose), so a replay sees the same noise.
     """
 
     seed: int = 0
@@ -234,7 +258,11 @@ def observe(state: State, noise: NoiseParams | None = None) -> Observation:
             if rng.random() < noise.miss_prob:
                 continue
             if rng.random() < noise.confuse_prob:
-                pool = sorted(ROOM_OBJECTS[scene.room_type] - {o.cls})
+                # Detectors confuse look-alikes first (mug/cup, pen/pencil), else any class
+                # of the room.
+                pool = sorted(CONFUSABLE.get(o.cls, ())) or sorted(
+                    ROOM_OBJECTS[scene.room_type] - {o.cls}
+                )
                 cls = pool[rng.randrange(len(pool))]
         seen.append(_seen(o, cls, o.cell))
     held = state.holding

@@ -11,7 +11,7 @@ from PIL import Image
 
 from thinkbot.sim.dynamics import step
 from thinkbot.sim.env import EnvParams, GridHomeEnv
-from thinkbot.sim.perception import NoiseParams, observe
+from thinkbot.sim.perception import CONFUSABLE, NoiseParams, observe
 from thinkbot.sim.render import render_state, save_gif
 from thinkbot.sim.splits import make_episode
 
@@ -80,6 +80,14 @@ def test_noise_is_seeded_and_off_by_default() -> None:
     assert all(o.parent is None for o in seen.objects)  # every pickupable missed, fixtures stay
     half = NoiseParams(seed=3, miss_prob=0.5, confuse_prob=0.5)
     assert observe(ep.state, half) == observe(ep.state, half)
+    confused = observe(ep.state, NoiseParams(seed=3, miss_prob=0.0, confuse_prob=1.0))
+    truth = {o.id: o.cls for o in clean.objects}
+    assert [o.id for o in confused.objects] == [o.id for o in clean.objects]
+    for o in confused.objects:
+        if o.parent is not None:
+            assert o.cls != truth[o.id]
+            if truth[o.id] in CONFUSABLE:
+                assert o.cls in CONFUSABLE[truth[o.id]]
     with pytest.raises(ValueError):
         NoiseParams(miss_prob=1.5)
 

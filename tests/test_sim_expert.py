@@ -162,3 +162,30 @@ def test_expert_fills_a_box_and_carries_it() -> None:
         ("PutObject", "Box"),
     ]
     assert [h.action for h in plan.high_pddl].count("GotoLocation") == 3
+
+
+def test_episodes_do_not_depend_on_the_hash_seed() -> None:
+    """Set iteration order changes with PYTHONHASHSEED; episodes must not."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import hashlib\n"
+        "from thinkbot.sim.splits import make_episode, SPLITS\n"
+        "h = hashlib.sha256()\n"
+        "for sp in SPLITS:\n"
+        "    for i in range(4):\n"
+        "        ep = make_episode(sp, i, i % 2 == 0)\n"
+        "        h.update(repr((ep.state.objects, ep.state.agent, ep.state.scene.fixtures,\n"
+        "                       ep.task, ep.plan.low_actions, ep.annotations)).encode())\n"
+        "print(h.hexdigest())\n"
+    )
+    digests = set()
+    for seed in ("1", "2"):
+        env = {**os.environ, "PYTHONHASHSEED": seed}
+        out = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+        )
+        digests.add(out.stdout.strip())
+    assert len(digests) == 1
