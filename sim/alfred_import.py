@@ -45,7 +45,7 @@ from thinkbot.sim.alfred import (
 from thinkbot.sim.capabilities import ATTACHED_ON, CLASSES
 from thinkbot.sim.dynamics import INTERACT_KINDS, LowAction, step
 from thinkbot.sim.perception import INTERACT_RANGE_CELLS, in_reach
-from thinkbot.sim.tasks import TaskSpec, goal_conditions
+from thinkbot.sim.tasks import TaskSpec, goal_conditions, goal_satisfied
 from thinkbot.sim.world import (
     CELL_M,
     HEADING_DELTA,
@@ -807,6 +807,17 @@ def replay_expert(ep: ImportedEpisode) -> ReplayResult:
             state, err = _run(state, [LowAction(a.api_action, tid)])
             if err:
                 return fail(err)
+    if ep.task.task_type == "look_at_obj_in_light" and not goal_satisfied(state, ep.task):
+        # ALFRED's expert ends facing the lamp; GridHome's walker stops at the nearest pose for
+        # the last pickup, which may face away. Turn to the lamp (a walk only, no interaction).
+        lamps = [o.id for o in state.objects if o.cls == ep.task.toggle_target and o.is_on]
+        for lamp in lamps:
+            path = plan_path(state, lamp)
+            if path is not None:
+                state, err = _run(state, path)
+                if err:
+                    return fail(f"turning to {lamp}: {err}")
+                break
     sat, total = goal_conditions(state, ep.task)
     reason = "" if sat == total else f"goal not satisfied ({sat}/{total} conditions)"
     return ReplayResult(sat == total, reason, state.step, sat, total, tuple(redirects), state)
