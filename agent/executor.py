@@ -97,6 +97,10 @@ class EpisodeOver(Exception):
     """The simulator's step or failure budget ran out."""
 
 
+class _Surprise(Exception):
+    """Something the plan assumed unseen came into view: the plan may be stale."""
+
+
 class _NotFound(Exception):
     """No instance of a sub-goal's object could be found or reached."""
 
@@ -166,6 +170,7 @@ class _Episode:
         self.emptied: dict[str, set[str]] = {}  # wanted class -> containers opened without it
         self.opened_for: dict[str, set[str]] = {}  # wanted class -> containers opened for it
         self.searched: dict[str, list[tuple[int, int]]] = {}
+        self.watch: tuple[str, int] | None = None  # (class, instances seen) to react to
         self.mapper.update(observe(self.state))
         self._record()
 
@@ -196,6 +201,11 @@ class _Episode:
         self._record()
         if self.run.failed_actions >= MAX_FAILURES:
             raise EpisodeOver(f"{MAX_FAILURES} failed actions")
+        if self.watch is not None:
+            cls, before = self.watch
+            if len(self.mapper.instances(cls)) > before:
+                self.watch = None
+                raise _Surprise(f"{cls} came into view")
         return result.success
 
     # -- the two service questions ----------------------------------------------------------
@@ -255,6 +265,11 @@ class _Episode:
                 self.note(f"not found: {exc}")
                 self._undo_empty_open(sg)
                 return False
+            except _Surprise as exc:
+                self.note(f"surprise: {exc}; asking again")
+                return False
+            finally:
+                self.watch = None
             if not ok:
                 return False
             self.run.subgoals_done.append(sg)
@@ -267,6 +282,11 @@ class _Episode:
         text = sg.text or f"{action.value} {cls}"
         if action is Action.GOTO:
             hint = self._wanted(later) or self._peek_wanted(step_idx, sg)
+            if hint is not None and hint != cls and not self.mapper.instances(sim_class(hint)[0]):
+                # Walking to where the completer guessed the object is: if it shows up
+                # elsewhere on the way, the guess is stale and the completer should know.
+                base = sim_class(hint)[0]
+                self.watch = (base, len(self.mapper.instances(base)))
             self.reach(cls, text, instruction, hint=hint)
             return True
         if action is Action.PUT:
