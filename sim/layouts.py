@@ -26,11 +26,14 @@ from thinkbot.sim.world import Cell, Fixture, Scene
 
 STYLES: tuple[str, ...] = ("A", "B", "C")
 
+# Side lengths in cells, walls included. ALFRED's floor plans (reachable area of gen/layouts
+# plus the wall ring) measure, median (max): kitchens 15x16 (31x28), living rooms 23x19 (33x37),
+# bedrooms 15x15 (23x31), bathrooms 11x11 (16x16).
 _SIZES: dict[str, tuple[int, int]] = {
-    "kitchen": (13, 20),
-    "living_room": (14, 24),
-    "bedroom": (12, 20),
-    "bathroom": (10, 14),
+    "kitchen": (13, 22),
+    "living_room": (16, 28),
+    "bedroom": (12, 22),
+    "bathroom": (10, 15),
 }
 
 
