@@ -4,6 +4,8 @@ Run: ``.venv/bin/python bench/bench_sim.py [--steps N] [--episodes N]``. Single 
 The scene is a generated kitchen of 20x20 cells (walls included); the action stream is random
 (80% navigation, 20% interactions on random objects, most of which fail as out of reach), with
 the state reset whenever the episode ends. Caches warm up during a short untimed prelude.
+Each figure is given per wall-clock second and per CPU second of this process
+(``time.process_time``); the second is the fairer one-core figure on a shared machine.
 """
 
 from __future__ import annotations
@@ -42,27 +44,35 @@ def actions(ep: Episode, n: int, seed: int = 0) -> list[LowAction]:
     return out
 
 
-def bench_dynamics(ep: Episode, acts: list[LowAction], with_obs: bool) -> float:
+def _rates(n: int, wall0: float, cpu0: float) -> tuple[float, float]:
+    return n / (time.perf_counter() - wall0), n / (time.process_time() - cpu0)
+
+
+def bench_dynamics(ep: Episode, acts: list[LowAction], with_obs: bool) -> tuple[float, float]:
     s = ep.state
-    t0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     for a in acts:
         if episode_over(s):
             s = ep.state
         s, _ = step(s, a)
         if with_obs:
             observe(s)
-    return len(acts) / (time.perf_counter() - t0)
+    return _rates(len(acts), wall0, cpu0)
 
 
-def bench_env(ep: Episode, acts: list[LowAction]) -> float:
+def bench_env(ep: Episode, acts: list[LowAction]) -> tuple[float, float]:
     env = GridHomeEnv(EnvParams())
     env.reset(options={"episode": ep})
-    t0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     for a in acts:
         _, _, term, trunc, _ = env.step(a)
         if term or trunc:
             env.reset(options={"episode": ep})
-    return len(acts) / (time.perf_counter() - t0)
+    return _rates(len(acts), wall0, cpu0)
+
+
+def _fmt(rates: tuple[float, float]) -> str:
+    return f"{rates[0]:>10,.0f} steps/s wall, {rates[1]:>10,.0f} steps/CPU-s"
 
 
 def main() -> None:
@@ -78,9 +88,9 @@ def main() -> None:
         f"scene {ep.state.scene.scene_id} ({ep.state.scene.width}x{ep.state.scene.height}), "
         f"{len(ep.state.objects)} objects, {args.steps} random actions"
     )
-    print(f"dynamics only          : {bench_dynamics(ep, acts, False):>10,.0f} steps/s")
-    print(f"dynamics + observe     : {bench_dynamics(ep, acts, True):>10,.0f} steps/s")
-    print(f"GridHomeEnv.step (obs) : {bench_env(ep, acts):>10,.0f} steps/s")
+    print(f"dynamics only          : {_fmt(bench_dynamics(ep, acts, False))}")
+    print(f"dynamics + observe     : {_fmt(bench_dynamics(ep, acts, True))}")
+    print(f"GridHomeEnv.step (obs) : {_fmt(bench_env(ep, acts))}")
     times, lens = [], []
     for i in range(args.episodes):
         e = make_episode("valid_seen", i)

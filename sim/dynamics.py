@@ -59,7 +59,7 @@ def interactable(state: State, object_id: str) -> bool:
 
 
 def _fail(state: State, reason: str) -> tuple[State, ActionResult]:
-    return replace(state, step=state.step + 1, failures=state.failures + 1), ActionResult(
+    return state.evolve(step=state.step + 1, failures=state.failures + 1), ActionResult(
         False, reason
     )
 
@@ -95,7 +95,7 @@ def step(state: State, action: LowAction) -> tuple[State, ActionResult]:
     if kind in ("RotateLeft", "RotateRight"):
         i = HEADINGS.index(state.agent.heading) + (1 if kind == "RotateRight" else -1)
         pose = Pose(state.agent.x, state.agent.y, HEADINGS[i % 4])
-        return replace(state, agent=pose, step=state.step + 1), _OK
+        return state.evolve(agent=pose, step=state.step + 1), _OK
     if kind not in INTERACT_KINDS:
         raise ValueError(f"unknown action kind {kind!r}; expected one of {', '.join(KINDS)}")
     if action.object_id is None:
@@ -106,7 +106,7 @@ def step(state: State, action: LowAction) -> tuple[State, ActionResult]:
         return _fail(state, f"{target.id} is in hand")
     if not in_reach(state, target.id):
         return _fail(state, f"{target.id} is not visible within 1.5 m in front")
-    done = replace(state, step=state.step + 1)
+    done = state.evolve(step=state.step + 1)
 
     if kind == "PickupObject":
         if not ci.pickupable:

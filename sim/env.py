@@ -180,7 +180,7 @@ class GridHomeEnv(gym.Env[dict[str, Any], np.ndarray]):
                 )
             view.setflags(write=False)
             scene.cache[key] = view
-        objects = np.zeros_like(view)
+        objects = np.zeros(view.shape, dtype=np.uint8)
         for o in obs.objects:
             if o.parent is not None:
                 objects[o.y, o.x] = 1 + _CODE[o.cls]

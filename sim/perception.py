@@ -13,6 +13,7 @@ import random
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
+from typing import NamedTuple
 
 from thinkbot.sim.capabilities import CLASSES, ROOM_OBJECTS
 from thinkbot.sim.world import Cell, ObjectState, Pose, Scene, State
@@ -22,9 +23,12 @@ SMALL_RANGE_CELLS = 6  # 1.5 m: small things only up close
 INTERACT_RANGE_CELLS = 6  # 1.5 m, ALFRED's visibility distance for interaction
 
 
-@dataclass(frozen=True, slots=True)
-class SeenCell:
-    """One cell in view: ``kind`` is "floor", "wall" or "fixture" (with ``cls``, ``object_id``)."""
+class SeenCell(NamedTuple):
+    """One cell in view: ``kind`` is "floor", "wall" or "fixture" (with ``cls``, ``object_id``).
+
+    Observation parts are NamedTuples: immutable like the rest of the state, and several times
+    cheaper to build than frozen dataclasses (they are made on every step).
+    """
 
     x: int
     y: int
@@ -33,8 +37,7 @@ class SeenCell:
     object_id: str | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class SeenObject:
+class SeenObject(NamedTuple):
     """A visible object (fixtures included, with ``parent`` None) at its cell."""
 
     id: str

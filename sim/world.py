@@ -148,6 +148,14 @@ class State:
         if len(self.index) != len(self.objects):
             raise ValueError("object ids must be unique")
 
+    def evolve(self, **changes: Any) -> State:
+        """``dataclasses.replace`` without re-running validation: for the dynamics' hot path,
+        which only changes the pose, counters, holding or objects of a valid state."""
+        new = object.__new__(State)
+        new.__dict__.update(self.__dict__)
+        new.__dict__.update(changes)
+        return new
+
     def obj(self, object_id: str) -> ObjectState:
         """The object with this id; raises KeyError naming it if unknown."""
         try:
@@ -163,7 +171,7 @@ class State:
         objs = list(self.objects)
         for o in changed:
             objs[self.index[o.id]] = o
-        return replace(self, objects=tuple(objs), **fields)
+        return self.evolve(objects=tuple(objs), **fields)
 
     def children(self, object_id: str) -> list[ObjectState]:
         return [o for o in self.objects if o.parent == object_id]
