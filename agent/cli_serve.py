@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import typer
 
 
@@ -21,6 +23,7 @@ def register(app: typer.Typer) -> None:
             from pydantic import ValidationError
 
             from thinkbot.service import Settings, create_app
+            from thinkbot.service.settings import unknown_variables
         except ImportError as exc:
             typer.echo(
                 f"`thinkbot serve` needs the service extra: pip install 'thinkbot[service]' "
@@ -33,4 +36,6 @@ def register(app: typer.Typer) -> None:
         except ValidationError as exc:
             typer.echo(f"invalid THINKBOT_* settings:\n{exc}", err=True)
             raise typer.Exit(2) from exc
+        for name in unknown_variables(os.environ):
+            typer.echo(f"warning: {name} is not a ThinkBot setting (a typo?); ignored", err=True)
         uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level)

@@ -424,4 +424,5 @@ ProblemType = Literal[
     "not-ready",
     "internal-error",
     "bad-request",
+    "timeout",
 ]

@@ -5,16 +5,26 @@ No FastAPI here; ``routes.py`` is the thin HTTP layer.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 
 from thinkbot.client.schema import CompleteRequest, CompleteResponse, FieldError
 from thinkbot.models.completer import Completer
-from thinkbot.service.errors import InternalError, PayloadTooLarge, ValidationProblem
+from thinkbot.service.errors import (
+    InternalError,
+    ModelTimeout,
+    PayloadTooLarge,
+    ValidationProblem,
+)
 from thinkbot.service.settings import Limits
 
 __all__ = ["check_complete_request", "run_complete"]
 
 _log = logging.getLogger("thinkbot.service")
+
+# The completer keeps its own deadline (and falls back when an LLM is slow); this margin
+# over it is the service's last guard against a backend that hangs anyway.
+DEADLINE_GRACE_S = 1.0
 
 
 def _check_text(where: str, text: str, limits: Limits) -> None:
@@ -56,12 +66,17 @@ def check_complete_request(request: CompleteRequest, limits: Limits) -> None:
 
 
 async def run_complete(
-    completer: Completer, request: CompleteRequest, limits: Limits
+    completer: Completer, request: CompleteRequest, limits: Limits, deadline_s: float
 ) -> CompleteResponse:
-    """The completer's answer, checked; a failing completer becomes a 500 problem."""
+    """The completer's answer, checked; a failing completer becomes a 500 problem and one
+    that does not answer within ``deadline_s`` plus a grace a 504."""
     check_complete_request(request, limits)
+    budget = deadline_s + DEADLINE_GRACE_S
     try:
-        response = await completer.complete(request)
+        response = await asyncio.wait_for(completer.complete(request), timeout=budget)
+    except TimeoutError as exc:
+        _log.error("the completer did not answer within %.1f s", budget)
+        raise ModelTimeout(f"the completer did not answer within {budget:g} s") from exc
     except Exception as exc:
         _log.exception("the completer failed")
         raise InternalError(f"the completer failed ({type(exc).__name__})") from exc

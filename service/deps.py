@@ -13,7 +13,15 @@ from thinkbot.service.metrics import Metrics
 from thinkbot.service.settings import Limits, Settings
 from thinkbot.service.state import LoadedModels, ModelHolder
 
-__all__ = ["CompleterDep", "LimitsDep", "LocalizerDep", "MetricsDep", "ModelsDep", "SettingsDep"]
+__all__ = [
+    "CompleterDep",
+    "HolderDep",
+    "LimitsDep",
+    "LocalizerDep",
+    "MetricsDep",
+    "ModelsDep",
+    "SettingsDep",
+]
 
 # Clients that see 503 while models load may retry after this many seconds.
 RETRY_AFTER_S = "2"

@@ -18,6 +18,7 @@ __all__ = [
     "PROBLEM_MEDIA_TYPE",
     "InternalError",
     "MapShapeMismatch",
+    "ModelTimeout",
     "NotReady",
     "PayloadTooLarge",
     "ProblemError",
@@ -43,6 +44,7 @@ _TITLES: dict[str, str] = {
     "not-ready": "The models are not loaded yet",
     "internal-error": "The service failed on this request",
     "bad-request": "The request could not be read",
+    "timeout": "A model did not answer in time",
 }
 
 
@@ -93,6 +95,11 @@ class NotReady(ProblemError):
 class InternalError(ProblemError):
     status = 500
     slug = "internal-error"
+
+
+class ModelTimeout(ProblemError):
+    status = 504
+    slug = "timeout"
 
 
 def problem_body(
@@ -218,6 +225,7 @@ _SLUG_STATUS: dict[str, int] = {
     "not-ready": 503,
     "internal-error": 500,
     "bad-request": 400,
+    "timeout": 504,
 }
 
 

@@ -21,6 +21,7 @@ from thinkbot.service.deps import (
     LimitsDep,
     LocalizerDep,
     MetricsDep,
+    SettingsDep,
 )
 from thinkbot.service.errors import NotReady, problem_responses
 from thinkbot.service.localize import run_localize
@@ -37,12 +38,14 @@ router = APIRouter()
     summary="Complete a sparse instruction",
     description="A thought chain and the ordered sub-goals for the current step, including "
     "the ones the instruction leaves out (`recovered: true`). Side-effect free: safe to retry.",
-    responses=problem_responses(401, 413, 422, 500, 503),
+    responses=problem_responses(401, 413, 422, 500, 503, 504),
 )
 async def complete(
-    request: CompleteRequest, completer: CompleterDep, limits: LimitsDep, metrics: MetricsDep
+    request: CompleteRequest, completer: CompleterDep, settings: SettingsDep, metrics: MetricsDep
 ) -> CompleteResponse:
-    response = await run_complete(completer, request, limits)
+    response = await run_complete(
+        completer, request, settings.limits, settings.completer.deadline_s
+    )
     metrics.completer_responses.labels(backend=response.backend).inc()
     if response.fallback.used:
         metrics.completer_fallbacks.labels(backend=response.backend).inc()

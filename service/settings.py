@@ -7,13 +7,15 @@ their fields or defaults.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from thinkbot.models.completer import CompleterConfig, LLMConfig
 from thinkbot.models.localizer import LocalizerConfig
 
-__all__ = ["Limits", "Settings", "settings_rows", "settings_table"]
+__all__ = ["Limits", "Settings", "settings_rows", "settings_table", "unknown_variables"]
 
 
 class Limits(BaseModel):
@@ -106,3 +108,18 @@ def settings_table() -> str:
     for variable, default, description in settings_rows():
         lines.append(f"| `{variable}` | {default} | {description.replace('|', '/')} |")
     return "\n".join(lines)
+
+
+# Read by the client, not by the service.
+_CLIENT_VARIABLES = frozenset({"THINKBOT_BASE_URL"})
+
+
+def unknown_variables(environ: Mapping[str, str]) -> list[str]:
+    """``THINKBOT_*`` variables that are no setting: usually a typo that would otherwise be
+    ignored in silence (``THINKBOT_LIMIT__MAX_BODY_BYTES``)."""
+    known = {row[0] for row in settings_rows()} | _CLIENT_VARIABLES
+    return sorted(
+        name
+        for name in environ
+        if name.upper().startswith("THINKBOT_") and name.upper() not in known
+    )

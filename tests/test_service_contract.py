@@ -416,3 +416,15 @@ def test_non_finite_map_sizes_are_a_422(client: TestClient, literal: str) -> Non
     )
     p = problem(response, 422, "validation-error")
     assert p.errors is not None and any(e.loc[:3] == ["body", "map", "height"] for e in p.errors)
+
+
+def test_typos_in_settings_are_reported() -> None:
+    from thinkbot.service.settings import unknown_variables
+
+    environ = {
+        "THINKBOT_LIMIT__MAX_BODY_BYTES": "1",  # LIMIT, not LIMITS
+        "THINKBOT_LLM__BASE_URL": "http://127.0.0.1:8080/v1",
+        "THINKBOT_BASE_URL": "http://127.0.0.1:8000",  # the client's
+        "PATH": "/usr/bin",
+    }
+    assert unknown_variables(environ) == ["THINKBOT_LIMIT__MAX_BODY_BYTES"]

@@ -3,6 +3,7 @@ with problem+json and stays up; /localize never blocks the event loop."""
 
 from __future__ import annotations
 
+import asyncio
 import threading
 import time
 from collections.abc import Callable
@@ -20,6 +21,7 @@ from thinkbot.client import (
     Problem,
     encode_map,
 )
+from thinkbot.models.completer import CompleterConfig
 from thinkbot.models.localizer import build_localizer
 from thinkbot.service import Settings, create_app
 from thinkbot.service import state as service_state
@@ -213,3 +215,23 @@ def test_an_exception_escaping_a_route_becomes_a_500_problem() -> None:
         assert response.headers["x-request-id"] == "rid-1"
         assert "unexpected KeyError" in p.detail
         assert client.get("/healthz").status_code == 200
+
+
+class HangingCompleter:
+    async def complete(self, request: CompleteRequest) -> CompleteResponse:
+        await asyncio.sleep(3600)
+        raise AssertionError("unreachable")
+
+    async def aclose(self) -> None:
+        return None
+
+
+def test_a_hanging_completer_is_a_504_after_its_deadline(make_client: MakeClient) -> None:
+    settings = Settings(completer=CompleterConfig(deadline_s=0.05))
+    client = make_client(settings, completer=HangingCompleter())
+    started = time.perf_counter()
+    p = _is_problem(client.post("/complete", json=COMPLETE), 504, "timeout")
+    elapsed = time.perf_counter() - started
+    assert "did not answer within 1.05 s" in p.detail
+    assert 1.0 <= elapsed < 3.0
+    assert client.get("/healthz").status_code == 200
