@@ -251,3 +251,29 @@ def test_mapper_forgets_what_the_agent_carries_away() -> None:
     assert "Knife|1" not in {oid for *_, oid in m.observed_objects()}
     with pytest.raises(KeyError, match="unknown map channel"):
         m.channel("Dragon")
+
+
+def test_bad_scenes_and_placements_are_rejected_with_a_reason() -> None:
+    with pytest.raises(ValueError, match="unknown character"):
+        from_ascii(["####", "#?.#", "####"])
+    with pytest.raises(ValueError, match="equal length"):
+        from_ascii(["####", "#.#", "####"])
+    scene = from_ascii(KITCHEN)
+    with pytest.raises(ValueError, match="not free floor"):
+        build_state(scene, Pose(0, 0, "N"))
+    with pytest.raises(ValueError, match="does not accept"):
+        build_state(scene, Pose(4, 3, "N"), [Placement("Pillow", "Microwave|1")])
+    with pytest.raises(ValueError, match="unknown parent"):
+        build_state(scene, Pose(4, 3, "N"), [Placement("Apple", "Fridge|9")])
+    with pytest.raises(ValueError, match="heading"):
+        Pose(1, 1, "NE")
+    s = kitchen()
+    with pytest.raises(KeyError, match="unknown object id"):
+        s.obj("Ghost|1")
+    # Putting something where it does not fit is a legal action that fails.
+    s = run(kitchen(Pose(3, 5, "N")), ("PickupObject", "Knife|1"))
+    s2, res = step(
+        State(s.scene, Pose(4, 3, "N"), s.objects, s.holding),
+        LowAction("PutObject", "StoveBurner|1"),
+    )
+    assert not res.success and "does not hold" in res.message and s2.holding == "Knife|1"
