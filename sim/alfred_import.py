@@ -73,6 +73,11 @@ __all__ = [
 ]
 
 FOOTPRINT_M = 1.0  # blocked cells this close to a fixture's position join its footprint
+# Appliances and basins are small: a wide footprint would let the agent put a cup on one end of
+# a sink and fail to see the faucet sitting at the other.
+COMPACT_M: dict[str, float] = {
+    c: 0.3 for c in ("SinkBasin", "StoveBurner", "CoffeeMachine", "Microwave", "GarbageCan", "Safe")
+}
 MATCH_M = 0.05  # an objectId names an object_pose when their positions agree this closely
 ALIAS_M = 0.3  # a plan's receptacle id not in the layout is the same fixture when this close
 
@@ -354,10 +359,10 @@ def _assign_cells(
         if b in taken:
             continue
         best = min(
-            ((world_d(b, e.ref), e.gid) for e in entities),
+            ((world_d(b, e.ref), e.gid, e.ref.cls) for e in entities),
             default=None,
         )
-        if best is not None and best[0] <= FOOTPRINT_M:
+        if best is not None and best[0] <= COMPACT_M.get(best[2], FOOTPRINT_M):
             taken[b] = best[1]
             cells[best[1]].append(b)
     return cells
