@@ -167,3 +167,18 @@ def test_demo_serves_over_http_and_writes_a_gif(tmp_path: Path) -> None:
     with Image.open(gifs[0]) as gif:
         assert gif.n_frames > 5
     validate_document(json.loads((tmp_path / "demo.json").read_text()))
+
+
+def test_bar_chart_is_a_png(tmp_path: Path) -> None:
+    from PIL import Image
+
+    from thinkbot.agent.evaluation import bar_chart
+
+    rows = [
+        {"ablation": name, "SR": 10.0 * i, "GC": 12.0 * i, "PLWSR": 8.0 * i, "PLWGC": 9.0 * i}
+        for i, name in enumerate(ABLATIONS, start=1)
+    ]
+    out = tmp_path / "table2.png"
+    bar_chart(rows, out, "test")
+    with Image.open(out) as png:
+        assert png.format == "PNG" and png.size[0] > 400
