@@ -765,10 +765,3 @@ def gold_subgoals(traj: Trajectory) -> list[list[Subgoal]]:
             steps.append((a.api_action, cls, None))
         out.append(steps)
     return out
-
-
-def iter_interactions(traj: Trajectory) -> Iterator[tuple[int, LowAction]]:
-    """(index into low_actions, action) for every interaction low action, in order."""
-    for i, a in enumerate(traj.low_actions):
-        if a.api_action in INTERACTION_ACTIONS:
-            yield i, a

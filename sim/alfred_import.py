@@ -18,6 +18,15 @@ Geometry (see ``thinkbot.sim.alfred.GridFrame`` for the frame: x = column, y = r
 - DeskLamps and Faucets (GridHome's attached classes) sit on the nearest fixture they attach to;
 - the agent starts at ``init_action`` (rotation 0/90/180/270 = N/E/S/W).
 
+ALFRED's ``traj_data.json`` has no open/contained state, but its plan succeeded from that start,
+which tells: an openable the plan closes or uses before opening it started open (laptops, boxes);
+a thing the plan uses without opening anything is not in a closed container; a movable-receptacle
+target the plan never picks up started inside that receptacle; a target sliced but never carried
+already lay on the goal receptacle.
+
+``replay_expert`` walks with a breadth-first planner to a pose from which GridHome's own
+``in_reach`` holds, then runs the plan's interaction actions with ids mapped to GridHome's.
+
 Classes GridHome does not model (PaperTowelRoll, BaseballBat...) are left out and listed in
 ``ImportedEpisode.dropped``; a trajectory that needs one cannot be replayed.
 """
@@ -44,6 +53,7 @@ from thinkbot.sim.alfred import (
 )
 from thinkbot.sim.capabilities import ATTACHED_ON, CLASSES
 from thinkbot.sim.dynamics import INTERACT_KINDS, LowAction, step
+from thinkbot.sim.instructions import Annotation as GridAnnotation
 from thinkbot.sim.perception import INTERACT_RANGE_CELLS, in_reach
 from thinkbot.sim.tasks import TaskSpec, goal_conditions, goal_satisfied
 from thinkbot.sim.world import (
@@ -643,6 +653,14 @@ class ImportedEpisode:
     @property
     def id(self) -> str:
         return self.traj.id
+
+    @property
+    def instructions(self) -> list[GridAnnotation]:
+        """The human annotations in GridHome's instruction type (goal text, one step per
+        high-level action), so ALFRED and generated episodes read the same way."""
+        return [
+            GridAnnotation(goal=a.task_desc, steps=list(a.high_descs)) for a in self.annotations
+        ]
 
 
 def import_trajectory(source: AlfredSource, traj: Trajectory) -> ImportedEpisode:

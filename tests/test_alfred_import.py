@@ -125,6 +125,9 @@ def test_imported_scene_is_valid(source: AlfredSource) -> None:
                 if oid:
                     assert st.has(ep.id_map[oid]), oid
         assert ep.annotations == traj.annotations
+        assert [(a.goal, a.steps) for a in ep.instructions] == [
+            (a.task_desc, a.high_descs) for a in traj.annotations
+        ]
         assert ep.task.object_target == traj.pddl_params.object_target
 
 
