@@ -84,10 +84,8 @@ def create_app(
     # from the other two carries an x-request-id and is counted.
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.limits.max_body_bytes)
     app.add_middleware(ApiKeyMiddleware, api_key=key)
-    paths = {getattr(r, "path", "") for r in app.routes}
-    app.add_middleware(
-        RequestContextMiddleware, metrics=app.state.metrics, known_paths=lambda: paths
-    )
+    paths = frozenset(getattr(r, "path", "") for r in app.routes)
+    app.add_middleware(RequestContextMiddleware, metrics=app.state.metrics, known_paths=paths)
 
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:

@@ -195,8 +195,8 @@ async def _on_http(request: Request, exc: Exception) -> Response:
 
 
 def install_error_handlers(app: FastAPI) -> None:
-    """Every non-2xx becomes problem+json; unexpected exceptions are caught by the
-    request middleware (``service.middleware``), which also renders them here-style."""
+    """Every non-2xx the app raises becomes problem+json. Exceptions nothing handles are
+    answered by ``RequestContextMiddleware`` (service/middleware.py) with a 500 problem."""
     app.add_exception_handler(ProblemError, _on_problem)
     app.add_exception_handler(RequestValidationError, _on_validation)
     app.add_exception_handler(StarletteHTTPException, _on_http)

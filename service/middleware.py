@@ -11,7 +11,7 @@ import hmac
 import re
 import time
 import uuid
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from typing import Any
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -59,7 +59,7 @@ class RequestContextMiddleware:
     """Outermost: assigns the request id, stamps ``x-request-id``, records metrics, and turns
     any exception that escaped the app into a 500 problem (the process never goes down)."""
 
-    def __init__(self, app: ASGIApp, metrics: Metrics, known_paths: Callable[[], set[str]]) -> None:
+    def __init__(self, app: ASGIApp, metrics: Metrics, known_paths: frozenset[str]) -> None:
         self.app = app
         self.metrics = metrics
         self.known_paths = known_paths
@@ -72,7 +72,7 @@ class RequestContextMiddleware:
         if isinstance(path, str):
             return path
         raw = scope.get("path", "")
-        return raw if raw in self.known_paths() else "unmatched"
+        return raw if raw in self.known_paths else "unmatched"
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
