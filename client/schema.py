@@ -425,4 +425,5 @@ ProblemType = Literal[
     "internal-error",
     "bad-request",
     "timeout",
+    "model-unavailable",
 ]

@@ -19,6 +19,7 @@ __all__ = [
     "InternalError",
     "MapShapeMismatch",
     "ModelTimeout",
+    "ModelUnavailable",
     "NotReady",
     "PayloadTooLarge",
     "ProblemError",
@@ -45,6 +46,7 @@ _TITLES: dict[str, str] = {
     "internal-error": "The service failed on this request",
     "bad-request": "The request could not be read",
     "timeout": "A model did not answer in time",
+    "model-unavailable": "The requested model is not installed on this server",
 }
 
 
@@ -95,6 +97,11 @@ class NotReady(ProblemError):
 class InternalError(ProblemError):
     status = 500
     slug = "internal-error"
+
+
+class ModelUnavailable(ProblemError):
+    status = 503
+    slug = "model-unavailable"
 
 
 class ModelTimeout(ProblemError):
@@ -226,6 +233,7 @@ _SLUG_STATUS: dict[str, int] = {
     "internal-error": 500,
     "bad-request": 400,
     "timeout": 504,
+    "model-unavailable": 503,
 }
 
 

@@ -14,9 +14,15 @@ import torch
 from thinkbot.client.maps import MapDecodeError, decode_map
 from thinkbot.client.schema import FieldError, LocalizeRequest, LocalizeResponse
 from thinkbot.models.localizer import Localizer
+from thinkbot.models.localizer.common import (
+    ModelUnavailableError,
+    PriorsUnavailableError,
+    TargetUnknownError,
+)
 from thinkbot.service.errors import (
     InternalError,
     MapShapeMismatch,
+    ModelUnavailable,
     PayloadTooLarge,
     ValidationProblem,
 )
@@ -91,6 +97,13 @@ def run_localize(
         # No autograd bookkeeping on the serving path; inference_mode is per thread.
         with torch.inference_mode():
             response = localizer.localize(request, grid)
+    except (ModelUnavailableError, PriorsUnavailableError) as exc:
+        # A valid request for a model this server does not have (weights or priors absent).
+        raise ModelUnavailable(str(exc)) from exc
+    except TargetUnknownError as exc:
+        raise ValidationProblem(
+            str(exc), errors=[FieldError(loc=["body", "target"], msg=str(exc), type="target")]
+        ) from exc
     except Exception as exc:
         _log.exception("the localizer failed")
         raise InternalError(f"the localizer failed ({type(exc).__name__})") from exc

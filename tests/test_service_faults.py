@@ -23,6 +23,11 @@ from thinkbot.client import (
 )
 from thinkbot.models.completer import CompleterConfig
 from thinkbot.models.localizer import build_localizer
+from thinkbot.models.localizer.common import (
+    ModelUnavailableError,
+    PriorsUnavailableError,
+    TargetUnknownError,
+)
 from thinkbot.service import Settings, create_app
 from thinkbot.service import state as service_state
 
@@ -235,3 +240,32 @@ def test_a_hanging_completer_is_a_504_after_its_deadline(make_client: MakeClient
     assert "did not answer within 1.05 s" in p.detail
     assert 1.0 <= elapsed < 3.0
     assert client.get("/healthz").status_code == 200
+
+
+class UnavailableLocalizer:
+    """Raises the localizer's own typed errors, as the real one does for a missing model."""
+
+    def __init__(self, error: Exception) -> None:
+        self.error = error
+
+    def localize(self, request: LocalizeRequest, grid: np.ndarray) -> LocalizeResponse:
+        raise self.error
+
+    def close(self) -> None:
+        return None
+
+
+@pytest.mark.parametrize(
+    ("error", "status", "slug"),
+    [
+        (ModelUnavailableError("no trained weights for 'no-graph'"), 503, "model-unavailable"),
+        (PriorsUnavailableError("prompter_mlmscore_gpt.csv is missing"), 503, "model-unavailable"),
+        (TargetUnknownError("the text names no object class"), 422, "validation-error"),
+    ],
+)
+def test_the_localizers_typed_errors_keep_their_meaning(
+    make_client: MakeClient, error: Exception, status: int, slug: str
+) -> None:
+    client = make_client(Settings(), localizer=UnavailableLocalizer(error))
+    p = _is_problem(client.post("/localize", json=_localize_body()), status, slug)
+    assert str(error) in p.detail
