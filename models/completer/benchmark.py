@@ -212,7 +212,7 @@ def _alfred_observed(traj: Any, layout: Any, frame: Any, parse: Any) -> list[Obs
                 if (
                     a.api_action in ("PickupObject", "SliceObject")
                     and opened
-                    and not touched_has(touched, ref)
+                    and not _touched_has(touched, ref)
                 ):
                     hidden.append((ref.x, ref.y, ref.z))
                 touched.append(ref)
@@ -239,12 +239,87 @@ def _alfred_observed(traj: Any, layout: Any, frame: Any, parse: Any) -> list[Obs
 _VALUES = frozenset(c.value for c in ObjectClass)
 
 
-def touched_has(touched: list[Any], ref: Any) -> bool:
+def _touched_has(touched: list[Any], ref: Any) -> bool:
     return any((t.x, t.y, t.z) == (ref.x, ref.y, ref.z) for t in touched)
 
 
 def _d3(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
     return math.dist(a, b)
+
+
+# ------------------------------------------------------------------------------ GridHome
+
+_SLICED_NAME = {"Apple", "Bread", "Lettuce", "Potato", "Tomato"}
+
+
+def gridhome_episodes(split: str, n: int, start: int = 0) -> Iterator[Episode]:
+    """Episodes of GridHome ``split`` with their generated instructions (3 per task).
+
+    Gold: the expert's primitive sub-goals per high-level step, in ALFRED's vocabulary
+    (a piece of a sliced X is ``XSliced``, as ALFRED's objectIds name it). Observed: every
+    object not inside a closed container, at its cell (a held or contained object at its
+    container's cell).
+    """
+    from thinkbot.sim.capabilities import CLASSES
+    from thinkbot.sim.splits import SPLITS, episodes
+
+    if split not in SPLITS:
+        raise ValueError(f"unknown GridHome split {split!r}; choose one of {', '.join(SPLITS)}")
+    for ep in episodes(split, n, start=start):
+        steps_n = sum(1 for h in ep.plan.high_pddl if h.action != "NoOp")
+        gold: list[list[Gold]] = [[] for _ in range(steps_n)]
+        sliced: set[str] = set()
+        for sg in ep.plan.subgoals:
+            if sg.high_idx >= steps_n:
+                continue
+            obj = sg.object_cls
+            if obj in sliced and sg.action != "SliceObject":
+                obj += "Sliced"
+            if sg.action == "SliceObject" and obj in _SLICED_NAME:
+                sliced.add(obj)
+            rec = sg.receptacle_cls if sg.action == Action.PUT.value else None
+            gold[sg.high_idx].append((sg.action, obj, rec))
+        state = ep.state
+        by_id = {o.id: o for o in state.objects}
+
+        observed: dict[tuple[str, int, int], ObservedObject] = {}
+        for o in state.objects:
+            c = _grid_cell(o, by_id)
+            if c is None or _grid_hidden(o, by_id, CLASSES) or o.cls not in _VALUES:
+                continue
+            observed.setdefault(
+                (o.cls, c[0], c[1]), ObservedObject(object=ObjectClass(o.cls), x=c[0], y=c[1])
+            )
+        room = _room(state.scene.room_type)
+        for k, ann in enumerate(ep.annotations):
+            if len(ann.steps) != steps_n:
+                continue
+            yield Episode(
+                id=f"{ep.id}#{k}",
+                task=ann.goal,
+                steps=list(ann.steps),
+                gold=gold,
+                observed=sorted(observed.values(), key=lambda o: (o.object.value, o.x, o.y)),
+                room=room,
+            )
+
+
+def _grid_hidden(o: Any, by_id: dict[str, Any], classes: dict[str, Any]) -> bool:
+    """Whether a GridHome object is inside a closed container (at any depth)."""
+    parent = by_id.get(o.parent) if o.parent else None
+    while parent is not None:
+        info = classes.get(parent.cls)
+        if info is not None and info.openable and not parent.is_open:
+            return True
+        parent = by_id.get(parent.parent) if parent.parent else None
+    return False
+
+
+def _grid_cell(o: Any, by_id: dict[str, Any]) -> tuple[int, int] | None:
+    """A GridHome object's cell, or its container's when it has none of its own."""
+    while o is not None and o.cell is None:
+        o = by_id.get(o.parent) if o.parent else None
+    return None if o is None else tuple(o.cell)
 
 
 # ------------------------------------------------------------------------------- runner

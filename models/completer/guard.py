@@ -125,7 +125,8 @@ class _World:
             return True
         if cls is ObjectClass.Faucet:
             return bool({ObjectClass.SinkBasin, ObjectClass.Sink} & self.observed)
-        return any(c in self.observed for c in likely_containers(cls))
+        # Only movable things hide inside containers; a Toilet nobody saw is invented.
+        return has(cls, Cap.PICKUP) and any(c in self.observed for c in likely_containers(cls))
 
 
 @dataclass(slots=True)

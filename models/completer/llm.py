@@ -166,8 +166,10 @@ class OpenAICompleter(_LLMCompleter):
 
     async def _generate(self, messages: list[dict[str, str]]) -> tuple[str, int, int]:
         resp = await self._post(messages)
-        if resp.status_code != 200 and "response_format" in resp.text and self._format == (
-            "json_schema"
+        if (
+            resp.status_code != 200
+            and "response_format" in resp.text
+            and self._format == ("json_schema")
         ):
             # The server does not know json_schema (llama-cpp-python): ask once the other way
             # and remember it for every later request.

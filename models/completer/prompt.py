@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any, Final
 
-from thinkbot.client.schema import Action, CompleteRequest, ObjectClass
+from thinkbot.client.schema import Action, CompleteRequest
 
 _MAX_OBSERVED_CLASSES = 60  # keeps the prompt inside a small model's context window
 
@@ -93,8 +93,11 @@ def response_schema() -> dict[str, Any]:
                     "type": "object",
                     "properties": {
                         "action": {"type": "string", "enum": [a.value for a in Action]},
-                        "object": {"type": "string", "enum": [c.value for c in ObjectClass]},
-                        "receptacle": {"type": "string", "enum": [c.value for c in ObjectClass]},
+                        # Free strings, not a 120-name enum: a grammar that large makes
+                        # llama.cpp's constrained sampling crawl on a CPU, and the guard
+                        # checks (and repairs) every name anyway.
+                        "object": {"type": "string", "maxLength": 40},
+                        "receptacle": {"type": "string", "maxLength": 40},
                     },
                     "required": ["action", "object"],
                 },
