@@ -132,9 +132,9 @@ class _Base:
         self.retry = retry if retry is not None else RetryPolicy()
         self._rng = random.Random(seed)
 
-    def _request_headers(self, has_body: bool) -> dict[str, str]:
+    def _request_headers(self, has_body: bool, request_id: str | None) -> dict[str, str]:
         # One id for every attempt of a call, so retries show up together in the server log.
-        headers = {**self._headers, "x-request-id": uuid.uuid4().hex}
+        headers = {**self._headers, "x-request-id": request_id or uuid.uuid4().hex}
         if has_body:
             headers["content-type"] = "application/json"
         return headers
@@ -166,9 +166,11 @@ class ThinkBotClient(_Base):
             http_client if http_client is not None else httpx.Client(timeout=timeout)
         )
 
-    def _send(self, method: str, path: str, body: bytes | None) -> _HTTPResponse:
+    def _send(
+        self, method: str, path: str, body: bytes | None, request_id: str | None = None
+    ) -> _HTTPResponse:
         url = f"{self.base_url}{path}"
-        headers = self._request_headers(body is not None)
+        headers = self._request_headers(body is not None, request_id)
         attempt = 0
         while True:
             try:
@@ -186,18 +188,29 @@ class ThinkBotClient(_Base):
                 time.sleep(delay)
             attempt += 1
 
-    def _call(self, path: str, request: BaseModel, model: type[_ResponseT]) -> _ResponseT:
-        response = self._send("POST", path, _body(request))
+    def _call(
+        self, path: str, request: BaseModel, model: type[_ResponseT], request_id: str | None
+    ) -> _ResponseT:
+        response = self._send("POST", path, _body(request), request_id)
         _raise_for_status(response)
         return _parse(response, model, path)
 
-    def complete(self, request: CompleteRequest) -> CompleteResponse:
-        """The thought chain and the sub-goals for the current step (POST /complete)."""
-        return self._call("/complete", request, CompleteResponse)
+    def complete(
+        self, request: CompleteRequest, *, request_id: str | None = None
+    ) -> CompleteResponse:
+        """The thought chain and the sub-goals for the current step (POST /complete).
 
-    def localize(self, request: LocalizeRequest) -> LocalizeResponse:
-        """Where the target probably is on the map (POST /localize)."""
-        return self._call("/localize", request, LocalizeResponse)
+        ``request_id`` (letters, digits, ``._:-``, at most 128) is sent as ``x-request-id``
+        and echoed in the answer and the server log; a random one is used when omitted.
+        """
+        return self._call("/complete", request, CompleteResponse, request_id)
+
+    def localize(
+        self, request: LocalizeRequest, *, request_id: str | None = None
+    ) -> LocalizeResponse:
+        """Where the target probably is on the map (POST /localize); ``request_id`` as for
+        ``complete``."""
+        return self._call("/localize", request, LocalizeResponse, request_id)
 
     def healthz(self) -> HealthStatus:
         """Liveness; raises ``NotReadyError`` when the service could not load its models."""
@@ -252,9 +265,11 @@ class AsyncThinkBotClient(_Base):
             else httpx.AsyncClient(timeout=timeout, transport=transport)
         )
 
-    async def _send(self, method: str, path: str, body: bytes | None) -> _HTTPResponse:
+    async def _send(
+        self, method: str, path: str, body: bytes | None, request_id: str | None = None
+    ) -> _HTTPResponse:
         url = f"{self.base_url}{path}"
-        headers = self._request_headers(body is not None)
+        headers = self._request_headers(body is not None, request_id)
         attempt = 0
         while True:
             try:
@@ -272,18 +287,29 @@ class AsyncThinkBotClient(_Base):
                 await asyncio.sleep(delay)
             attempt += 1
 
-    async def _call(self, path: str, request: BaseModel, model: type[_ResponseT]) -> _ResponseT:
-        response = await self._send("POST", path, _body(request))
+    async def _call(
+        self, path: str, request: BaseModel, model: type[_ResponseT], request_id: str | None
+    ) -> _ResponseT:
+        response = await self._send("POST", path, _body(request), request_id)
         _raise_for_status(response)
         return _parse(response, model, path)
 
-    async def complete(self, request: CompleteRequest) -> CompleteResponse:
-        """The thought chain and the sub-goals for the current step (POST /complete)."""
-        return await self._call("/complete", request, CompleteResponse)
+    async def complete(
+        self, request: CompleteRequest, *, request_id: str | None = None
+    ) -> CompleteResponse:
+        """The thought chain and the sub-goals for the current step (POST /complete).
 
-    async def localize(self, request: LocalizeRequest) -> LocalizeResponse:
-        """Where the target probably is on the map (POST /localize)."""
-        return await self._call("/localize", request, LocalizeResponse)
+        ``request_id`` (letters, digits, ``._:-``, at most 128) is sent as ``x-request-id``
+        and echoed in the answer and the server log; a random one is used when omitted.
+        """
+        return await self._call("/complete", request, CompleteResponse, request_id)
+
+    async def localize(
+        self, request: LocalizeRequest, *, request_id: str | None = None
+    ) -> LocalizeResponse:
+        """Where the target probably is on the map (POST /localize); ``request_id`` as for
+        ``complete``."""
+        return await self._call("/localize", request, LocalizeResponse, request_id)
 
     async def healthz(self) -> HealthStatus:
         """Liveness; raises ``NotReadyError`` when the service could not load its models."""

@@ -155,3 +155,12 @@ def test_connection_refused_is_wrapped() -> None:
     )
     with pytest.raises(APIConnectionError, match="could not reach"):
         client.healthz()
+
+
+def test_a_callers_request_id_reaches_the_problem(make_client: MakeClient) -> None:
+    http = make_client(Settings())
+    _, localize = _requests()
+    bad = localize.model_copy(update={"map": localize.map.model_copy(update={"height": 9})})
+    with pytest.raises(UnprocessableEntityError) as info:
+        ThinkBotClient(http_client=http, retry=NO_RETRY).localize(bad, request_id="ep3-step17")
+    assert info.value.request_id == "ep3-step17"
