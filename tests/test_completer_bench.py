@@ -1,0 +1,126 @@
+"""The completer benchmark on real ALFRED annotations and on GridHome, and its CLI."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from thinkbot.agent.cli import app
+from thinkbot.client.schema import CompleterBackend
+from thinkbot.models.completer import CompleterConfig, LLMConfig, build_completer
+from thinkbot.models.completer.benchmark import alfred_episodes, gridhome_episodes, run_sync
+
+ALFRED = Path(__file__).resolve().parents[1].parent / "shared" / "alfred"
+needs_alfred = pytest.mark.skipif(
+    not (ALFRED / "alfred_lite.tar.gz").exists(), reason="ALFRED lite data not in ../shared/alfred"
+)
+KEYS = {
+    "annotations",
+    "steps",
+    "open_recall",
+    "open_precision",
+    "open_recall_unsaid",
+    "step_exact",
+    "plan_exact",
+    "p50_ms",
+}
+
+
+def _score(episodes: list, backend: CompleterBackend) -> dict:
+    completer = build_completer(CompleterConfig(cache_size=0), LLMConfig())
+    return run_sync(completer, episodes, backend=backend)["summary"]
+
+
+@needs_alfred
+def test_alfred_protocol_hides_what_the_expert_takes_from_closed_containers() -> None:
+    # The first valid_seen annotations with an Open in their gold.
+    episodes = list(itertools.islice(alfred_episodes(ALFRED, "valid_seen"), 400))
+    with_open = [
+        (ep, i)
+        for ep in episodes
+        for i, gold in enumerate(ep.gold)
+        if gold and gold[0][0] == "OpenObject" and gold[1][0] == "PickupObject"
+    ]
+    assert with_open, "valid_seen has pickups from closed containers"
+    beside = 0
+    for ep, i in with_open:
+        taken, container = ep.gold[i][1][1], ep.gold[i][0][1]
+        cells = {(o.x, o.y) for o in ep.observed if o.object.value == container}
+        assert cells, f"{ep.id}: the {container} is a receptacle, so it is observed"
+        # The taken instance is hidden; another one of its class may be in view elsewhere.
+        beside += any(
+            o.object.value == taken and abs(o.x - x) + abs(o.y - y) <= 1
+            for o in ep.observed
+            for x, y in cells
+        )
+    assert beside <= 0.2 * len(with_open), f"{beside}/{len(with_open)} taken objects in view"
+    # Gold of a navigation step is exactly one GotoLocation.
+    for ep in episodes[:50]:
+        for gold in ep.gold:
+            if gold[0][0] == "GotoLocation":
+                assert len(gold) == 1
+
+
+@needs_alfred
+def test_knowledge_beats_literal_on_alfred_opens_and_steps() -> None:
+    episodes = list(itertools.islice(alfred_episodes(ALFRED, "valid_seen"), 0, 800, 8))
+    knowledge = _score(episodes, CompleterBackend.KNOWLEDGE)
+    literal = _score(episodes, CompleterBackend.LITERAL)
+    assert set(knowledge) >= KEYS
+    assert knowledge["annotations"] == len(episodes) > 50
+    # Targets of issue 4 hold on this sample with some slack for its size.
+    assert knowledge["open_recall"] >= 0.9 and knowledge["open_precision"] >= 0.85
+    assert knowledge["step_exact"] >= 0.75
+    # The literal ablation never opens what the person did not name.
+    assert literal["open_recall_unsaid"] == 0.0
+    assert knowledge["step_exact"] > literal["step_exact"] + 0.3
+
+
+def test_gridhome_protocol_runs_and_recovers_opens() -> None:
+    episodes = list(gridhome_episodes("valid_seen", 6))
+    assert episodes and all(len(ep.steps) == len(ep.gold) for ep in episodes)
+    knowledge = _score(episodes, CompleterBackend.KNOWLEDGE)
+    literal = _score(episodes, CompleterBackend.LITERAL)
+    assert knowledge["step_exact"] > literal["step_exact"]
+    if knowledge["open_recall"] == knowledge["open_recall"]:  # not NaN: some task opens
+        assert knowledge["open_recall"] > literal["open_recall"]
+
+
+@needs_alfred
+def test_cli_writes_the_summary(tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    result = CliRunner().invoke(
+        app,
+        [
+            "bench",
+            "completer",
+            "--alfred",
+            str(ALFRED / "alfred_lite.tar.gz"),
+            "--split",
+            "valid_seen",
+            "--backend",
+            "knowledge",
+            "--limit",
+            "12",
+            "--json",
+            str(out),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    data = json.loads(out.read_text())
+    assert set(data["summary"]) >= KEYS
+    assert data["summary"]["annotations"] == 12
+    assert 0.0 <= data["summary"]["step_exact"] <= 1.0
+    assert data["config"]["backend"] == "knowledge"
+
+
+def test_cli_rejects_openai_without_a_url(tmp_path: Path) -> None:
+    result = CliRunner().invoke(
+        app, ["bench", "completer", "--backend", "openai", "--json", str(tmp_path / "x.json")]
+    )
+    assert result.exit_code != 0
+    assert "--llm-url" in result.output
