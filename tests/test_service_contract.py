@@ -428,3 +428,16 @@ def test_typos_in_settings_are_reported() -> None:
         "PATH": "/usr/bin",
     }
     assert unknown_variables(environ) == ["THINKBOT_LIMIT__MAX_BODY_BYTES"]
+
+
+def test_every_problem_slug_has_a_title_and_a_status() -> None:
+    from typing import get_args
+
+    from thinkbot.client.schema import ProblemType
+    from thinkbot.service import errors
+
+    slugs = set(get_args(ProblemType))
+    assert slugs == set(errors._TITLES) == set(errors._SLUG_STATUS)
+    for cls in errors.ProblemError.__subclasses__():
+        assert cls.slug in slugs
+        assert errors._SLUG_STATUS[cls.slug] == cls.status, cls.__name__
