@@ -544,7 +544,12 @@ class KnowledgeReasoner:
             plan.add(Action.CLOSE, close_after, stated=Verb.CLOSE in step.verbs)
 
     def _hidden_in(
-        self, plan: _Plan, obj: ObjectClass, progress: Progress, step: ParsedStep
+        self,
+        plan: _Plan,
+        obj: ObjectClass,
+        progress: Progress,
+        step: ParsedStep,
+        slicing: bool = False,
     ) -> ObjectClass | None:
         """The closed container ``obj`` must be inside, if it must be inside one."""
         scene = plan.scene
@@ -555,10 +560,11 @@ class KnowledgeReasoner:
                 f"so I open the {at.value} first."
             )
             return at
+        said_open = Verb.OPEN in step.verbs  # "open the fridge and take the egg"
         named = [
             c
             for m in step.mentions
-            if not m.landmark
+            if m.inside or (said_open and not m.landmark)
             for c in m.candidates[:1]
             if has(c, Cap.OPENABLE) and progress.is_closed(c) and c is not obj
         ]
@@ -570,7 +576,7 @@ class KnowledgeReasoner:
             return named[0]
         if scene.seen(obj) or obj in SLICED.values() or obj in progress.sliced:
             return None
-        if at is not None and at is not obj and has(at, Cap.RECEPTACLE):
+        if at is not None and (at is obj or has(at, Cap.RECEPTACLE)) and not slicing:
             return None  # I went where it is: it is there under another name
         box = self._likely_container(plan, obj, step)
         return box if box is not None and progress.is_closed(box) else None
@@ -717,7 +723,8 @@ class KnowledgeReasoner:
             plan.think(f"Slicing needs a knife in hand: I take the {knife.value} first.")
             plan.add(Action.PICKUP, knife, stated=False)
         at = progress.at
-        box = self._hidden_in(plan, obj, progress, step)
+        # ALFRED goes to the food itself before slicing, even when it is in the fridge.
+        box = self._hidden_in(plan, obj, progress, step, slicing=True)
         if box is not None:
             plan.add(Action.OPEN, box, stated=Verb.OPEN in step.verbs)
         plan.add(Action.SLICE, obj, stated=True, near=at)

@@ -119,6 +119,7 @@ class Mention:
     phrase: str
     candidates: tuple[ObjectClass, ...]
     landmark: bool = False  # "next to the sink": a reference point, not the place itself
+    inside: bool = False  # "in the fridge", "from the drawer": the object is within it
 
 
 @dataclass(frozen=True, slots=True)
@@ -173,13 +174,41 @@ _PLACE_WORDS = frozenset(
 )
 
 
+_SIDE_WORDS = frozenset(["left", "right", "front", "side", "back", "top", "bottom"])
+
+
+def _before(words: tuple[str, ...], start: int) -> list[str]:
+    """The (up to 3) words before a mention, nearest first, without adjectives of side:
+    "the left cabinet" keeps nothing of "left", "left of the sink" keeps "left"."""
+    out = []
+    for j in range(start - 1, max(-1, start - 4), -1):
+        w = words[j]
+        if w in _SIDE_WORDS and (j + 1 >= len(words) or words[j + 1] != "of"):
+            continue
+        out.append(w)
+    return out
+
+
 def _is_landmark(words: tuple[str, ...], start: int) -> bool:
     """Whether the words just before a mention make it a reference point."""
-    for w in reversed(words[max(0, start - 3) : start]):
+    for w in _before(words, start):
         if w in _PLACE_WORDS:
             return False
         if w in _LANDMARK_WORDS:
             return True
+    return False
+
+
+_INSIDE_WORDS = frozenset(["in", "inside", "into", "from", "within", "out"])
+
+
+def _is_inside(words: tuple[str, ...], start: int) -> bool:
+    """Whether the nearest preposition before a mention puts something within it."""
+    for w in _before(words, start):
+        if w in _INSIDE_WORDS:
+            return True
+        if w in _PLACE_WORDS or w in _LANDMARK_WORDS:
+            return False
     return False
 
 
@@ -193,7 +222,11 @@ def find_mentions(words: tuple[str, ...]) -> tuple[Mention, ...]:
             phrase = " ".join(words[i : i + size])
             classes = NAMES.get(phrase)
             if classes is not None:
-                found.append(Mention(i, i + size, phrase, classes, _is_landmark(words, i)))
+                found.append(
+                    Mention(
+                        i, i + size, phrase, classes, _is_landmark(words, i), _is_inside(words, i)
+                    )
+                )
                 i += size
                 break
         else:
@@ -206,6 +239,9 @@ def _verbs(words: tuple[str, ...]) -> frozenset[Verb]:
     for i, word in enumerate(words):
         if word == "return" and i + 1 < len(words) and words[i + 1] in ("to", "back"):
             verbs.add(Verb.GOTO)  # "return to the stove" is a walk, not a put
+            continue
+        if word == "take" and any(w in ("step", "steps") for w in words[i + 1 : i + 4]):
+            verbs.add(Verb.GOTO)  # "take two steps forward" is a walk
             continue
         for verb, vocab in _VERB_WORDS.items():
             if word in vocab:
