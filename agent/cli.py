@@ -10,8 +10,12 @@ import typer
 
 from thinkbot.agent import cli_alfred, cli_completer, cli_eval, cli_localizer, cli_serve, cli_sim
 
-app = typer.Typer(help="ThinkBot planning service, GridHome simulator and evaluation.", no_args_is_help=True)
-sim_app = typer.Typer(help="GridHome simulator: expert runs, ALFRED replay, rendering.", no_args_is_help=True)
+app = typer.Typer(
+    help="ThinkBot planning service, GridHome simulator and evaluation.", no_args_is_help=True
+)
+sim_app = typer.Typer(
+    help="GridHome simulator: expert runs, ALFRED replay, rendering.", no_args_is_help=True
+)
 bench_app = typer.Typer(help="External benchmarks of the two modules.", no_args_is_help=True)
 app.add_typer(sim_app, name="sim")
 app.add_typer(bench_app, name="bench")
