@@ -50,7 +50,7 @@ def kitchen_map(h: int = 10, w: int = 12) -> np.ndarray:
 
 
 def request(grid: np.ndarray, text: str = "Pick up the mug", **kw: object) -> LocalizeRequest:
-    return LocalizeRequest(map=encode_map(grid, CATS), text=text, **kw)  # type: ignore[arg-type]
+    return LocalizeRequest(map=encode_map(grid, CATS), text=text, **kw)
 
 
 def test_top_peaks_are_distinct_non_adjacent_local_maxima() -> None:
@@ -185,7 +185,7 @@ def test_batcher_merges_concurrent_requests_and_matches_single_calls() -> None:
     cfg = LocalizerNetConfig(channels=CATS, dim=16, stem_dim=8, mid_dim=8, heads=2, name="full")
     net = LocalizerNet(cfg).eval()
     encoder = FakeEncoder()
-    loc = NetworkLocalizer(net, encoder, max_batch=8, batch_wait_ms=200)  # type: ignore[arg-type]
+    loc = NetworkLocalizer(net, encoder, max_batch=8, batch_wait_ms=200)
     try:
         grids = [kitchen_map() for _ in range(6)]
         for i, g in enumerate(grids):
@@ -212,7 +212,7 @@ def test_batcher_merges_concurrent_requests_and_matches_single_calls() -> None:
         assert len(results) == len(grids)
         assert loc.batches_run <= 3  # 7 requests, 2 shapes: merged, not one pass each
         for i, g in enumerate(grids):
-            single = forward_heatmaps(net, encoder, [texts[i]], [g])[0]  # type: ignore[arg-type]
+            single = forward_heatmaps(net, encoder, [texts[i]], [g])[0]
             np.testing.assert_allclose(results[i], single, atol=1e-5)
     finally:
         loc.close()

@@ -29,7 +29,7 @@ def tiny_config(**overrides: object) -> LocalizerNetConfig:
         "heads": 2,
     }
     kwargs.update(overrides)
-    return LocalizerNetConfig(**kwargs)  # type: ignore[arg-type]
+    return LocalizerNetConfig(**kwargs)
 
 
 def random_batch(b: int, h: int, w: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
@@ -165,5 +165,5 @@ def test_tiny_config_overfits_a_handful_of_examples() -> None:
         logits = model(grid, text)
     best = logits.flatten(1).argmax(1)
     hits = target.flatten(1).gather(1, best[:, None]).squeeze(1)
-    assert float(loss) < 0.3 * first
+    assert first is not None and float(loss) < 0.3 * first
     assert hits.sum() == n

@@ -28,11 +28,12 @@ Choices where the paper is silent or ambiguous, and why:
   text: Q from the map, K and V from the instruction, so the attention output has one row per
   map token (h*w, d) and can be decoded to a heatmap; with Eq. 4's literal subscripts the
   output would have one row per text token and no spatial layout to decode.
-* **Early fusion.** A pooled text vector also selects a soft mix of the input channels
-  (softmax over C) that enters the stem as one extra channel. It lets the network point at the
-  target's own channel at full resolution from the first layer, which the stride-4 attention
-  alone resolves only coarsely. It is part of the encoders, not of the graph, so the no-graph
-  ablation keeps it.
+* **Early fusion.** The pooled text vector (plus, when the target class is given, a learned
+  per-class row) selects ``mixes`` soft mixes of the input channels (softmax over C each) that
+  enter the stem as extra channels, with the target's own channel when known. One mix can
+  point at the target itself, others at where it is usually kept (a learned co-location
+  prior), at full resolution from the first layer, which the stride-4 attention alone resolves
+  only coarsely. It is part of the encoders, not of the graph: the no-graph ablation keeps it.
 """
 
 from __future__ import annotations
@@ -66,7 +67,8 @@ class LocalizerNetConfig:
     mid_dim: int = 32  # half-resolution features
     heads: int = 4  # attention heads (dim must divide by it)
     use_graph: bool = True  # the object correlation graph (False = the no-graph ablation)
-    early_fusion: bool = True  # text-selected channel mix as an extra stem input
+    early_fusion: bool = True  # text-selected channel mixes as extra stem inputs
+    mixes: int = 4  # how many channel mixes early fusion feeds the stem
     use_instruction: bool = False  # append the human step to the sub-goal text
     use_target: bool = True  # read the request's target class when given (text alone works)
     name: str = "full"  # model name reported in responses
@@ -140,9 +142,12 @@ class LocalizerNet(nn.Module):
         self.config = config
         c, d = len(config.channels), config.dim
         self.text_proj = nn.Sequential(nn.Linear(config.text_dim, d), nn.LayerNorm(d))
-        extra = 1 if config.early_fusion else 0
+        extra = config.mixes + 1 if config.early_fusion else 0
         if config.early_fusion:
-            self.channel_select = nn.Linear(config.text_dim, c)
+            self.channel_select = nn.Linear(config.text_dim, config.mixes * c)
+            if config.use_target:
+                self.target_select = nn.Embedding(c, config.mixes * c)
+                nn.init.zeros_(self.target_select.weight)  # starts as text-only
         self.stem = nn.Sequential(
             nn.Conv2d(c + extra, config.stem_dim, 1), nn.ReLU(inplace=True),
             _conv(config.stem_dim, config.stem_dim),
@@ -201,13 +206,19 @@ class LocalizerNet(nn.Module):
 
         x_in = grid
         if self.config.early_fusion:
-            select = torch.softmax(self.channel_select(pooled_text), dim=-1)  # (B, C)
+            c = grid.shape[1]
+            logits = self.channel_select(pooled_text).view(b, -1, c)  # (B, M, C)
+            own = torch.zeros_like(grid[:, :1])  # (B, 1, H, W): the target's channel
             if target is not None and self.config.use_target:
-                known = (target >= 0).unsqueeze(-1)  # (B, 1)
-                onehot = F.one_hot(target.clamp_min(0), select.shape[1]).to(select.dtype)
-                select = torch.where(known, onehot, select)
-            mix = torch.einsum("bc,bchw->bhw", select, grid).unsqueeze(1)  # (B, 1, H, W)
-            x_in = torch.cat([grid, mix], dim=1)
+                known = (target >= 0).to(grid.dtype)  # (B,)
+                t = target.clamp_min(0)
+                prior = self.target_select(t).view(b, -1, c)  # (B, M, C)
+                logits = logits + prior * known[:, None, None]
+                onehot = F.one_hot(t, c).to(grid.dtype) * known[:, None]  # (B, C)
+                own = torch.einsum("bc,bchw->bhw", onehot, grid).unsqueeze(1)
+            select = torch.softmax(logits, dim=-1)
+            mix = torch.einsum("bmc,bchw->bmhw", select, grid)  # (B, M, H, W)
+            x_in = torch.cat([grid, mix, own], dim=1)
         f0 = self.stem(x_in)  # (B, stem, H, W)
         f1 = self.down1(f0)  # (B, mid, H/2, W/2)
         x = self.down2(f1)  # X't (B, d, h, w)

@@ -44,9 +44,12 @@ class TrainConfig:
     weight_decay: float = 1e-4
     pos_weight: float = 4.0  # BCE weight on true cells: they are a few percent of a map
     target_rate: float = 0.5  # share of examples that also get the target class
+    # Share of each batch drawn from examples whose target is not on the map yet: the seen
+    # ones are learned in a few hundred steps, the unseen ones carry the priors to learn.
+    unseen_rate: float = 0.5
     train_episodes: int = 1500
     valid_episodes: int = 60
-    valid_examples: int = 300
+    valid_examples: int = 600
     eval_every: int = 150
     threads: int = 2
     cache_dir: str = field(default_factory=lambda: str(Path.home() / ".cache" / "thinkbot"))
@@ -71,6 +74,19 @@ def cached_dataset(
         pickle.dump(data, f, protocol=pickle.HIGHEST_PROTOCOL)
     tmp.replace(path)
     return data
+
+
+def target_seen(data: Dataset) -> np.ndarray:
+    """(N,) bool: whether each example's target class already appears on its map."""
+    index = {c: i for i, c in enumerate(data.categories)}
+    seen = np.zeros(len(data), dtype=bool)
+    grids: dict[int, np.ndarray] = {}
+    for i, ex in enumerate(data.examples):
+        if ex.snapshot not in grids:
+            grids = {ex.snapshot: data.snapshots[ex.snapshot].grid()}  # examples are grouped
+        k = index.get(ex.target)
+        seen[i] = k is not None and bool(grids[ex.snapshot][k].any())
+    return seen
 
 
 def make_batch(
@@ -270,13 +286,20 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         n_valid = min(cfg.valid_examples, len(valid_data))
         valid_idx = sorted(vrng.sample(range(len(valid_data)), n_valid))
         rng = np.random.default_rng(cfg.seed)
+        unseen_pool = np.flatnonzero(~target_seen(train_data))
         history: list[dict[str, float]] = []
         best: dict[str, object] = {"top1": -1.0}
         running: list[float] = []
         step = 0
         task_t = bar.add_task(f"train {name}", total=cfg.max_steps, info="")
         while step < cfg.max_steps and time.monotonic() < deadline - reserve:
-            idx = rng.integers(0, len(train_data), cfg.batch_size).tolist()
+            from_unseen = rng.random(cfg.batch_size) < cfg.unseen_rate
+            idx = [
+                int(unseen_pool[rng.integers(len(unseen_pool))])
+                if pick and len(unseen_pool)
+                else int(rng.integers(len(train_data)))
+                for pick in from_unseen
+            ]
             grid, text, mask, truth, valid, target = make_batch(
                 train_data, idx, text_features, rng, cfg.target_rate
             )
@@ -326,6 +349,7 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         "best_valid_seen": best.get("metrics"),
         "best_valid_seen_text_only": text_only,
         "train_examples": len(train_data),
+        "train_examples_target_unseen": len(unseen_pool),
         "train_snapshots": len(train_data.snapshots),
         "valid_examples": len(valid_idx),
         "distinct_texts": len(texts),
