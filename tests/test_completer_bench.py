@@ -86,7 +86,7 @@ def test_gridhome_protocol_runs_and_recovers_opens() -> None:
     knowledge = _score(episodes, CompleterBackend.KNOWLEDGE)
     literal = _score(episodes, CompleterBackend.LITERAL)
     assert knowledge["step_exact"] > literal["step_exact"]
-    if knowledge["open_recall"] == knowledge["open_recall"]:  # not NaN: some task opens
+    if knowledge["open_recall"] is not None:  # some task opens a container
         assert knowledge["open_recall"] > literal["open_recall"]
 
 

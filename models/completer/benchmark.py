@@ -107,8 +107,8 @@ class Score:
         return wrong
 
     def summary(self) -> dict[str, Any]:
-        def frac(a: int, b: int) -> float:
-            return round(a / b, 4) if b else math.nan
+        def frac(a: int, b: int) -> float | None:
+            return round(a / b, 4) if b else None  # null in the JSON: nothing to count
 
         lat = sorted(self.latencies_ms)
         return {
@@ -119,8 +119,8 @@ class Score:
             "open_recall_unsaid": frac(self.unsaid_hit_opens, self.unsaid_gold_opens),
             "step_exact": frac(self.exact_steps, self.steps),
             "plan_exact": frac(self.exact_plans, self.annotations),
-            "p50_ms": round(statistics.median(lat), 4) if lat else math.nan,
-            "p95_ms": round(lat[int(0.95 * (len(lat) - 1))], 4) if lat else math.nan,
+            "p50_ms": round(statistics.median(lat), 4) if lat else None,
+            "p95_ms": round(lat[int(0.95 * (len(lat) - 1))], 4) if lat else None,
             "fallback_rate": frac(self.fallbacks, self.steps),
             "gold_opens": self.gold_opens,
         }

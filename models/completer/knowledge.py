@@ -366,7 +366,9 @@ class KnowledgeReasoner:
         """Receptacles named in the step, places first and landmarks last."""
         out = []
         for m in sorted(step.mentions, key=lambda m: m.landmark):
-            usable = tuple(c for c in m.candidates if has(c, Cap.RECEPTACLE) and c is not exclude)
+            if exclude is not None and exclude in m.candidates:
+                continue  # "carry the pan to the table": this mention is the held pan
+            usable = tuple(c for c in m.candidates if has(c, Cap.RECEPTACLE))
             if usable:
                 out.append((m, scene.resolve(usable, anchor) if scene else usable[0]))
         return out
@@ -442,6 +444,10 @@ class KnowledgeReasoner:
         if nverb is Verb.PUT:
             there = self._receptacle_mentions(nxt, holding, scene)
             if there:
+                first = there[0][1]
+                if has(first, Cap.PICKUP) and scene.seen(first):
+                    plan.think(f"The next step puts it in the {_fmt(scene, first)}.")
+                    return first  # a movable receptacle: go to it, not to what it stands on
                 # The step's own name for the place wins when it agrees with the next step.
                 named = {cc for mm, _ in there for cc in mm.candidates}
                 for c in here_any:
