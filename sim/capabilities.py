@@ -7,6 +7,17 @@ never the class name, so a new class is one row here. Class names are ALFRED's C
 ALFRED's *train* trajectories (``sim/data/alfred_priors.json``, made by ``sim/derive_priors.py``)
 with a small hand-written fallback for classes ALFRED's train plans never pick up; the fallback
 weighs 10% so the measured statistics dominate wherever they exist.
+
+``accepts`` (what a receptacle holds) is one table too: the hand-written rows below merged with
+every (object, receptacle) pair ALFRED's own train plans show, a ``PutObject`` or a starting
+placement (``alfred_priors.json``'s ``accepts``; a hand towel in a bathtub, a watch in a bowl, a
+knife parked in the fridge). Whatever ALFRED's simulator let its expert do, GridHome allows.
+
+Sliced pick_two (ALFRED's "put two apple slices in the fridge"): not supported. ALFRED slices one
+apple into several ``AppleSliced`` objects and places two of them; GridHome slices in place (one
+object, ``is_sliced``), so two slices would need dynamics that spawn pieces and a goal test over
+them (``tasks.TaskSpec`` refuses the variant). That is 22 of ALFRED's 6,574 train trajectories and
+1 of valid_seen's 251.
 """
 
 from __future__ import annotations
@@ -101,17 +112,35 @@ _OBJECTS: dict[str, str] = {
     "WineBottle": "pc",
 }
 
+# Classes added after the first semantic-map layout: they get the *last* map channels (see
+# MAP_CLASSES), so a localizer trained before them keeps its channel order. Sports gear and toys
+# stand on furniture and floors in ALFRED; none of them fits a drawer.
+_LATER_OBJECTS: dict[str, str] = {
+    "BaseballBat": "p",
+    "BasketBall": "p",
+    "TennisRacket": "p",
+    "TeddyBear": "p",
+    "Boots": "p",
+    "PaperTowelRoll": "p",
+    "ScrubBrush": "p",
+}
+_ALL_OBJECTS: dict[str, str] = {**_OBJECTS, **_LATER_OBJECTS}
+
 _FOOD = frozenset({"Apple", "Bread", "Egg", "Lettuce", "Potato", "Tomato"})
 _DISHES = frozenset({"Bowl", "Cup", "Mug", "Plate", "Pan", "Pot", "Kettle"})
 _UTENSILS = frozenset({"ButterKnife", "Fork", "Knife", "Ladle", "Spatula", "Spoon"})
-_SMALL_THINGS = frozenset(n for n, f in _OBJECTS.items() if "s" in f)
-_ALL_PICKUPABLE = frozenset(_OBJECTS)
+_SMALL_THINGS = frozenset(n for n, f in _ALL_OBJECTS.items() if "s" in f)
+_ALL_PICKUPABLE = frozenset(_ALL_OBJECTS)
 _SOFT_SEAT = frozenset(
     {"Pillow", "Laptop", "Book", "CellPhone", "CreditCard", "KeyChain", "RemoteControl"}
     | {"Newspaper", "Box", "Cloth", "Watch", "CD", "Pen", "Pencil"}
 )
 _BATH = frozenset({"SoapBar", "SoapBottle", "Cloth", "DishSponge", "SprayBottle", "Candle"})
-_NOT_IN_DRAWER = frozenset({"Pillow", "Laptop", "Pot", "Pan", "Kettle", "Lettuce", "WateringCan"})
+_BULKY = frozenset({"BaseballBat", "BasketBall", "TennisRacket", "TeddyBear", "Boots"})
+_NOT_IN_DRAWER = frozenset(
+    {"Pillow", "Laptop", "Pot", "Pan", "Kettle", "Lettuce", "WateringCan", "PaperTowelRoll"}
+    | _BULKY
+)
 _SURFACE = _ALL_PICKUPABLE
 
 # Fixtures: name -> (flags, accepted classes). Flags: o=openable t=toggleable H=heat source
@@ -141,11 +170,11 @@ _FIXTURES: dict[str, tuple[str, frozenset[str]]] = {
         | {"CD", "Newspaper", "Pen", "Pencil", "SoapBottle", "SprayBottle", "ToiletPaper"}
         | {"TissueBox", "DishSponge", "Cloth", "CreditCard", "SoapBar", "Glassbottle"},
     ),
-    "Sofa": ("", _SOFT_SEAT),
-    "ArmChair": ("", _SOFT_SEAT),
-    "Bed": ("", _SOFT_SEAT | {"TissueBox", "AlarmClock"}),
-    "Toilet": ("", _BATH | {"ToiletPaper", "TissueBox"}),
-    "BathtubBasin": ("", _BATH),
+    "Sofa": ("", _SOFT_SEAT | {"TeddyBear"}),
+    "ArmChair": ("", _SOFT_SEAT | {"TeddyBear"}),
+    "Bed": ("", _SOFT_SEAT | _BULKY | {"TissueBox", "AlarmClock"}),
+    "Toilet": ("", _BATH | {"ToiletPaper", "TissueBox", "ScrubBrush"}),
+    "BathtubBasin": ("", _BATH | {"ScrubBrush"}),
     "TowelHolder": ("", frozenset({"Towel"})),
     "HandTowelHolder": ("", frozenset({"HandTowel"})),
     "ToiletPaperHanger": ("", frozenset({"ToiletPaper"})),
@@ -170,9 +199,25 @@ _MRECEP_ACCEPTS: dict[str, frozenset[str]] = {
 }
 
 
+@cache
+def _derived() -> dict[str, Any]:
+    text = resources.files("thinkbot.sim").joinpath("data/alfred_priors.json").read_text()
+    data: dict[str, Any] = json.loads(text)
+    return data
+
+
+def _alfred_accepts(receptacle: str) -> frozenset[str]:
+    """The object classes ALFRED's train plans put into or take out of ``receptacle``."""
+    seen: dict[str, int] = _derived()["accepts"].get(receptacle, {})
+    return frozenset(o for o in seen if o in _ALL_OBJECTS)
+
+
 def _build() -> dict[str, ClassInfo]:
     table: dict[str, ClassInfo] = {}
-    for name, flags in _OBJECTS.items():
+    for name, flags in _ALL_OBJECTS.items():
+        accepts = _MRECEP_ACCEPTS.get(name, frozenset())
+        if "m" in flags:
+            accepts |= _alfred_accepts(name)
         table[name] = ClassInfo(
             name,
             pickupable="p" in flags,
@@ -186,9 +231,10 @@ def _build() -> dict[str, ClassInfo]:
             receptacle="m" in flags,
             openable="o" in flags,
             toggleable="t" in flags,
-            accepts=_MRECEP_ACCEPTS.get(name, frozenset()),
+            accepts=accepts,
         )
-    for name, (flags, accepts) in _FIXTURES.items():
+    for name, (flags, hand) in _FIXTURES.items():
+        accepts = hand | _alfred_accepts(name) if hand else hand
         table[name] = ClassInfo(
             name,
             receptacle=bool(accepts),
@@ -211,11 +257,14 @@ CLASSES: dict[str, ClassInfo] = _build()
 FIXTURE_CLASSES: tuple[str, ...] = tuple(n for n, c in CLASSES.items() if c.fixture)
 PICKUPABLE_CLASSES: tuple[str, ...] = tuple(n for n, c in CLASSES.items() if c.pickupable)
 
-# One semantic-map channel per class, in this fixed order (fixtures first, then objects).
+# One semantic-map channel per class, in this fixed order (fixtures first, then objects, then the
+# classes added later, in the order they were added). Trained localizers map channels by position:
+# append new classes at the end, never insert, reorder or remove.
 MAP_CLASSES: tuple[str, ...] = (
     *sorted(FIXTURE_CLASSES),
     *sorted(_ATTACHED),
-    *sorted(PICKUPABLE_CLASSES),
+    *sorted(_OBJECTS),
+    *_LATER_OBJECTS,
 )
 
 # Where lamps and faucets sit.
@@ -304,13 +353,6 @@ ROOM_OBJECTS: dict[str, frozenset[str]] = {
 }
 
 _FALLBACK_WEIGHT = 0.1
-
-
-@cache
-def _derived() -> dict[str, Any]:
-    text = resources.files("thinkbot.sim").joinpath("data/alfred_priors.json").read_text()
-    data: dict[str, Any] = json.loads(text)
-    return data
 
 
 def alfred_statistics() -> dict[str, Any]:

@@ -14,7 +14,13 @@ It reads only the ``train`` split (never valid or test) and counts, per room typ
 - ``receptacles``: how many receptacles of each class a floor plan has (``layouts/*-openable.json``,
   whose keys are the receptacles' objectIds), averaged over the train floor plans;
 - ``tasks``: how often each (task_type, object_target, mrecep_target, parent_target, toggle_target,
-  object_sliced) combination occurs.
+  object_sliced) combination occurs;
+- ``accepts`` (all room types together): for each receptacle class, which object classes ALFRED
+  itself has in it: every ``PutObject`` of the low-level plans (objectId into receptacleObjectId,
+  goal puts and the knives the expert parks alike) plus every starting placement the plans show
+  (the ``coordinateReceptacleObjectId`` of a ``PickupObject``). Slices count as their whole class
+  (``AppleSliced_2`` is an Apple), as GridHome slices in place. GridHome's capability table merges
+  these pairs with its hand-written ones.
 """
 
 from __future__ import annotations
@@ -41,6 +47,15 @@ def class_of(object_id: str) -> str:
     return parts[4] if len(parts) == 5 else parts[0]
 
 
+def whole_class_of(object_id: str) -> str:
+    """The class of an object, a slice counted as its whole (``Apple|..|AppleSliced_2`` -> Apple,
+    ``Egg|..|EggCracked_0`` -> Egg), since GridHome slices in place."""
+    cls = class_of(object_id).split("_")[0]
+    for suffix in ("Sliced", "Cracked"):
+        cls = cls.removesuffix(suffix)
+    return cls
+
+
 def _iter_files(root: Path, suffix: str, part: str) -> Iterator[tuple[str, bytes]]:
     """Yields (name, bytes) of files whose path contains ``part`` and ends with ``suffix``."""
     if root.is_file():
@@ -59,6 +74,7 @@ def _iter_files(root: Path, suffix: str, part: str) -> Iterator[tuple[str, bytes
 def derive(root: Path) -> dict[str, Any]:
     placement: dict[str, dict[str, Counter[str]]] = defaultdict(lambda: defaultdict(Counter))
     tasks: dict[str, Counter[tuple[str, str, str, str, str, bool]]] = defaultdict(Counter)
+    accepts: dict[str, Counter[str]] = defaultdict(Counter)
     train_scenes: set[int] = set()
     for _name, raw in _iter_files(root, "traj_data.json", "/train/"):
         traj = json.loads(raw)
@@ -76,11 +92,17 @@ def derive(root: Path) -> dict[str, Any]:
                 bool(p["object_sliced"]),
             )
         ] += 1
+        for low in traj["plan"]["low_actions"]:
+            api = low["api_action"]
+            if api.get("action") == "PutObject" and "receptacleObjectId" in api:
+                accepts[class_of(api["receptacleObjectId"])][whole_class_of(api["objectId"])] += 1
         seen: set[str] = set()
         for high in traj["plan"]["high_pddl"]:
             act = high["planner_action"]
             if act.get("action") != "PickupObject" or "coordinateReceptacleObjectId" not in act:
                 continue
+            # Every pickup shows where that object lay (a slice counts as its whole class).
+            accepts[act["coordinateReceptacleObjectId"][0]][whole_class_of(act["objectId"])] += 1
             oid = act.get("objectId", "")
             if oid in seen or "Sliced" in oid:
                 continue
@@ -114,6 +136,10 @@ def derive(root: Path) -> dict[str, Any]:
         },
         "tasks": {
             room: [[*key, n] for key, n in sorted(c.items())] for room, c in sorted(tasks.items())
+        },
+        "accepts": {
+            recep: dict(sorted(c.items(), key=lambda kv: (-kv[1], kv[0])))
+            for recep, c in sorted(accepts.items())
         },
     }
 

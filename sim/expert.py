@@ -156,10 +156,18 @@ class _Builder:
         else:
             self.plan.subgoals.append(Subgoal(kind, obj_cls, object_id, None, None, self.hi))
 
-    def path_to(self, object_id: str) -> list[str] | None:
+    def path_to(self, object_id: str, reach_also: str | None = None) -> list[str] | None:
+        """Shortest walk to a pose reaching ``object_id`` (and ``reach_also``, when a pose
+        reaches both; else ``object_id`` alone)."""
         s = self.state
         cells = s.cells_of(object_id) or s.cells_of(self.anchor(object_id))
-        return navigate(s.scene, s.agent, reach_poses(s.scene, cells))
+        goals = reach_poses(s.scene, cells)
+        if reach_also is not None:
+            both = goals & reach_poses(s.scene, s.cells_of(reach_also))
+            path = navigate(s.scene, s.agent, both) if both else None
+            if path is not None:
+                return path
+        return navigate(s.scene, s.agent, goals)
 
     def anchor(self, object_id: str) -> str:
         """The outermost receptacle (a fixture) an object sits in."""
@@ -168,10 +176,13 @@ class _Builder:
             o = self.state.obj(o.parent)
         return o.id
 
-    def goto(self, object_id: str, location_id: str | None = None) -> None:
-        """GotoLocation: ALFRED names the receptacle where the target is (or the target itself)."""
+    def goto(
+        self, object_id: str, location_id: str | None = None, reach_also: str | None = None
+    ) -> None:
+        """GotoLocation: ALFRED names the receptacle where the target is (or the target itself).
+        ``reach_also``: a second object to have in reach from the same pose, if possible."""
         loc = location_id or object_id
-        path = self.path_to(object_id)
+        path = self.path_to(object_id, reach_also)
         if path is None:
             raise ExpertError(f"no path to {object_id}")
         loc_cls = self.state.obj(loc).cls
@@ -310,7 +321,9 @@ def _transform(b: _Builder, kind: str) -> None:
         faucet = next(
             o.id for o in b.state.objects if o.parent == basin and CLASSES[o.cls].water_source
         )
-        b.goto(basin)
+        # Stand where both the basin and its faucet are in reach: the faucet's cell is one of
+        # the basin's, but the nearest pose reaching the basin may not see that cell.
+        b.goto(basin, reach_also=faucet)
         b.high(HighAction("CleanObject", held_cls, held, b.state.obj(basin).cls, basin))
         b.sub("PutObject", basin)
         b.sub("ToggleObjectOn", faucet)
@@ -348,17 +361,24 @@ def _place(b: _Builder, parent_cls: str) -> None:
 
 
 def _pick_target(b: _Builder, task: TaskSpec, exclude: frozenset[str] = frozenset()) -> str:
+    """The nearest instance of the target class, preferring one not yet on the goal receptacle.
+
+    One already there is still the right one when nothing else is left: it must be heated,
+    cooled, cleaned or sliced and put back, or carried in its movable receptacle (ALFRED's
+    "cool the bread and put it on the counter" with the bread lying on the counter)."""
     cands = [
-        o.id
+        o
         for o in b.state.objects
-        if o.cls == task.object_target
-        and o.id not in exclude
-        and o.cell is not None
-        and not (o.parent is not None and b.state.obj(o.parent).cls == task.parent_target)
+        if o.cls == task.object_target and o.id not in exclude and o.cell is not None
+    ]
+    away = [
+        o.id
+        for o in cands
+        if not (o.parent is not None and b.state.obj(o.parent).cls == task.parent_target)
     ]
     if not cands:
         raise ExpertError(f"no {task.object_target} to use")
-    return b.nearest(cands)
+    return b.nearest(away or [o.id for o in cands])
 
 
 def expert_plan(state: State, task: TaskSpec) -> ExpertPlan:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -175,9 +176,44 @@ def test_replay_reaches_goal(source: AlfredSource, key: str) -> None:
 
 
 def test_unknown_class_is_a_clear_error(source: AlfredSource) -> None:
-    assert "BaseballBat" not in CLASSES  # if GridHome adds it, pick another case
-    with pytest.raises(AlfredImportError, match="BaseballBat"):
-        import_trajectory(source, source.trajectory("valid_seen", CASES["baseball_bat"]))
+    # GridHome now models every class ALFRED's train and valid_seen plans use; rename the bat to
+    # an ALFRED class it still lacks (Footstool) to exercise the error path.
+    assert "BaseballBat" in CLASSES and "Footstool" not in CLASSES
+    traj = source.trajectory("valid_seen", CASES["baseball_bat"])
+
+    def rename(oid: str | None) -> str | None:
+        return None if oid is None else oid.replace("BaseballBat", "Footstool")
+
+    renamed = replace(
+        traj,
+        object_poses=[
+            replace(p, name=p.name.replace("BaseballBat", "Footstool"), cls="Footstool")
+            if p.cls == "BaseballBat"
+            else p
+            for p in traj.object_poses
+        ],
+        high_pddl=[
+            replace(
+                h,
+                object_id=rename(h.object_id),
+                receptacle_object_id=rename(h.receptacle_object_id),
+            )
+            for h in traj.high_pddl
+        ],
+        low_actions=[
+            replace(
+                a,
+                object_id=rename(a.object_id),
+                receptacle_object_id=rename(a.receptacle_object_id),
+            )
+            for a in traj.low_actions
+        ],
+    )
+    with pytest.raises(AlfredImportError, match="Footstool"):
+        import_trajectory(source, renamed)
+    # The real trajectory imports and replays now that GridHome has the class.
+    result = replay_expert(import_trajectory(source, traj))
+    assert result.ok, result.reason
 
 
 def test_cli_alfred_replay(source: AlfredSource, tmp_path: Path) -> None:

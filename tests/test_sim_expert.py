@@ -189,3 +189,50 @@ def test_episodes_do_not_depend_on_the_hash_seed() -> None:
         )
         digests.add(out.stdout.strip())
     assert len(digests) == 1
+
+
+def test_target_already_on_goal_receptacle_is_still_cooled() -> None:
+    """ALFRED's "cool the apple and put it on the counter" with the apple on the counter."""
+    scene = from_ascii(
+        [
+            "##########",
+            "#CCCC...F#",
+            "#.......F#",
+            "#........#",
+            "##########",
+        ]
+    )
+    state = build_state(scene, Pose(4, 3, "W"), [Placement("Apple", "CounterTop|1", cell=(2, 1))])
+    task = TaskSpec("pick_cool_then_place_in_recep", "Apple", "CounterTop")
+    assert not goal_satisfied(state, task)
+    plan = expert_plan(state, task)
+    final = plan.states[-1]
+    assert goal_satisfied(final, task) and final.obj("Apple|1").is_cold
+    assert [h.action for h in plan.high_pddl if h.action != "GotoLocation"] == [
+        "PickupObject",
+        "CoolObject",
+        "PutObject",
+        "NoOp",
+    ]
+
+
+def test_clean_stands_where_the_faucet_is_in_view() -> None:
+    """A long basin with its faucet at the far end (build_state puts it on the basin's first
+    cell): the nearest pose reaching the basin does not see the faucet, so the expert walks on
+    to a pose reaching both."""
+    scene = from_ascii(
+        [
+            "##########",
+            "#SSSSSS..#",
+            "#........#",
+            "#C......T#",
+            "##########",
+        ]
+    )
+    state = build_state(scene, Pose(7, 2, "E"), [Placement("Apple", "DiningTable|1")])
+    assert state.obj("Faucet|1").cell == (1, 1)
+    task = TaskSpec("pick_clean_then_place_in_recep", "Apple", "CounterTop")
+    plan = expert_plan(state, task)
+    assert goal_satisfied(plan.states[-1], task) and plan.states[-1].obj("Apple|1").is_clean
+    toggles = [sg.object_id for sg in plan.subgoals if sg.action == "ToggleObjectOn"]
+    assert toggles == ["Faucet|1"]
