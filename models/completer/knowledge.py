@@ -251,17 +251,25 @@ class KnowledgeReasoner:
             c for _, c in self._receptacle_mentions(step, held, None) if not has(c, Cap.PICKUP)
         ]
         first = places[0] if places else None
+        verbs = step.verbs
+        # "put it in the fridge, then take it out": the step spells the chain out itself.
+        round_trip = Verb.PUT in verbs and Verb.PICKUP in verbs
         if not progress.heated and (
-            Verb.HEAT in step.verbs or (words.says(gw, words.heat) and first is C.Microwave)
+            Verb.HEAT in verbs
+            or (
+                first is C.Microwave
+                and (words.says(gw, words.heat) or (Verb.PUT in verbs and Verb.TOGGLE_ON in verbs))
+            )
         ):
             return Verb.HEAT
         if not progress.cooled and (
-            Verb.COOL in step.verbs or (words.says(gw, words.cool) and first is C.Fridge)
+            Verb.COOL in verbs or (first is C.Fridge and (words.says(gw, words.cool) or round_trip))
         ):
             return Verb.COOL
         sink = first in (C.SinkBasin, C.BathtubBasin) or C.Faucet in step.classes()
         if not progress.cleaned and (
-            Verb.CLEAN in step.verbs or (words.says(gw, words.clean) and sink)
+            Verb.CLEAN in verbs
+            or (sink and (words.says(gw, words.clean) or Verb.TOGGLE_ON in verbs))
         ):
             return Verb.CLEAN
         return None
