@@ -473,16 +473,11 @@ class KnowledgeReasoner:
             here = self._places(plan, step, obj, obj)
             if here:
                 place = here[0]
-                if (
-                    obj is not None
-                    and place in BESIDE_COUNTER
-                    and scene.seen(obj)
-                    and scene.seen(C.CounterTop)
-                    and not scene.near(obj, place)
-                ):
+                if obj is not None and place in BESIDE_COUNTER and scene.seen(C.CounterTop):
+                    # The next step does not say the sink: the sink only names the spot.
                     plan.think(
-                        f"No {obj.value} is observed at the {place.value}; it stands on the "
-                        f"counter, so the {obj.value} is on the CounterTop beside it."
+                        f"The {place.value} stands in the counter: the {obj.value} is on the "
+                        "CounterTop beside it."
                     )
                     return C.CounterTop
                 return place

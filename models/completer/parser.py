@@ -253,11 +253,15 @@ def _verbs(words: tuple[str, ...]) -> frozenset[Verb]:
         if word in ("slice", "slices") and verb_position and not_noun:
             verbs.add(Verb.SLICE)
     # "turn on the lamp", "switch the light on", "turn the lamp off".
-    if any(w in _SWITCH_WORDS for w in words):
-        if "on" in words:
-            verbs.add(Verb.TOGGLE_ON)
-        if "off" in words:
-            verbs.add(Verb.TOGGLE_OFF)
+    # The particle must follow the switch word closely: "walk to the lamp on the desk" is
+    # not a switch.
+    for i, word in enumerate(words):
+        if word in _SWITCH_WORDS:
+            after = words[i + 1 : i + 5]
+            if "on" in after:
+                verbs.add(Verb.TOGGLE_ON)
+            if "off" in after:
+                verbs.add(Verb.TOGGLE_OFF)
     # "turn" alone is a walk ("turn left"); "turn on" is not.
     walk_words = (_VERB_WORDS[Verb.GOTO] - {"turn"}) | {"left", "right", "around"}
     if Verb.TOGGLE_ON in verbs and not walk_words & set(words):
