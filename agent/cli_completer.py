@@ -6,7 +6,6 @@ The protocol and the scores live in ``thinkbot.models.completer.benchmark``.
 
 from __future__ import annotations
 
-import itertools
 import json
 from pathlib import Path
 from typing import Annotated
@@ -36,7 +35,8 @@ def register(app: typer.Typer) -> None:
         limit: Annotated[
             int | None,
             typer.Option(
-                min=1, help="ALFRED: first N annotations. GridHome: N tasks (default 100)."
+                min=1,
+                help="ALFRED: N annotations spread over the split; GridHome: N tasks (100).",
             ),
         ] = None,
         no_guard: Annotated[
@@ -75,7 +75,11 @@ def register(app: typer.Typer) -> None:
         with console.status(f"reading {source} {chosen}"):
             try:
                 if alfred is not None:
-                    episodes = list(itertools.islice(alfred_episodes(alfred, chosen), limit))
+                    episodes = list(alfred_episodes(alfred, chosen))
+                    if limit is not None and limit < len(episodes):
+                        # Spread over the split (it is sorted by task type), not its head.
+                        stride = len(episodes) / limit
+                        episodes = [episodes[int(i * stride)] for i in range(limit)]
                 else:
                     episodes = list(gridhome_episodes(chosen, limit or 100))
             except (FileNotFoundError, ValueError) as exc:
