@@ -291,3 +291,54 @@ def test_local_backend_loads_the_bundled_model_and_generates() -> None:
     if answer.fallback.used:
         assert (answer.fallback.reason or "").startswith("local:")
     _assert_valid(request, answer)
+
+
+# ------------------------------------------------------------------ through the service
+
+
+def test_service_serves_knowledge_by_default_and_the_llm_by_setting(faulty_server: str) -> None:
+    from fastapi.testclient import TestClient
+
+    from thinkbot.models.localizer import build_localizer
+    from thinkbot.service import Settings, create_app
+
+    body = _request(CompleterBackend.KNOWLEDGE).model_dump(mode="json")
+    body["options"] = {}
+    plain = Settings()
+    llm = Settings(
+        completer=CompleterConfig(default_backend=CompleterBackend.OPENAI, deadline_s=0.5),
+        llm=LLMConfig(base_url=f"{faulty_server}/ok/v1"),
+    )
+    slow = Settings(
+        completer=CompleterConfig(default_backend=CompleterBackend.OPENAI, deadline_s=0.5),
+        llm=LLMConfig(base_url=f"{faulty_server}/slow/v1"),
+    )
+
+    def ready(client: TestClient) -> TestClient:
+        # Models load in the background; /readyz says when.
+        deadline = time.monotonic() + 120
+        while client.get("/readyz").status_code != 200:
+            if time.monotonic() > deadline:
+                pytest.fail("the service did not become ready within 120 s")
+            time.sleep(0.1)
+        return client
+
+    # The real localizer, built once and shared: this test is about the completer.
+    localizer = build_localizer(plain.localizer)
+    try:
+        with TestClient(create_app(plain, localizer=localizer)) as client:
+            resp = ready(client).post("/complete", json=body)
+            assert resp.status_code == 200, resp.text
+            assert resp.json()["backend"] == "knowledge"
+        with TestClient(create_app(llm, localizer=localizer)) as client:
+            resp = ready(client).post("/complete", json=body)
+            assert resp.status_code == 200, resp.text
+            assert resp.json()["backend"].startswith("openai:")
+        with TestClient(create_app(slow, localizer=localizer)) as client:
+            resp = ready(client).post("/complete", json=body)
+            # A hanging LLM is a knowledge answer with the reason, not a 5xx.
+            assert resp.status_code == 200, resp.text
+            assert resp.json()["fallback"]["used"] is True
+            assert "deadline" in resp.json()["fallback"]["reason"]
+    finally:
+        localizer.close()
