@@ -48,6 +48,7 @@ class Progress:
     open_now: set[ObjectClass] = field(default_factory=set)
     closed_once: set[ObjectClass] = field(default_factory=set)  # closed at least once
     sliced: set[ObjectClass] = field(default_factory=set)
+    on_now: set[ObjectClass] = field(default_factory=set)  # switched on, not off since
     heated: bool = False
     cooled: bool = False
     cleaned: bool = False
@@ -74,7 +75,10 @@ class Progress:
             elif sg.action is Action.CLOSE:
                 p.open_now.discard(obj)
                 p.closed_once.add(obj)
+            elif sg.action is Action.TOGGLE_OFF:
+                p.on_now.discard(obj)
             elif sg.action is Action.TOGGLE_ON:
+                p.on_now.add(obj)
                 if has(obj, Cap.HEATER):
                     p.heated = True
                 elif obj is C.Faucet:
@@ -408,7 +412,15 @@ class KnowledgeReasoner:
     ) -> None:
         target = self._goto_target(plan, step, progress, goal, nxt)
         if target is None:
-            return
+            named = step.classes()
+            if named:
+                target = plan.scene.resolve(tuple(named))
+                plan.think(f"The step names the {target.value}.")
+            elif progress.at is not None:
+                target = progress.at
+                plan.think(f"The step names no place: I stay by the {target.value}.")
+            else:
+                return
         plan.think(f"So I go to the {_fmt(plan.scene, target)}.")
         stated = bool(step.verbs & {Verb.GOTO, Verb.CARRY, Verb.PICKUP})
         plan.add(Action.GOTO, target, stated=stated)
@@ -439,7 +451,7 @@ class KnowledgeReasoner:
             basin = C.BathtubBasin if tub and not scene.seen(C.SinkBasin) else C.SinkBasin
             plan.think(f"Cleaning is done in the {basin.value} with the faucet.")
             return basin
-        if nverb is Verb.TOGGLE_ON:
+        if nverb in (Verb.TOGGLE_ON, Verb.TOGGLE_OFF):
             lamps = [c for c in nxt.classes() + step.classes() if has(c, Cap.LIGHT)]
             lamp = scene.resolve(tuple(lamps) if lamps else (C.DeskLamp, C.FloorLamp))
             plan.think(f"To light the way I need the {lamp.value}.")
@@ -767,9 +779,17 @@ class KnowledgeReasoner:
         nxt: ParsedStep | None,
     ) -> None:
         toggles = [c for c in step.classes() if has(c, Cap.TOGGLE)]
-        if toggles:
-            target = plan.scene.resolve(tuple(toggles))
-            plan.add(Action.TOGGLE_OFF, target, stated=True)
+        if not toggles:
+            return
+        target = progress.at if progress.at in toggles else plan.scene.resolve(tuple(toggles))
+        if has(target, Cap.LIGHT) and target not in progress.on_now:
+            plan.think(
+                f"The {target.value} was never switched on, so it is off: switching it means "
+                "turning it on."
+            )
+            plan.add(Action.TOGGLE_ON, target, stated=False)
+            return
+        plan.add(Action.TOGGLE_OFF, target, stated=True)
 
     def _do_open(
         self,

@@ -253,11 +253,15 @@ def _verbs(words: tuple[str, ...]) -> frozenset[Verb]:
         if word in ("slice", "slices") and verb_position and not_noun:
             verbs.add(Verb.SLICE)
     # "turn on the lamp", "switch the light on", "turn the lamp off".
-    # The particle must follow the switch word closely: "walk to the lamp on the desk" is
-    # not a switch.
+    # The particle must follow the switch word in the same clause: "turn around and walk to
+    # the lamp on the desk" is not a switch.
     for i, word in enumerate(words):
         if word in _SWITCH_WORDS:
-            after = words[i + 1 : i + 5]
+            after = []
+            for w in words[i + 1 : i + 8]:
+                if w in ("and", "then") or w in _VERB_WORDS[Verb.GOTO]:
+                    break  # "turn left and walk on": another clause
+                after.append(w)
             if "on" in after:
                 verbs.add(Verb.TOGGLE_ON)
             if "off" in after:
