@@ -781,7 +781,8 @@ class KnowledgeReasoner:
         toggles = [c for c in step.classes() if has(c, Cap.TOGGLE)]
         if not toggles:
             return
-        target = progress.at if progress.at in toggles else plan.scene.resolve(tuple(toggles))
+        at = progress.at
+        target = at if at is not None and at in toggles else plan.scene.resolve(tuple(toggles))
         if has(target, Cap.LIGHT) and target not in progress.on_now:
             plan.think(
                 f"The {target.value} was never switched on, so it is off: switching it means "
