@@ -55,7 +55,7 @@ from thinkbot.sim.world import Pose, State
 
 # Bounds that keep a hopeless episode from spinning until MAX_STEPS.
 MAX_ASKS_PER_STEP = 4  # /complete calls for one human step (the first ask + re-asks)
-MAX_SEARCHES = 6  # search targets tried for one unseen object
+MAX_SEARCHES = 3  # search targets tried for one unseen object
 MAX_APPROACHES = 3  # walks toward one seen instance before trying another
 NAV_MOVES = 300  # actions one walk may take
 REACH_RADIUS = 2  # forward distance (cells) of the standing poses considered for reach
