@@ -114,6 +114,9 @@ def main() -> None:
     parser.add_argument("--llm-url", default=None, help="use this server instead of starting one")
     parser.add_argument("--alfred", type=Path, default=ALFRED)
     parser.add_argument("--max-tokens", type=int, default=256)
+    parser.add_argument(
+        "--llm-backends", default="openai,local", help="which LLM backends to time with --llm"
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the rows here")
     args = parser.parse_args()
 
@@ -122,7 +125,8 @@ def main() -> None:
     row = asyncio.run(_time(CompleterBackend.KNOWLEDGE, reqs[: args.n], LLMConfig(), 30))
     row["target_p50_ms"] = 1.0
     rows.append(row)
-    if args.llm:
+    which = {b.strip() for b in args.llm_backends.split(",")}
+    if args.llm and "openai" in which:
         proc = None
         url = args.llm_url
         if url is None:
@@ -134,9 +138,11 @@ def main() -> None:
             if proc is not None:
                 proc.terminate()
                 proc.wait(timeout=15)
+    if args.llm and "local" in which:
         t0 = time.perf_counter()
         local = LLMConfig(max_tokens=args.max_tokens)
         row = asyncio.run(_time(CompleterBackend.LOCAL, reqs[: args.llm], local, 600))
+        # The first request includes loading the model (lazy, once).
         row["wall_incl_model_load_s"] = round(time.perf_counter() - t0, 1)
         rows.append(row)
     print(f"completer latency on {source} requests (in process, cache off)")

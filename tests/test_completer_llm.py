@@ -148,44 +148,49 @@ def test_openai_backend_against_a_real_llama_cpp_server(llama_server: str) -> No
 # ------------------------------------------------------------------ fault injection
 
 
+# Canned plans: "ok" is sound but for one impossible pickup; "partial" parrots the prompt's
+# example, as SmolLM2 does (open, then a put with empty hands) and never takes the mug.
+_PLANS = {
+    "ok": [
+        {"action": "OpenObject", "object": "Fridge"},
+        {"action": "PickupObject", "object": "Mug"},
+        {"action": "PickupObject", "object": "CounterTop"},
+        {"action": "CloseObject", "object": "Fridge"},
+    ],
+    "partial": [
+        {"action": "OpenObject", "object": "Fridge"},
+        {"action": "PutObject", "object": "Mug", "receptacle": "Fridge"},
+    ],
+}
+
+
+def _completion(content: str) -> bytes:
+    usage = {"prompt_tokens": 10, "completion_tokens": 5}
+    return json.dumps({"choices": [{"message": {"content": content}}], "usage": usage}).encode()
+
+
 class _Faulty(BaseHTTPRequestHandler):
-    mode = "ok"
+    """/<mode>/v1/chat/completions: slow, error, garbage, envelope, or a canned plan."""
 
     def log_message(self, *args: object) -> None:
         return None
 
     def do_POST(self) -> None:
-        length = int(self.headers.get("Content-Length", 0))
-        self.rfile.read(length)
+        self.rfile.read(int(self.headers.get("Content-Length", 0)))
         mode = self.path.strip("/").split("/")[0]
+        status = 200
         if mode == "slow":
             time.sleep(3)
-            body, status = b"{}", 200
+            body = b"{}"
         elif mode == "error":
             body, status = b'{"error": "boom"}', 500
         elif mode == "garbage":
-            content = "Sure! {first the fridge, then the mug}"
-            body = json.dumps({"choices": [{"message": {"content": content}}]}).encode()
-            status = 200
+            body = _completion("Sure! {first the fridge, then the mug}")
         elif mode == "envelope":
-            body, status = b"<html>not an API</html>", 200
+            body = b"<html>not an API</html>"
         else:
-            answer = {
-                "thought_chain": "The mug is in the closed fridge.",
-                "subgoals": [
-                    {"action": "OpenObject", "object": "Fridge"},
-                    {"action": "PickupObject", "object": "Mug"},
-                    {"action": "PickupObject", "object": "CounterTop"},
-                    {"action": "CloseObject", "object": "Fridge"},
-                ],
-            }
-            body = json.dumps(
-                {
-                    "choices": [{"message": {"content": json.dumps(answer)}}],
-                    "usage": {"prompt_tokens": 10, "completion_tokens": 5},
-                }
-            ).encode()
-            status = 200
+            plan = {"thought_chain": "The mug is in the closed fridge.", "subgoals": _PLANS[mode]}
+            body = _completion(json.dumps(plan))
         self.send_response(status)
         self.send_header("Content-Type", "application/json")
         self.send_header("Content-Length", str(len(body)))
@@ -247,6 +252,19 @@ def test_a_slow_server_never_holds_the_request_past_the_deadline(faulty_server: 
     answer, elapsed = _ask(f"{faulty_server}/slow/v1", deadline=0.5)
     assert answer.fallback.used and "deadline" in (answer.fallback.reason or "")
     assert elapsed < 2.0, f"held {elapsed:.2f} s past a 0.5 s deadline"
+
+
+def test_an_answer_that_skips_the_stated_action_falls_back(faulty_server: str) -> None:
+    # The step says "take the mug"; opening the fridge alone does not do it.
+    answer, _ = _ask(f"{faulty_server}/partial/v1")
+    assert answer.fallback.used and "omits the stated PickupObject" in (
+        answer.fallback.reason or ""
+    )
+    assert [s.action.value for s in answer.subgoals] == [
+        "OpenObject",
+        "PickupObject",
+        "CloseObject",
+    ]
 
 
 def test_refused_connection_falls_back(faulty_server: str) -> None:

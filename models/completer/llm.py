@@ -97,6 +97,13 @@ class _LLMCompleter:
         if not result.subgoals:
             why = "; ".join(result.problems[:4]) or "the answer has no sub-goals"
             return self._fallback(request, f"guard rejected every sub-goal ({why})", start)
+        # What the person said must be done: a plan that opens the fridge but never takes
+        # the mug the step asks for is not an answer to the step.
+        stated = {sg.action for sg in self.knowledge.answer(request).subgoals if not sg.recovered}
+        missing = stated - {sg.action for sg in result.subgoals}
+        if missing:
+            names = ", ".join(sorted(a.value for a in missing))
+            return self._fallback(request, f"guard: the answer omits the stated {names}", start)
         notes = []
         if result.problems:
             notes.append("guard dropped: " + "; ".join(result.problems[:4]))
