@@ -95,9 +95,12 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         json_out.parent.mkdir(parents=True, exist_ok=True)
         json_out.write_text(json.dumps(report, indent=2) + "\n")
         table = Table(title=f"localizer on {source} ({len(data)} examples)")
-        for col in ("model", "top1", "top3", "mean_dist_m", "n", "ms_per_map"):
+        cols = ("top1", "top3", "mean_dist_m", "n", "top1_target_seen", "top1_target_unseen")
+        for col in ("model", *cols, "ms_per_map"):
             table.add_column(col)
         for name, row in rows.items():
-            table.add_row(name, *(str(row[c]) for c in ("top1", "top3", "mean_dist_m", "n")),
-                          str(row["ms_per_map"]))  # fmt: skip
+            if "error" in row:
+                table.add_row(name, f"[red]{row['error']}[/red]")
+            else:
+                table.add_row(name, *(str(row.get(c)) for c in (*cols, "ms_per_map")))
         console.print(table)

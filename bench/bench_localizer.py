@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import time
 from collections.abc import Callable
@@ -113,6 +114,8 @@ def main() -> None:
         "model": model.config.name,
         "channels": len(channels),
         "threads": torch.get_num_threads(),
+        "cpu_count": os.cpu_count(),
+        "load_average_1m": round(os.getloadavg()[0], 2),  # a busy shared CPU inflates p50
         "forward_1x64x64_ms": {
             "p50": round(p50, 2),
             "p90": round(float(np.percentile(lat, 90)), 2),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,15 @@ from thinkbot.models.localizer.factory import ThinkBotLocalizer, build_localizer
 from thinkbot.models.localizer.network import BASE_CHANNELS, LocalizerNet, LocalizerNetConfig
 
 CATS = [*BASE_CHANNELS, "Fridge", "CounterTop", "Mug"]
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread() -> Iterator[None]:
+    """Tiny models gain nothing from threads, and on a busy shared CPU they lose a lot."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
 
 
 def kitchen_map(h: int = 10, w: int = 12) -> np.ndarray:
@@ -152,7 +162,11 @@ def test_missing_prior_csv_is_a_typed_error(tmp_path: Path) -> None:
     with pytest.raises(PriorsUnavailableError, match="priors_path"):
         ColocationPrior(tmp_path / "absent.csv")
     loc = ThinkBotLocalizer(
-        LocalizerConfig(weights_dir=str(tmp_path), priors_path=str(tmp_path / "absent.csv"))
+        LocalizerConfig(
+            default_model=LocalizerModel.OBSERVED_MASK,
+            weights_dir=str(tmp_path),
+            priors_path=str(tmp_path / "absent.csv"),
+        )
     )
     grid = kitchen_map()
     with pytest.raises(PriorsUnavailableError):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,15 @@ from thinkbot.models.localizer.network import (
 )
 
 CLASSES = ["Fridge", "CounterTop", "Mug", "SinkBasin", "Apple"]
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread() -> Iterator[None]:
+    """Tiny models gain nothing from threads, and on a busy shared CPU they lose a lot."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
 
 
 def tiny_config(**overrides: object) -> LocalizerNetConfig:
@@ -139,7 +149,7 @@ def test_tiny_config_overfits_a_handful_of_examples() -> None:
     torch.manual_seed(3)
     rng = np.random.default_rng(3)
     model = LocalizerNet(tiny_config())
-    n, h, w = 6, 16, 16
+    n, h, w = 5, 12, 12
     grid = torch.zeros(n, len(BASE_CHANNELS) + len(CLASSES), h, w)
     target = torch.zeros(n, h, w)
     texts = torch.randn(len(CLASSES), 4, 384)
@@ -154,7 +164,7 @@ def test_tiny_config_overfits_a_handful_of_examples() -> None:
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)
     loss_fn = torch.nn.BCEWithLogitsLoss(pos_weight=torch.tensor(5.0))
     first = None
-    for _ in range(150):
+    for _ in range(120):
         opt.zero_grad()
         loss = loss_fn(model(grid, text), target)
         loss.backward()

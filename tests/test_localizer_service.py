@@ -69,3 +69,26 @@ def test_localize_answers_with_each_requested_model(client: Any, model: str) -> 
     response = client.post("/localize", json=kitchen_body(model))
     assert response.status_code == 200, response.text
     assert response.json()["model"] == model
+
+
+def test_bench_localizer_command_writes_every_row(tmp_path: Any) -> None:
+    import json
+
+    from typer.testing import CliRunner
+
+    from thinkbot.agent.cli import app
+
+    out = tmp_path / "bench.json"
+    result = CliRunner().invoke(
+        app, ["bench", "localizer", "--split", "valid_seen", "--n", "2", "--json", str(out)]
+    )
+    assert result.exit_code == 0, result.output
+    report = json.loads(out.read_text())
+    assert set(report["rows"]) == {"full", "no-graph", "random", "frontier", "colocation"}
+    for name, row in report["rows"].items():
+        if name == "colocation" and "error" in row:  # no prior CSV on this machine
+            assert "PriorsUnavailableError" in row["error"]
+            continue
+        assert 0.0 <= row["top1"] <= row["top3"] <= 1.0
+        assert row["n"] == report["n_examples"] > 0
+        assert row["mean_dist_m"] >= 0.0

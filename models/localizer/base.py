@@ -11,7 +11,7 @@ from thinkbot.client.schema import LocalizeRequest, LocalizeResponse, LocalizerM
 
 
 class LocalizerConfig(BaseModel):
-    default_model: LocalizerModel = LocalizerModel.OBSERVED_MASK
+    default_model: LocalizerModel = LocalizerModel.FULL
     weights_dir: str | None = Field(
         default=None,
         description=(

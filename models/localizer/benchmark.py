@@ -100,10 +100,11 @@ def run_benchmark(
     priors_path: str | None = None,
     rows: tuple[str, ...] = ROWS,
     progress: Callable[[int], None] | None = None,
-) -> dict[str, dict[str, float | int]]:
-    """One summary row per model over every example of ``data``."""
+) -> dict[str, dict[str, float | int | str]]:
+    """One summary row per model over every example of ``data`` (an error row if it cannot run)."""
     from thinkbot.client.schema import LocalizerModel
     from thinkbot.models.localizer.base import LocalizerConfig
+    from thinkbot.models.localizer.common import LocalizerError
     from thinkbot.models.localizer.factory import ThinkBotLocalizer
     from thinkbot.models.localizer.inference import NetworkLocalizer, forward_heatmaps
 
@@ -114,12 +115,24 @@ def run_benchmark(
             priors_path=priors_path,
         )
     )
+    errors: dict[str, str] = {}
+    for row in rows:  # a model that cannot run (no weights, no prior CSV) gets an error row
+        try:
+            localizer.model_for(LocalizerModel(row))
+        except LocalizerError as exc:
+            errors[row] = f"{type(exc).__name__}: {exc}"
+    rows = tuple(r for r in rows if r not in errors)
     scores: dict[str, list[Score]] = {r: [] for r in rows}
+    seen: list[bool] = []  # the target is already on the map (any baseline can point at it)
     timings: dict[str, float] = dict.fromkeys(rows, 0.0)
     try:
         batch = 32
         for s in range(0, len(data), batch):
             chunk = [_request(data, i) for i in range(s, min(len(data), s + batch))]
+            for req, g, _ in chunk:
+                cats = req.map.categories
+                t = None if req.target is None else req.target.value
+                seen.append(t in cats and bool(g[cats.index(t)].any()))
             for row in rows:
                 model = localizer.model_for(LocalizerModel(row))
                 t = time.perf_counter()
@@ -136,8 +149,13 @@ def run_benchmark(
                 progress(min(len(data), s + batch))
     finally:
         localizer.close()
-    table: dict[str, dict[str, float | int]] = {}
+    table: dict[str, dict[str, float | int | str]] = {r: {"error": e} for r, e in errors.items()}
     for row in rows:
-        table[row] = summarize(scores[row])
+        table[row] = dict(summarize(scores[row]))
+        # Extra fields: the same metrics split by whether the target was already seen.
+        for flag, label in ((True, "seen"), (False, "unseen")):
+            part = summarize([sc for sc, f in zip(scores[row], seen, strict=True) if f == flag])
+            table[row][f"top1_target_{label}"] = part["top1"]
+            table[row][f"n_target_{label}"] = part["n"]
         table[row]["ms_per_map"] = round(1000 * timings[row] / max(len(data), 1), 2)
     return table
