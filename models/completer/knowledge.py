@@ -14,6 +14,7 @@ are the expert's fixed chains.
 
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -485,7 +486,14 @@ class KnowledgeReasoner:
             here = self._places(plan, step, obj, obj)
             if here:
                 place = here[0]
-                if obj is not None and place in BESIDE_COUNTER and scene.seen(C.CounterTop):
+                exact = re.sub(r"(?<=[a-z])(?=[A-Z])", " ", place.value).lower()
+                said_exactly = exact in " ".join(step.words)  # "the sink basin", not "sink"
+                if (
+                    obj is not None
+                    and place in BESIDE_COUNTER
+                    and not said_exactly
+                    and scene.seen(C.CounterTop)
+                ):
                     # The next step does not say the sink: the sink only names the spot.
                     plan.think(
                         f"The {place.value} stands in the counter: the {obj.value} is on the "

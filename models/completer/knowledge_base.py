@@ -270,6 +270,7 @@ _EXTRA_NAMES: Final[dict[str, tuple[C, ...]]] = {
     "bedside table": (C.SideTable,),
     "stand": (C.SideTable, C.TVStand),
     "coffee table": (C.CoffeeTable, C.SideTable),
+    "low table": (C.CoffeeTable, C.SideTable),
     "couch": (C.Sofa,),
     "sofa": (C.Sofa,),
     "loveseat": (C.Sofa,),
