@@ -55,6 +55,7 @@ from thinkbot.sim.world import Pose, State
 
 # Bounds that keep a hopeless episode from spinning until MAX_STEPS.
 MAX_ASKS_PER_STEP = 4  # /complete calls for one human step (the first ask + re-asks)
+DIST_SCALE = 10  # cells: a search cell this far away counts half as likely; 0 = ranking as is
 MAX_SEARCHES = 3  # search targets tried for one unseen object
 MAX_APPROACHES = 3  # walks toward one seen instance before trying another
 NAV_MOVES = 300  # actions one walk may take
@@ -171,6 +172,7 @@ class _Episode:
         self.opened_for: dict[str, set[str]] = {}  # wanted class -> containers opened for it
         self.searched: dict[str, list[tuple[int, int]]] = {}
         self.watch: tuple[str, int] | None = None  # (class, instances seen) to react to
+        self.scores: dict[tuple[int, int], float] = {}  # the last /localize top-k scores
         self.mapper.update(observe(self.state))
         self._record()
 
@@ -244,6 +246,7 @@ class _Episode:
         heat = np.clip(decode_heatmap(response.heatmap).astype(np.float32), 0.0, 1.0)
         peak = float(heat.max())
         self.heatmap = heat / peak if peak > 0 else heat
+        self.scores = {(c.x, c.y): float(c.score) for c in response.top_k}
         cells = [(c.x, c.y) for c in response.top_k]
         return cells or [(response.best.x, response.best.y)]
 
@@ -592,10 +595,26 @@ class _Episode:
 
     def _search_target(self, text: str, cls: str, instruction: str) -> tuple[int, int] | None:
         searched = self.searched.setdefault(cls, [])
-        for cell in self._location_cells(text, cls, instruction):
-            if all(abs(cell[0] - sx) + abs(cell[1] - sy) > 1 for sx, sy in searched):
-                return cell
-        return None
+        self.scores = {}
+        fresh = [
+            cell
+            for cell in self._location_cells(text, cls, instruction)
+            if all(abs(cell[0] - sx) + abs(cell[1] - sy) > 1 for sx, sy in searched)
+        ]
+        if not fresh:
+            return None
+        if DIST_SCALE > 0 and self.scores:
+            # Expected payoff per step: a likely cell far away can lose to a nearly as
+            # likely one close by.
+            dist = path_distances((self.pose.x, self.pose.y), self.mapper.passable(optimistic=True))
+            top = max(self.scores.values()) or 1.0
+            return max(
+                fresh,
+                key=lambda c: (
+                    (self.scores.get(c, 0.0) / top) / (1.0 + _reach_cost(dist, *c) / DIST_SCALE)
+                ),
+            )
+        return fresh[0]
 
     def _oracle_cells(self, cls: str) -> list[tuple[int, int]]:
         """Ground-truth cells of every instance of ``cls``, nearest first (gt-location)."""
