@@ -8,6 +8,7 @@ looked at here (it is the benchmark's).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -47,6 +48,7 @@ class TrainConfig:
     # Share of each batch drawn from examples whose target is not on the map yet: the seen
     # ones are learned in a few hundred steps, the unseen ones carry the priors to learn.
     unseen_rate: float = 0.5
+    augment_transpose: bool = False  # also swap rows/columns (untried: the shipped runs had it off)
     train_episodes: int = 1500
     valid_episodes: int = 60
     valid_examples: int = 600
@@ -60,12 +62,16 @@ def cached_dataset(
 ) -> Dataset:
     """``make_dataset`` with an on-disk cache (a local pickle this code wrote; never shipped)."""
     from thinkbot.models.localizer.data import make_dataset
+    from thinkbot.sim.mapping import CATEGORIES
 
-    path = Path(cache_dir) / f"localizer-data-v{DATA_VERSION}-{split}-{n_episodes}-{seed}.pkl"
+    # The channel list is part of the key: GridHome may add map classes between runs.
+    channels = hashlib.sha256("|".join(CATEGORIES).encode()).hexdigest()[:8]
+    name = f"localizer-data-v{DATA_VERSION}-{channels}-{split}-{n_episodes}-{seed}.pkl"
+    path = Path(cache_dir) / name
     if path.is_file():
         with path.open("rb") as f:
             data = pickle.load(f)
-        if isinstance(data, Dataset):
+        if isinstance(data, Dataset) and data.categories == list(CATEGORIES):
             return data
     data = make_dataset(split, n_episodes, seed=seed, progress=progress)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -95,6 +101,7 @@ def make_batch(
     text_features: dict[str, torch.Tensor],
     rng: np.random.Generator | None,
     target_rate: float = 1.0,
+    augment_transpose: bool = False,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """(grid (B,C,H,W), text (B,L,384), text_mask (B,L), truth (B,H,W), valid (B,H,W),
     target (B,) channel index or -1).
@@ -103,20 +110,25 @@ def make_batch(
     real cells. With ``rng``, each example is flipped at random (layouts have no preferred
     orientation; the text does not mention directions) and the target class is given with
     probability ``target_rate`` (else -1), so the network learns to work from the text alone.
+    ``augment_transpose`` also swaps rows and columns at random (maps are then padded square).
     """
     items = [data.item(i) for i in indices]
-    h = max(g.shape[1] for g, *_ in items)
-    w = max(g.shape[2] for g, *_ in items)
+    transpose = rng is not None and augment_transpose
+    side = max(max(g.shape[1], g.shape[2]) for g, *_ in items)
+    h = side if transpose else max(g.shape[1] for g, *_ in items)
+    w = side if transpose else max(g.shape[2] for g, *_ in items)
     c = items[0][0].shape[0]
     grid = np.zeros((len(items), c, h, w), dtype=np.float32)
     truth = np.zeros((len(items), h, w), dtype=np.float32)
     valid = np.zeros((len(items), h, w), dtype=np.float32)
     for b, (g, _, t, _) in enumerate(items):
-        if rng is not None:
+        if rng is not None:  # the 8 symmetries of the square: flips and a transpose
             if rng.random() < 0.5:
                 g, t = g[:, :, ::-1], t[:, ::-1]
             if rng.random() < 0.5:
                 g, t = g[:, ::-1, :], t[::-1, :]
+            if transpose and rng.random() < 0.5:
+                g, t = g.transpose(0, 2, 1), t.T
         gh, gw = g.shape[1:]
         grid[b, :, :gh, :gw] = g
         truth[b, :gh, :gw] = t
@@ -301,7 +313,7 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
                 for pick in from_unseen
             ]
             grid, text, mask, truth, valid, target = make_batch(
-                train_data, idx, text_features, rng, cfg.target_rate
+                train_data, idx, text_features, rng, cfg.target_rate, cfg.augment_transpose
             )
             for g in opt.param_groups:
                 g["lr"] = lr_at(step)
