@@ -279,7 +279,7 @@ def unchecked(answer: RawAnswer) -> list[SubGoal]:
     """The answer taken as is (guard off): only names that are exactly in the vocabulary."""
     out = []
     for item in answer.items:
-        a, o, r = item.get("action"), item.get("object"), item.get("receptacle")
+        a, o, r = (str(item.get(k)) for k in ("action", "object", "receptacle"))
         if a in Action._value2member_map_ and o in ObjectClass._value2member_map_:
             rec = ObjectClass(r) if r in ObjectClass._value2member_map_ else None
             out.append(SubGoal(action=Action(a), object=ObjectClass(o), receptacle=rec))

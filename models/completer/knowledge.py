@@ -518,7 +518,7 @@ class KnowledgeReasoner:
     ) -> ObjectClass | None:
         options = [c for c in likely_containers(obj) if plan.scene.seen(c)]
         named = [c for c in step.classes() if c in options]
-        choice = (named or options or [None])[0]
+        choice = (named or options)[0] if (named or options) else None
         if choice is not None:
             plan.think(
                 f"The {obj.value} is not observed; {obj.value}s are often kept in the "
