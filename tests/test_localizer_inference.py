@@ -20,6 +20,7 @@ from thinkbot.client.schema import (
 )
 from thinkbot.models.localizer.base import LocalizerConfig
 from thinkbot.models.localizer.baselines import (
+    COLOCATION_SEEN,
     BaselineLocalizer,
     ColocationPrior,
     frontier_heatmap,
@@ -141,21 +142,49 @@ def test_frontier_baseline_prefers_the_nearest_frontier() -> None:
 
 def test_colocation_scores_observed_receptacles_by_prior(tmp_path: Path) -> None:
     csv = tmp_path / "prior.csv"
-    csv.write_text(",object,receps,scores\n0,Mug,CounterTop,-1.0\n1,Mug,Fridge,-3.0\n")
+    csv.write_text(
+        ",object,receps,scores\n0,Mug,CounterTop,-1.0\n1,Mug,Fridge,-3.0\n"
+        "2,Fridge,Fridge,-4.0\n3,Fridge,CounterTop,-2.0\n"
+    )
     grid = kitchen_map()
     grid[CATS.index("Fridge"), 5, 5] = 1
     prior = ColocationPrior(csv)
     heat = prior.heatmap("Mug", grid, CATS)
-    assert heat[0, 2] == pytest.approx(0.9)
-    assert heat[5, 5] == pytest.approx(0.9 * np.exp(-2.0))
+    assert heat[0, 2] == pytest.approx(1.0)  # the best observed receptacle
+    assert heat[5, 5] == pytest.approx(np.exp(-2.0))
+    assert heat[5, 0] == 0.0  # no receptacle there
+    # Strict prior: a sighting of the target itself counts for nothing.
     grid[CATS.index("Mug"), 7, 7] = 1
-    assert prior.heatmap("Mug", grid, CATS)[7, 7] == 1.0
+    assert np.array_equal(prior.heatmap("Mug", grid, CATS), heat)
     loc = BaselineLocalizer("colocation", prior)
     resp = loc.localize(request(grid, "Pick up the mug"), grid)
-    assert (resp.best.x, resp.best.y) == (7, 7)
+    assert resp.best.y == 0 and 1 <= resp.best.x <= 3  # the counter, not the mug seen at (7, 7)
     assert resp.model == "colocation"
+    # A receptacle target: its own cells get the CSV's self-score like any receptacle.
+    fridge = prior.heatmap("Fridge", grid, CATS)
+    assert fridge[0, 2] == pytest.approx(1.0) and fridge[5, 5] == pytest.approx(np.exp(-2.0))
     with pytest.raises(TargetUnknownError):
         loc.localize(request(grid, "Dance a little"), grid)
+
+
+def test_colocation_seen_variant_points_at_the_target_first(tmp_path: Path) -> None:
+    csv = tmp_path / "prior.csv"
+    csv.write_text(",object,receps,scores\n0,Mug,CounterTop,-1.0\n1,Mug,Fridge,-3.0\n")
+    grid = kitchen_map()
+    grid[CATS.index("Fridge"), 5, 5] = 1
+    prior = ColocationPrior(csv)
+    loc = BaselineLocalizer(COLOCATION_SEEN, prior)
+    unseen = loc.heatmap(request(grid, "Pick up the mug"), grid)
+    assert unseen[0, 2] == pytest.approx(0.9)  # the prior, scaled below a sighting
+    assert unseen[5, 5] == pytest.approx(0.9 * np.exp(-2.0))
+    grid[CATS.index("Mug"), 7, 7] = 1
+    resp = loc.localize(request(grid, "Pick up the mug"), grid)
+    assert (resp.best.x, resp.best.y) == (7, 7)
+    assert resp.model == COLOCATION_SEEN
+    with pytest.raises(PriorsUnavailableError, match="colocation\\+seen"):
+        BaselineLocalizer(COLOCATION_SEEN).heatmap(request(grid, "Pick up the mug"), grid)
+    with pytest.raises(ValueError):  # no LocalizerModel value: the service never offers it
+        LocalizerModel(COLOCATION_SEEN)
 
 
 def test_missing_prior_csv_is_a_typed_error(tmp_path: Path) -> None:

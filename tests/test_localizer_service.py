@@ -84,11 +84,23 @@ def test_bench_localizer_command_writes_every_row(tmp_path: Any) -> None:
     )
     assert result.exit_code == 0, result.output
     report = json.loads(out.read_text())
-    assert set(report["rows"]) == {"full", "no-graph", "random", "frontier", "colocation"}
+    assert set(report["rows"]) == {
+        "full",
+        "no-graph",
+        "random",
+        "frontier",
+        "colocation",
+        "colocation+seen",
+    }
     for name, row in report["rows"].items():
-        if name == "colocation" and "error" in row:  # no prior CSV on this machine
+        if name.startswith("colocation") and "error" in row:  # no prior CSV on this machine
             assert "PriorsUnavailableError" in row["error"]
             continue
         assert 0.0 <= row["top1"] <= row["top3"] <= 1.0
         assert row["n"] == report["n_examples"] > 0
         assert row["mean_dist_m"] >= 0.0
+        # The split by "target already on the map" covers every example exactly once.
+        assert row["seen_n"] + row["unseen_n"] == row["n"]
+        assert 0.0 <= row["unseen_top1"] <= row["unseen_top3"] <= 1.0
+        mixed = row["seen_top1"] * row["seen_n"] + row["unseen_top1"] * row["unseen_n"]
+        assert mixed == pytest.approx(row["top1"] * row["n"], abs=1e-3 * row["n"])

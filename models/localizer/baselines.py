@@ -141,22 +141,33 @@ class ColocationPrior:
         if not self.scores:
             raise PriorsUnavailableError(f"{self.path} holds no scores")
 
-    def heatmap(self, target: str, grid: np.ndarray, categories: list[str]) -> np.ndarray:
-        """Each observed receptacle's cells get exp(log-score - best); the target's own cells 1."""
+    def heatmap(
+        self, target: str, grid: np.ndarray, categories: list[str], *, with_seen: bool = False
+    ) -> np.ndarray:
+        """Each observed receptacle's cells scored by exp(its log-score for ``target`` - best).
+
+        This is the issue's co-location prior and nothing else: every receptacle class in
+        the CSV's row for ``target`` that has cells on the map, including the CSV's own
+        self-score when the target is itself a receptacle (that number is part of the
+        prior, not a sighting). exp(. - best) keeps the ranking of the log-scores and maps
+        them into (0, 1]. A target with no observed receptacle gets an all-zero map.
+
+        ``with_seen`` is the stronger ``colocation+seen`` variant (a benchmark row only):
+        the prior scaled below 1, then the target's own observed cells set to 1, so a
+        target already on the map is answered from the map.
+        """
         h, w = grid.shape[1:]
         heat = np.zeros((h, w), dtype=np.float32)
         row = self.scores.get(target, {})
-        present = [
-            (r, s) for r, s in row.items() if r != target and _channel(grid, categories, r).any()
-        ]
+        present = [(r, s) for r, s in row.items() if _channel(grid, categories, r).any()]
         if present:
             best = max(s for _, s in present)
             for recep, score in present:
                 cells = _channel(grid, categories, recep)
                 heat = np.maximum(heat, np.where(cells, math.exp(score - best), 0.0))
+        if with_seen:
             heat *= 0.9  # below a direct sighting of the target itself
-        own = _channel(grid, categories, target)
-        heat[own] = 1.0
+            heat[_channel(grid, categories, target)] = 1.0
         return heat.astype(np.float32)
 
 
@@ -168,11 +179,20 @@ def observed_heatmap(request: LocalizeRequest, grid: np.ndarray) -> np.ndarray:
     return _channel(grid, request.map.categories, target).astype(np.float32)
 
 
+BASELINES = ("random", "frontier", "colocation", "observed-mask")
+# Benchmark-only: not a LocalizerModel value, so the service never offers it.
+COLOCATION_SEEN = "colocation+seen"
+
+
 class BaselineLocalizer:
-    """Answers with one named baseline; ``prior`` is needed only for "colocation"."""
+    """Answers with one named baseline; ``prior`` is needed only for the colocation ones.
+
+    ``colocation+seen`` (the prior plus the target's own observed cells first) is accepted
+    for the benchmark's comparison row; the service's factory builds only ``BASELINES``.
+    """
 
     def __init__(self, name: str, prior: ColocationPrior | None = None) -> None:
-        if name not in ("random", "frontier", "colocation", "observed-mask"):
+        if name not in (*BASELINES, COLOCATION_SEEN):
             raise ValueError(f"unknown baseline {name!r}")
         self.name = name
         self.prior = prior
@@ -186,14 +206,16 @@ class BaselineLocalizer:
             return observed_heatmap(request, grid)
         if self.prior is None:
             raise PriorsUnavailableError(
-                "the colocation baseline needs Prompter's prior CSV, which is not installed"
+                f"the {self.name} baseline needs Prompter's prior CSV, which is not installed"
             )
         target = request_target(request)
         if target is None:
             raise TargetUnknownError(
-                f"colocation needs a target class: set 'target' or name one in {request.text!r}"
+                f"{self.name} needs a target class: set 'target' or name one in {request.text!r}"
             )
-        return self.prior.heatmap(target, grid, request.map.categories)
+        return self.prior.heatmap(
+            target, grid, request.map.categories, with_seen=self.name == COLOCATION_SEEN
+        )
 
     def localize(self, request: LocalizeRequest, grid: np.ndarray) -> LocalizeResponse:
         start = time.perf_counter()

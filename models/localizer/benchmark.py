@@ -32,7 +32,9 @@ from thinkbot.models.localizer.evaluate import Score, score_heatmap, summarize
 from thinkbot.sim.dynamics import LowAction
 from thinkbot.sim.world import State
 
-ROWS = ("full", "no-graph", "random", "frontier", "colocation")
+# "colocation" is the issue's prior alone; "colocation+seen" (benchmark-only, no
+# LocalizerModel value) first points at the target's own observed cells, then the prior.
+ROWS = ("full", "no-graph", "random", "frontier", "colocation", "colocation+seen")
 
 
 def look_around(state: State) -> tuple[np.ndarray, tuple[int, int]]:
@@ -103,9 +105,14 @@ def run_benchmark(
 ) -> dict[str, dict[str, float | int | str]]:
     """One summary row per model over every example of ``data`` (an error row if it cannot run)."""
     from thinkbot.client.schema import LocalizerModel
-    from thinkbot.models.localizer.base import LocalizerConfig
+    from thinkbot.models.localizer.base import Localizer, LocalizerConfig
+    from thinkbot.models.localizer.baselines import (
+        COLOCATION_SEEN,
+        BaselineLocalizer,
+        ColocationPrior,
+    )
     from thinkbot.models.localizer.common import LocalizerError
-    from thinkbot.models.localizer.factory import ThinkBotLocalizer
+    from thinkbot.models.localizer.factory import ThinkBotLocalizer, default_priors_path
     from thinkbot.models.localizer.inference import NetworkLocalizer, forward_heatmaps
 
     localizer = ThinkBotLocalizer(
@@ -116,9 +123,14 @@ def run_benchmark(
         )
     )
     errors: dict[str, str] = {}
+    models: dict[str, Localizer] = {}
     for row in rows:  # a model that cannot run (no weights, no prior CSV) gets an error row
         try:
-            localizer.model_for(LocalizerModel(row))
+            if row == COLOCATION_SEEN:  # not a service model: built here from the same CSV
+                prior = ColocationPrior(priors_path or default_priors_path())
+                models[row] = BaselineLocalizer(COLOCATION_SEEN, prior)
+            else:
+                models[row] = localizer.model_for(LocalizerModel(row))
         except LocalizerError as exc:
             errors[row] = f"{type(exc).__name__}: {exc}"
     rows = tuple(r for r in rows if r not in errors)
@@ -131,18 +143,20 @@ def run_benchmark(
             chunk = [_request(data, i) for i in range(s, min(len(data), s + batch))]
             for req, g, _ in chunk:
                 cats = req.map.categories
-                t = None if req.target is None else req.target.value
-                seen.append(t in cats and bool(g[cats.index(t)].any()))
+                name = None if req.target is None else req.target.value
+                seen.append(name in cats and bool(g[cats.index(name)].any()))
             for row in rows:
-                model = localizer.model_for(LocalizerModel(row))
-                t = time.perf_counter()
+                model = models[row]
+                t0 = time.perf_counter()
                 if isinstance(model, NetworkLocalizer):
                     prepared = [model.prepare(req, g) for req, g, _ in chunk]
                     texts, grids, targets = (list(col) for col in zip(*prepared, strict=True))
                     heats = forward_heatmaps(model.model, model.encoder, texts, grids, targets)
-                else:
+                elif isinstance(model, BaselineLocalizer):
                     heats = [model.heatmap(req, g) for req, g, _ in chunk]
-                timings[row] += time.perf_counter() - t
+                else:
+                    raise TypeError(f"row {row!r}: unexpected localizer {type(model).__name__}")
+                timings[row] += time.perf_counter() - t0
                 for heat, (_, _, truth) in zip(heats, chunk, strict=True):
                     scores[row].append(score_heatmap(heat, truth))
             if progress is not None:
@@ -153,8 +167,14 @@ def run_benchmark(
     for row in rows:
         table[row] = dict(summarize(scores[row]))
         # Extra fields: the same metrics split by whether the target was already seen.
+        # unseen_* (target not on the map yet) is the case the localizer exists for; the
+        # top1_target_* / n_target_* names are kept for readers of the earlier JSON and
+        # for the CLI's table.
         for flag, label in ((True, "seen"), (False, "unseen")):
             part = summarize([sc for sc, f in zip(scores[row], seen, strict=True) if f == flag])
+            table[row][f"{label}_top1"] = part["top1"]
+            table[row][f"{label}_top3"] = part["top3"]
+            table[row][f"{label}_n"] = part["n"]
             table[row][f"top1_target_{label}"] = part["top1"]
             table[row][f"n_target_{label}"] = part["n"]
         table[row]["ms_per_map"] = round(1000 * timings[row] / max(len(data), 1), 2)
