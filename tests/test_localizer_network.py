@@ -175,5 +175,5 @@ def test_tiny_config_overfits_a_handful_of_examples() -> None:
         logits = model(grid, text)
     best = logits.flatten(1).argmax(1)
     hits = target.flatten(1).gather(1, best[:, None]).squeeze(1)
-    assert first is not None and float(loss) < 0.3 * first
+    assert first is not None and float(loss.detach()) < 0.3 * first
     assert hits.sum() == n
