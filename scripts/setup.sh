@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Creates or reuses the venv and installs ThinkBot with the given extras (default: all).
-# Sourced by scripts/test.sh and scripts/demo.sh; sets PY to the venv's python.
+# Sourced by scripts/test.sh, scripts/demo.sh and scripts/sample_request.sh; sets PY to the
+# venv's python.
 #   source scripts/setup.sh all        # everything (tests, CI)
 #   source scripts/setup.sh service,sim
 set -euo pipefail

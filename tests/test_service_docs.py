@@ -89,7 +89,13 @@ def test_quick_start_and_ci_run_the_same_command() -> None:
     assert commands == ["bash scripts/demo.sh", "bash scripts/test.sh"]
     ci = (ROOT / ".ci" / "run").read_text()
     assert "exec bash scripts/test.sh" in ci
-    for script in ("scripts/test.sh", "scripts/demo.sh", "scripts/setup.sh", ".ci/run"):
+    for script in (
+        "scripts/test.sh",
+        "scripts/demo.sh",
+        "scripts/sample_request.sh",
+        "scripts/setup.sh",
+        ".ci/run",
+    ):
         check = subprocess.run(["bash", "-n", str(ROOT / script)], capture_output=True, text=True)
         assert check.returncode == 0, check.stderr
 
