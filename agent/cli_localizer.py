@@ -47,10 +47,11 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
             threads=threads,
         )
         summary = train(cfg)
-        best = summary.get("best_valid_seen") or {}
+        best = summary.get("best_valid_seen")
+        best_top1 = best.get("top1") if isinstance(best, dict) else None
         typer.echo(
             f"{name}: {summary['steps']} steps in {summary['wall_minutes']} min, "
-            f"best valid_seen top1 {best.get('top1')} at step {summary['best_step']}; "
+            f"best valid_seen top1 {best_top1} at step {summary['best_step']}; "
             f"weights in {target}"
         )
 

@@ -301,6 +301,7 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         unseen_pool = np.flatnonzero(~target_seen(train_data))
         history: list[dict[str, float]] = []
         best: dict[str, object] = {"top1": -1.0}
+        best_state: dict[str, torch.Tensor] | None = None  # weights of the best valid step
         running: list[float] = []
         step = 0
         task_t = bar.add_task(f"train {name}", total=cfg.max_steps, info="")
@@ -341,13 +342,13 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
                 )
                 if metrics["top1"] > float(best["top1"]):  # type: ignore[arg-type]
                     best = {"top1": metrics["top1"], "step": step, "metrics": metrics}
-                    best["state"] = {k: v.clone() for k, v in model.state_dict().items()}
+                    best_state = {k: v.clone() for k, v in model.state_dict().items()}
                 info = f"loss {history[-1]['train_loss']:.3f} valid top1 {metrics['top1']:.3f}"
                 bar.update(task_t, info=info)
             bar.update(task_t, completed=step)
 
-    if "state" in best:
-        model.load_state_dict(best["state"])
+    if best_state is not None:
+        model.load_state_dict(best_state)
     text_only = evaluate(
         model, valid_data, valid_idx, text_features, cfg.pos_weight, with_target=False
     )
