@@ -45,6 +45,7 @@ from thinkbot.client.schema import (
     LocalizeRequest,
     LocalizeResponse,
     ObjectClass,
+    Point,
     RoomType,
     SubGoal,
 )
@@ -172,6 +173,7 @@ class _Episode:
         self.opened_for: dict[str, set[str]] = {}  # wanted class -> containers opened for it
         self.searched: dict[str, list[tuple[int, int]]] = {}
         self.watch: tuple[str, int] | None = None  # (class, instances seen) to react to
+        self.last_target: str | None = None  # the instance the last sub-goal acted on
         self.scores: dict[tuple[int, int], float] = {}  # the last /localize top-k scores
         self.mapper.update(observe(self.state))
         self._record()
@@ -275,8 +277,29 @@ class _Episode:
                 self.watch = None
             if not ok:
                 return False
-            self.run.subgoals_done.append(sg)
+            self.run.subgoals_done.append(self._where_done(sg))
         return True
+
+    def _where_done(self, sg: SubGoal) -> SubGoal:
+        """The sub-goal as done, with the cell it was done at: the container opened or
+        closed, the object picked up, the object delivered. The completer reasons per
+        instance from these (a container opened and closed empty is not proposed again)."""
+        oid = self.last_target
+        self.last_target = None
+        if oid is None or sg.action not in _POSITIONED:
+            return sg
+        cell = self._instance_cell(oid)
+        if cell is None:
+            return sg
+        return sg.model_copy(update={"position": Point(x=cell[0], y=cell[1])})
+
+    def _instance_cell(self, oid: str) -> tuple[int, int] | None:
+        """The map cell the observed list gives the instance (its first seen cell)."""
+        cls = self.state.obj(oid).cls
+        for i, x, y in self.mapper.instances(cls):
+            if i == oid:
+                return (x, y)
+        return None
 
     # -- sub-goals -----------------------------------------------------------------------
 
@@ -300,6 +323,8 @@ class _Episode:
                 return False
             oid = self.reach(where, text, instruction)
             ok = self.act("PutObject", oid)
+            if ok:
+                self.last_target = held  # reported at the delivered object's cell
             if ok and not self._transforms(oid):
                 self.placed.add(held)  # delivered: a second pickup of its class is another one
             return ok
@@ -320,6 +345,7 @@ class _Episode:
             oid = self.reach(cls, text, instruction, exclude=self.placed)
             ok = self.act("PickupObject", oid)
             if ok:
+                self.last_target = oid
                 self.opened_for.pop(base, None)
             elif self.focus.get(base) == oid:
                 del self.focus[base]
@@ -335,6 +361,7 @@ class _Episode:
             Action.TOGGLE_OFF: not obj.is_on,
             Action.SLICE: obj.is_sliced,
         }[action]
+        self.last_target = oid
         if already:
             return True
         ok = self.act(action.value, oid)
@@ -417,8 +444,14 @@ class _Episode:
         for oid in self.emptied.get(base, set()):
             obj = self.state.obj(oid)
             if obj.is_open and self._approach(oid) and self.act("CloseObject", oid):
+                cell = self._instance_cell(oid)
                 self.run.subgoals_done.append(
-                    SubGoal(action=Action.CLOSE, object=ObjectClass(obj.cls), recovered=True)
+                    SubGoal(
+                        action=Action.CLOSE,
+                        object=ObjectClass(obj.cls),
+                        recovered=True,
+                        position=Point(x=cell[0], y=cell[1]) if cell else None,
+                    )
                 )
                 self.focus.pop(obj.cls, None)
 
@@ -664,6 +697,10 @@ class _Episode:
             if found():
                 return
             self.act("RotateRight")
+
+
+# Sub-goals reported with the cell of the instance they acted on.
+_POSITIONED = frozenset({Action.OPEN, Action.CLOSE, Action.PICKUP, Action.PUT})
 
 
 def _reach_cost(dist: np.ndarray, x: int, y: int) -> int:

@@ -160,3 +160,25 @@ def test_microwave_heat_chain(client: ThinkBotClient) -> None:
         ("PutObject", "Apple"),
     ):
         assert needed in actions, actions
+
+
+def test_done_subgoals_carry_the_instance_cells(client: ThinkBotClient) -> None:
+    """Open/Close/Pickup/Put are reported at the cell of the instance acted on, so the
+    completer can reason per container (opened empty) and per object (delivered)."""
+    scene = from_ascii(KITCHEN)
+    state = build_state(scene, Pose(6, 5, "W"), [Placement("Mug", "Fridge|1")])
+    steps = [
+        "Walk to the fridge.",
+        "Take the mug.",
+        "Go to the table.",
+        "Put the mug on the table.",
+    ]
+    ex = Executor(client, get_ablation("gt-location"))
+    final, run = ex.execute(state, "Put a mug on the table.", steps)
+    fridge = set(final.cells_of("Fridge|1"))
+    by_action = {s.action.value: s for s in run.subgoals_done}
+    for name in ("OpenObject", "CloseObject"):
+        pos = by_action[name].position
+        assert pos is not None and (pos.x, pos.y) in fridge, run.subgoals_done
+    put = by_action["PutObject"].position
+    assert put is not None and (put.x, put.y) in set(final.cells_of("Mug|1")), run.subgoals_done

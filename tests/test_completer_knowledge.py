@@ -13,6 +13,7 @@ from thinkbot.client.schema import (
     CompleteRequest,
     ObjectClass,
     ObservedObject,
+    Point,
     SubGoal,
 )
 from thinkbot.models.completer import CompleterConfig, LLMConfig, build_completer
@@ -367,3 +368,95 @@ def test_openai_without_a_base_url_falls_back_with_the_reason() -> None:
     answer = asyncio.run(completer.complete(request))
     assert answer.fallback.used and "base_url" in (answer.fallback.reason or "")
     assert answer.backend == "knowledge" and answer.subgoals
+
+
+# ------------------------------------------------------------------ per-instance progress
+
+
+def _at(action: str, obj: str, x: int, y: int, receptacle: str | None = None) -> SubGoal:
+    """A done sub-goal with the cell the agent reports for it."""
+    return SubGoal(
+        action=A(action),
+        object=C(obj),
+        receptacle=C(receptacle) if receptacle else None,
+        position=Point(x=x, y=y),
+    )
+
+
+def _answer(
+    steps: list[str], done: list[SubGoal], observed: dict[str, list[tuple[int, int]]]
+) -> list[SubGoal]:
+    request = CompleteRequest(
+        task="Put a mug in the sink.",
+        instructions=steps,
+        current_step=0,
+        completed=done,
+        observed=[
+            ObservedObject(object=C(n), x=x, y=y) for n, cs in observed.items() for x, y in cs
+        ],
+    )
+    return list(KnowledgeCompleter().answer(request).subgoals)
+
+
+def test_a_cabinet_opened_empty_is_not_proposed_again() -> None:
+    seen = {"Cabinet": [(3, 2), (9, 2)], "Fridge": [(12, 3)], "SinkBasin": [(6, 2)]}
+    steps = ["Take a mug.", "Put it in the sink."]
+    emptied_one = [
+        SubGoal(action=A.GOTO, object=C.Cabinet),
+        _at("OpenObject", "Cabinet", 3, 2),
+        _at("CloseObject", "Cabinet", 3, 2),
+    ]
+    out = _answer(steps, emptied_one, seen)
+    opens = [sg for sg in out if sg.action is A.OPEN]
+    assert opens and opens[0].object is C.Cabinet, out
+    assert opens[0].position is not None and (opens[0].position.x, opens[0].position.y) == (9, 2)
+    # Both cabinets searched: the next likely class, not a third "open the cabinet".
+    emptied_both = [
+        *emptied_one,
+        _at("OpenObject", "Cabinet", 9, 2),
+        _at("CloseObject", "Cabinet", 9, 2),
+    ]
+    out = _answer(steps, emptied_both, seen)
+    assert [sg.object for sg in out if sg.action is A.OPEN] == [C.Fridge], out
+    # The plain progress (no cells) keeps proposing the class as before.
+    plain = [
+        SubGoal(action=A.GOTO, object=C.Cabinet),
+        *_done(("OpenObject", "Cabinet"), ("CloseObject", "Cabinet")),
+    ]
+    assert [sg.object for sg in _answer(steps, plain, seen) if sg.action is A.OPEN] == [C.Cabinet]
+
+
+def test_a_delivered_object_is_not_the_one_to_fetch() -> None:
+    steps = ["Pick up another apple.", "Put it on the table."]
+    done = [
+        _at("PickupObject", "Apple", 7, 4),
+        _at("PutObject", "Apple", 4, 9, "DiningTable"),
+    ]
+    seen = {"DiningTable": [(4, 9)], "Fridge": [(12, 3)], "Apple": [(4, 9)]}
+    out = _answer(steps, done, seen)
+    # The only apple seen is the delivered one: the second is looked for in the fridge.
+    assert [sg.object for sg in out if sg.action is A.OPEN] == [C.Fridge], out
+    seen["Apple"] = [(4, 9), (2, 7)]
+    out = _answer(steps, done, seen)
+    picks = [sg for sg in out if sg.action is A.PICKUP]
+    assert picks and picks[0].position is not None, out
+    assert (picks[0].position.x, picks[0].position.y) == (2, 7)
+
+
+def test_an_object_seen_in_a_closed_again_drawer_needs_the_open() -> None:
+    steps = ["Pick up the plate.", "Put it in the sink."]
+    done = [
+        SubGoal(action=A.GOTO, object=C.Drawer),
+        _at("OpenObject", "Drawer", 5, 6),
+        _at("CloseObject", "Drawer", 5, 6),
+        SubGoal(action=A.GOTO, object=C.CounterTop),
+    ]
+    seen = {"Drawer": [(5, 6), (8, 6)], "CounterTop": [(7, 5)], "Plate": [(5, 6)]}
+    out = _answer(steps, done, seen)
+    acts = [(sg.action, sg.object) for sg in out]
+    assert acts[:3] == [(A.GOTO, C.Drawer), (A.OPEN, C.Drawer), (A.PICKUP, C.Plate)], out
+    assert out[1].position is not None and (out[1].position.x, out[1].position.y) == (5, 6)
+    # Left open, it is in reach as it is.
+    still_open = done[:2] + done[3:]
+    out = _answer(steps, still_open, seen)
+    assert not [sg for sg in out if sg.action is A.OPEN and sg.object is C.Drawer], out

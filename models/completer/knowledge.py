@@ -54,28 +54,55 @@ class Progress:
     cooled: bool = False
     cleaned: bool = False
     at: ObjectClass | None = None  # the last GotoLocation target
+    # Per instance, from the cells the agent reports on its done sub-goals (optional):
+    emptied: set[tuple[ObjectClass, tuple[int, int]]] = field(default_factory=set)
+    closed_at: dict[tuple[int, int], ObjectClass] = field(default_factory=dict)
+    delivered: list[tuple[ObjectClass, tuple[int, int]]] = field(default_factory=list)
+    searched_here: bool = False  # the container gone to was opened and closed empty
 
     @classmethod
     def of(cls, completed: list[SubGoal]) -> Progress:
         p = cls()
         chilling: ObjectClass | None = None
+        # Containers open now, by cell: (class, whether anything was taken or put since).
+        opening: dict[tuple[int, int], tuple[ObjectClass, bool]] = {}
         for sg in completed:
             obj = sg.object
+            pos = (sg.position.x, sg.position.y) if sg.position is not None else None
             if sg.action is Action.GOTO:
                 p.at = obj
+                p.searched_here = False
             elif sg.action is Action.PICKUP:
                 p.holding = obj
+                opening = {c: (k, True) for c, (k, _) in opening.items()}
+                if pos is not None:
+                    # Taken again (out of the microwave, the fridge, the sink): not delivered.
+                    p.delivered = [(k, c) for k, c in p.delivered if not (k is obj and c == pos)]
                 if obj is chilling:
                     p.cooled = True  # taken back out of the fridge: the cooling chain is done
             elif sg.action is Action.PUT:
                 where = sg.receptacle or obj
                 chilling = obj if has(where, Cap.COOLER) else None
                 p.holding = None
+                opening = {c: (k, True) for c, (k, _) in opening.items()}
+                if pos is not None:
+                    p.delivered.append((obj, pos))
             elif sg.action is Action.OPEN:
                 p.open_now.add(obj)
+                if pos is not None:
+                    opening[pos] = (obj, False)
+                    p.closed_at.pop(pos, None)
             elif sg.action is Action.CLOSE:
                 p.open_now.discard(obj)
                 p.closed_once.add(obj)
+                if pos is not None:
+                    p.closed_at[pos] = obj
+                    was = opening.pop(pos, None)
+                    if was is not None and not was[1]:
+                        # Opened and closed with nothing taken: whatever is wanted and
+                        # unseen is not in there (it would have been seen when open).
+                        p.emptied.add((obj, pos))
+                        p.searched_here = p.searched_here or obj is p.at
             elif sg.action is Action.TOGGLE_OFF:
                 p.on_now.discard(obj)
             elif sg.action is Action.TOGGLE_ON:
@@ -98,12 +125,44 @@ class Progress:
 
 
 class Scene:
-    """The observed objects, indexed by class."""
+    """The observed objects, indexed by class.
 
-    def __init__(self, observed: list[ObservedObject]) -> None:
+    With a ``progress`` that carries cells, objects already delivered are left out (they
+    are not the ones to fetch), and containers opened and found empty are remembered so
+    that the next instance, or the next likely class, is proposed instead.
+    """
+
+    def __init__(self, observed: list[ObservedObject], progress: Progress | None = None) -> None:
         self.cells: dict[ObjectClass, list[tuple[int, int]]] = {}
+        gone = set(progress.delivered) if progress is not None else set()
         for o in observed:
+            if (o.object, (o.x, o.y)) in gone:
+                continue
             self.cells.setdefault(o.object, []).append((o.x, o.y))
+        self.emptied = set(progress.emptied) if progress is not None else set()
+        self.closed_at = dict(progress.closed_at) if progress is not None else {}
+
+    def unsearched(self, cls: ObjectClass) -> list[tuple[int, int]]:
+        """Observed cells of ``cls`` not opened and found empty."""
+        return [c for c in self.cells.get(cls, []) if (cls, c) not in self.emptied]
+
+    def enclosing(self, cls: ObjectClass) -> tuple[ObjectClass, tuple[int, int]] | None:
+        """The closed container every observed ``cls`` was last seen inside, if any: seen
+        while it was open, the object is out of reach once it is closed again."""
+        cells = self.cells.get(cls, [])
+        if not cells or not self.closed_at:
+            return None
+        found: tuple[ObjectClass, tuple[int, int]] | None = None
+        for c in cells:
+            inside = [
+                (box, pos)
+                for pos, box in self.closed_at.items()
+                if box is not cls and _dist(c, pos) <= (_NEAR_CELLS if box is C.Fridge else 0.0)
+            ]
+            if not inside:
+                return None  # one instance lies in the open
+            found = found or inside[0]
+        return found
 
     def seen(self, cls: ObjectClass) -> bool:
         return cls in self.cells
@@ -131,6 +190,7 @@ class Scene:
         cells = self.cells.get(cls)
         if not cells:
             return None
+        cells = self.unsearched(cls) or cells
         if near is not None and near in self.cells and near is not cls:
             anchors = self.cells[near]
             cells = sorted(cells, key=lambda c: min(_dist(c, a) for a in anchors))
@@ -166,6 +226,7 @@ class _Plan:
     step: ParsedStep
     thoughts: list[str] = field(default_factory=list)
     subgoals: list[SubGoal] = field(default_factory=list)
+    box_at: tuple[int, int] | None = None  # the cell of the container found to hold it
 
     def think(self, line: str) -> None:
         self.thoughts.append(line)
@@ -178,8 +239,10 @@ class _Plan:
         *,
         stated: bool,
         near: ObjectClass | None = None,
+        cell: tuple[int, int] | None = None,
     ) -> None:
         where = receptacle if action is Action.PUT and receptacle is not None else obj
+        position = Point(x=cell[0], y=cell[1]) if cell else self.scene.position(where, near)
         self.subgoals.append(
             SubGoal(
                 action=action,
@@ -187,7 +250,7 @@ class _Plan:
                 receptacle=receptacle,
                 text=_describe(action, obj, receptacle),
                 recovered=not stated,
-                position=self.scene.position(where, near),
+                position=position,
             )
         )
 
@@ -223,7 +286,7 @@ class KnowledgeReasoner:
         step = parse_step(steps[index])
         nxt = parse_step(steps[index + 1]) if index + 1 < len(steps) else None
         progress = Progress.of(request.completed)
-        scene = Scene(request.observed)
+        scene = Scene(request.observed, progress)
         goal = parse_step(request.task)
         plan = _Plan(scene=scene, step=step)
         plan.think(f'Current step {index + 1}/{len(steps)}: "{step.text.strip()}".')
@@ -516,7 +579,13 @@ class KnowledgeReasoner:
     def _likely_container(
         self, plan: _Plan, obj: ObjectClass, step: ParsedStep
     ) -> ObjectClass | None:
-        options = [c for c in likely_containers(obj) if plan.scene.seen(c)]
+        options = [c for c in likely_containers(obj) if plan.scene.unsearched(c)]
+        done = [c for c in likely_containers(obj) if plan.scene.seen(c) and c not in options]
+        if done:
+            plan.think(
+                f"Every {', '.join(c.value for c in done)} I observe was opened without the "
+                f"{obj.value}: I try the next likely place."
+            )
         named = [c for c in step.classes() if c in options]
         choice = (named or options)[0] if (named or options) else None
         if choice is not None:
@@ -563,10 +632,10 @@ class KnowledgeReasoner:
             close_after = at
         else:
             box = close_after = self._hidden_in(plan, obj, progress, step)
-            if box is not None and box is not at and at is not obj:
-                plan.add(Action.GOTO, box, stated=False)
+            if box is not None and (box is not at or plan.box_at) and at is not obj:
+                plan.add(Action.GOTO, box, stated=False, cell=plan.box_at)
         if box is not None:
-            plan.add(Action.OPEN, box, stated=Verb.OPEN in step.verbs)
+            plan.add(Action.OPEN, box, stated=Verb.OPEN in step.verbs, cell=plan.box_at)
         plan.add(Action.PICKUP, obj, stated=stated, near=box or at)
         if close_after is not None:
             plan.think(f"ALFRED's expert closes what it opened: close the {close_after.value}.")
@@ -583,7 +652,12 @@ class KnowledgeReasoner:
         """The closed container ``obj`` must be inside, if it must be inside one."""
         scene = plan.scene
         at = progress.at
-        if at is not None and at is not obj and progress.is_closed(at):
+        if (
+            at is not None
+            and at is not obj
+            and progress.is_closed(at)
+            and not progress.searched_here
+        ):
             plan.think(
                 f"I am at the {at.value}, which is closed: the {obj.value} must be inside, "
                 f"so I open the {at.value} first."
@@ -603,9 +677,23 @@ class KnowledgeReasoner:
                 "I open it first."
             )
             return named[0]
+        inside = scene.enclosing(obj)
+        if inside is not None:
+            box_cls = inside[0]
+            plan.box_at = inside[1]
+            plan.think(
+                f"I saw the {obj.value} inside the {box_cls.value} at "
+                f"({inside[1][0]}, {inside[1][1]}), which is closed again: I open it."
+            )
+            return box_cls
         if scene.seen(obj) or obj in SLICED.values() or obj in progress.sliced:
             return None
-        if at is not None and (at is obj or has(at, Cap.RECEPTACLE)) and not slicing:
+        if (
+            at is not None
+            and (at is obj or has(at, Cap.RECEPTACLE))
+            and not slicing
+            and not progress.searched_here
+        ):
             return None  # I went where it is: it is there under another name
         box = self._likely_container(plan, obj, step)
         return box if box is not None and progress.is_closed(box) else None
