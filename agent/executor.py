@@ -334,8 +334,13 @@ class _Episode:
             if held is not None and self.state.obj(held).cls == base:
                 return True  # a re-ask repeated a pickup that already happened
             opened = self.opened_for.get(base, set())
+            done = self.run.subgoals_done
             if (
-                opened
+                # Only right after opening a container for it: once the completer has
+                # no container left to propose, a plain pickup means search the room.
+                done
+                and done[-1].action is Action.OPEN
+                and opened
                 and opened <= self.emptied.get(base, set())
                 and not self.mapper.instances(base)
             ):

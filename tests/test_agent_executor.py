@@ -182,3 +182,18 @@ def test_done_subgoals_carry_the_instance_cells(client: ThinkBotClient) -> None:
         assert pos is not None and (pos.x, pos.y) in fridge, run.subgoals_done
     put = by_action["PutObject"].position
     assert put is not None and (put.x, put.y) in set(final.cells_of("Mug|1")), run.subgoals_done
+
+
+def test_searches_the_room_once_the_likely_drawers_are_empty(client: ThinkBotClient) -> None:
+    """A disc hidden where the completer does not guess (GridHome valid_seen 3, hard): both
+    drawers are opened empty, the completer then asks for a plain pickup, and the executor
+    searches the room for it instead of refusing the pickup."""
+    from thinkbot.agent.episodes import gridhome_episodes
+    from thinkbot.agent.evaluation import run_episode
+
+    ep = next(gridhome_episodes("valid_seen", 1, hard=True, start=3))
+    record = run_episode(Executor(client, _row(client)), ep)
+    run = record.run
+    opened = [s.object.value for s in run.subgoals_done if s.action.value == "OpenObject"]
+    assert opened[:2] == ["Drawer", "Drawer"], run.log
+    assert record.success, run.log
