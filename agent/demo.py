@@ -35,7 +35,7 @@ def episode_gif(record: EpisodeRecord, path: Path, *, fps: int = 6) -> Path:
 
 
 def run_demo(*, episodes: int, split: str, out: Path, console: Any | None = None) -> DemoResult:
-    """Runs ``episodes`` under the full ThinkBot row and writes the GIF of the first one."""
+    """Runs ``episodes`` under the full ThinkBot row; the GIF shows the one that localized most."""
     ablation = get_ablation("full")
     eps = list(gridhome_episodes(split, episodes))
     with local_server() as (url, client):
@@ -59,12 +59,13 @@ def run_demo(*, episodes: int, split: str, out: Path, console: Any | None = None
                     f"{rec.localize_calls} /localize"
                 )
 
-        # Only the first episode records frames: GIF frames hold whole states.
-        first = evaluate(client, ablation, eps[:1], on_episode=show, record=True)
-        rest = evaluate(client, ablation, eps[1:], on_episode=show) if len(eps) > 1 else []
-    records = first + rest
+        # Every episode records its frames (a demo runs only a handful), so the GIF can show
+        # the one that asked the localizer most: an episode that never called /localize
+        # would have no heatmap to draw.
+        records = evaluate(client, ablation, eps, on_episode=show, record=True)
     summ = summary(records, ablation.name, split)
     json_path = out / "demo.json"
     write_json(json_path, document(records, ablation.name, split))
-    gif = episode_gif(first[0], out / f"{first[0].id.replace('/', '_')}.gif")
+    shown = max(records, key=lambda r: r.localize_calls)  # the first one on ties
+    gif = episode_gif(shown, out / f"{shown.id.replace('/', '_')}.gif")
     return DemoResult(url=url, summary=summ, gif=gif, json=json_path)
