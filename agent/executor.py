@@ -107,6 +107,19 @@ class _NotFound(Exception):
     """No instance of a sub-goal's object could be found or reached."""
 
 
+class _AtClosedContainer(_NotFound):
+    """The search ended in front of a closed container where the object was expected.
+
+    The executor does not open it on its own: opening is a sub-goal nobody stated, so
+    recovering it is the completer's job. The executor reports where it now stands (a
+    GotoLocation of the container) and asks again.
+    """
+
+    def __init__(self, cls: str, container_id: str) -> None:
+        super().__init__(f"{cls} not in view; it may be inside {container_id}, which is closed")
+        self.container_id = container_id
+
+
 class Executor:
     """Runs episodes against a planning service under one ablation row."""
 
@@ -168,7 +181,12 @@ class _Episode:
         self.heatmap: np.ndarray | None = None
         self.room = _room(scene.room_type)
         self.focus: dict[str, str] = {}  # class -> the instance its sub-goals act on
-        self.placed: set[str] = set()  # objects already put somewhere (not to take again)
+        # Objects put somewhere, with their (hot, cold, clean) state just before: not to
+        # take again unless an appliance has changed them since (heat, cool, clean chains).
+        self.put_as: dict[str, tuple[tuple[bool, bool, bool], int]] = {}
+        self.gotos = 0  # GotoLocation sub-goals done: a put is sealed once the agent moves on
+        self.news = False  # the last sub-goal run ended at a closed container to report
+        self.reported: set[str] = set()  # closed containers reported so far
         self.emptied: dict[str, set[str]] = {}  # wanted class -> containers opened without it
         self.opened_for: dict[str, set[str]] = {}  # wanted class -> containers opened for it
         self.searched: dict[str, list[tuple[int, int]]] = {}
@@ -256,16 +274,30 @@ class _Episode:
 
     def execute(self) -> None:
         for step_idx, instruction in enumerate(self.steps):
-            for _ in range(MAX_ASKS_PER_STEP):
+            asks = 0
+            while asks < MAX_ASKS_PER_STEP:
+                self.news = False
                 subgoals = self.ask(step_idx)
                 if not subgoals or self._run_subgoals(step_idx, subgoals, instruction):
                     break
+                # A re-ask that reports a new closed container to open is progress, not
+                # a retry (only the first report of each container is free).
+                asks += 0 if self.news else 1
 
     def _run_subgoals(self, step_idx: int, subgoals: list[SubGoal], instruction: str) -> bool:
         """The step's sub-goals in order; False when one failed (the caller asks again)."""
         for i, sg in enumerate(subgoals):
             try:
                 ok = self.do(step_idx, sg, subgoals[i + 1 :], instruction)
+            except _AtClosedContainer as exc:
+                self.note(f"at a closed container: {exc}")
+                self._report(Action.GOTO, exc.container_id)
+                self.gotos += 1
+                self.news = exc.container_id not in self.reported
+                self.reported.add(exc.container_id)
+                if sg.action is Action.GOTO and i == len(subgoals) - 1:
+                    continue  # the step's walk ended where the object is: the step is done
+                return False
             except _NotFound as exc:
                 self.note(f"not found: {exc}")
                 self._undo_empty_open(sg)
@@ -281,9 +313,10 @@ class _Episode:
         return True
 
     def _where_done(self, sg: SubGoal) -> SubGoal:
-        """The sub-goal as done, with the cell it was done at: the container opened or
-        closed, the object picked up, the object delivered. The completer reasons per
-        instance from these (a container opened and closed empty is not proposed again)."""
+        """The sub-goal as done, with the cell it was done at: the place gone to, the
+        container opened or closed, the object picked up, the object delivered. The
+        completer reasons per instance from these (a container opened and closed empty
+        is not proposed again; the cabinet stood at is open or closed, not its class)."""
         oid = self.last_target
         self.last_target = None
         if oid is None or sg.action not in _POSITIONED:
@@ -313,7 +346,8 @@ class _Episode:
                 # elsewhere on the way, the guess is stale and the completer should know.
                 base = sim_class(hint)[0]
                 self.watch = (base, len(self.mapper.instances(base)))
-            self.reach(cls, text, instruction, hint=hint)
+            self.last_target = self.reach(cls, text, instruction, hint=hint)
+            self.gotos += 1
             return True
         if action is Action.PUT:
             where = sg.receptacle.value if sg.receptacle is not None else cls
@@ -322,11 +356,11 @@ class _Episode:
                 self.note(f"PutObject {where}: nothing in hand")
                 return False
             oid = self.reach(where, text, instruction)
+            before = self._condition(held)
             ok = self.act("PutObject", oid)
             if ok:
                 self.last_target = held  # reported at the delivered object's cell
-            if ok and not self._transforms(oid):
-                self.placed.add(held)  # delivered: a second pickup of its class is another one
+                self.put_as[held] = (before, self.gotos)
             return ok
         if action is Action.PICKUP:
             base, _ = sim_class(cls)
@@ -347,7 +381,7 @@ class _Episode:
                 # The completer sent us to a container for it and it is not inside: ask
                 # again rather than search the room for something believed to be in there.
                 raise _NotFound(f"{cls} is not in {', '.join(sorted(self.opened_for[base]))}")
-            oid = self.reach(cls, text, instruction, exclude=self.placed)
+            oid = self.reach(cls, text, instruction, exclude=self.placed())
             ok = self.act("PickupObject", oid)
             if ok:
                 self.last_target = oid
@@ -424,13 +458,25 @@ class _Episode:
         vis = visibility(self.state.scene, Pose(pose.x, pose.y, pose.heading))
         return vis.get(cell, r2 + 1) <= r2
 
-    def _transforms(self, receptacle_id: str) -> bool:
-        """Appliances (microwave, fridge, a basin with a faucet) change what is put in;
-        it comes back out afterwards, so it is not delivered."""
-        info = CLASSES[self.state.obj(receptacle_id).cls]
-        if info.heat_source or info.cold_source:
-            return True
-        return any(CLASSES[o.cls].water_source for o in self.state.children(receptacle_id))
+    def _condition(self, oid: str) -> tuple[bool, bool, bool]:
+        obj = self.state.obj(oid)
+        return (obj.is_hot, obj.is_cold, obj.is_clean)
+
+    def placed(self) -> set[str]:
+        """Objects delivered somewhere: a second pickup of their class means another one.
+
+        A put is delivery once the agent has gone somewhere else since, unless what it
+        was put in has changed it (heated, cooled, cleaned): that one is meant to come
+        back out. Until then, taking it back is the rest of a chain ("cool the apple in
+        the fridge, then take it out", even an apple that was cold already). Telling
+        them apart this way rather than by the receptacle keeps "two towels to the
+        sink" from taking the first towel back out of the basin.
+        """
+        return {
+            oid
+            for oid, (before, gotos) in self.put_as.items()
+            if self.gotos > gotos and self._condition(oid) == before
+        }
 
     def _seen_in(self, wanted: str, container_id: str) -> bool:
         base, _ = sim_class(wanted)
@@ -449,15 +495,7 @@ class _Episode:
         for oid in self.emptied.get(base, set()):
             obj = self.state.obj(oid)
             if obj.is_open and self._approach(oid) and self.act("CloseObject", oid):
-                cell = self._instance_cell(oid)
-                self.run.subgoals_done.append(
-                    SubGoal(
-                        action=Action.CLOSE,
-                        object=ObjectClass(obj.cls),
-                        recovered=True,
-                        position=Point(x=cell[0], y=cell[1]) if cell else None,
-                    )
-                )
+                self._report(Action.CLOSE, oid)
                 self.focus.pop(obj.cls, None)
 
     # -- reaching an instance --------------------------------------------------------------
@@ -634,10 +672,13 @@ class _Episode:
     def _search_target(self, text: str, cls: str, instruction: str) -> tuple[int, int] | None:
         searched = self.searched.setdefault(cls, [])
         self.scores = {}
+        # The localizer reads the map, which shows the ones already delivered: not there.
+        delivered = {c for oid in self.placed() for c in self._known_cells(oid)}
         fresh = [
             cell
             for cell in self._location_cells(text, cls, instruction)
-            if all(abs(cell[0] - sx) + abs(cell[1] - sy) > 1 for sx, sy in searched)
+            if cell not in delivered
+            and all(abs(cell[0] - sx) + abs(cell[1] - sy) > 1 for sx, sy in searched)
         ]
         if not fresh:
             return None
@@ -656,10 +697,11 @@ class _Episode:
 
     def _oracle_cells(self, cls: str) -> list[tuple[int, int]]:
         """Ground-truth cells of every instance of ``cls``, nearest first (gt-location)."""
+        placed = self.placed()
         cells = [
             c
             for o in self.state.objects
-            if o.cls == cls and o.id not in self.placed and o.id != self.state.holding
+            if o.cls == cls and o.id not in placed and o.id != self.state.holding
             for c in self.state.cells_of(o.id)
         ]
         dist = path_distances((self.pose.x, self.pose.y), self.mapper.passable(optimistic=True))
@@ -702,10 +744,44 @@ class _Episode:
             if found():
                 return
             self.act("RotateRight")
+        if found():
+            return
+        # Pointed into a closed container (the fridge the localizer, or the oracle, put
+        # the apple in): stand at it and let the completer decide to open it.
+        box = self._closed_container_at(cell, cls)
+        if box is not None and self._approach(box):
+            raise _AtClosedContainer(cls, box)
+
+    def _closed_container_at(self, cell: tuple[int, int], cls: str) -> str | None:
+        """The closed, seen container (not yet opened in vain for ``cls``) at ``cell``."""
+        if not self.mapper.explored[cell[1], cell[0]]:
+            return None
+        for o in self.state.objects:
+            if (
+                o.cls != cls
+                and CLASSES[o.cls].openable
+                and not o.is_open
+                and o.id not in self.emptied.get(cls, set())
+                and cell in self.state.cells_of(o.id)
+            ):
+                return o.id
+        return None
+
+    def _report(self, action: Action, oid: str) -> None:
+        """Records an action the executor took on its own as a recovered sub-goal."""
+        cell = self._instance_cell(oid)
+        self.run.subgoals_done.append(
+            SubGoal(
+                action=action,
+                object=ObjectClass(self.state.obj(oid).cls),
+                recovered=True,
+                position=Point(x=cell[0], y=cell[1]) if cell else None,
+            )
+        )
 
 
 # Sub-goals reported with the cell of the instance they acted on.
-_POSITIONED = frozenset({Action.OPEN, Action.CLOSE, Action.PICKUP, Action.PUT})
+_POSITIONED = frozenset({Action.GOTO, Action.OPEN, Action.CLOSE, Action.PICKUP, Action.PUT})
 
 
 def _reach_cost(dist: np.ndarray, x: int, y: int) -> int:

@@ -54,6 +54,8 @@ class Progress:
     cooled: bool = False
     cleaned: bool = False
     at: ObjectClass | None = None  # the last GotoLocation target
+    at_cell: tuple[int, int] | None = None  # its instance's cell, when reported
+    open_cells: set[tuple[int, int]] = field(default_factory=set)  # instances open now
     # Per instance, from the cells the agent reports on its done sub-goals (optional):
     emptied: set[tuple[ObjectClass, tuple[int, int]]] = field(default_factory=set)
     closed_at: dict[tuple[int, int], ObjectClass] = field(default_factory=dict)
@@ -71,6 +73,7 @@ class Progress:
             pos = (sg.position.x, sg.position.y) if sg.position is not None else None
             if sg.action is Action.GOTO:
                 p.at = obj
+                p.at_cell = pos
                 p.searched_here = False
             elif sg.action is Action.PICKUP:
                 p.holding = obj
@@ -90,12 +93,14 @@ class Progress:
             elif sg.action is Action.OPEN:
                 p.open_now.add(obj)
                 if pos is not None:
+                    p.open_cells.add(pos)
                     opening[pos] = (obj, False)
                     p.closed_at.pop(pos, None)
             elif sg.action is Action.CLOSE:
                 p.open_now.discard(obj)
                 p.closed_once.add(obj)
                 if pos is not None:
+                    p.open_cells.discard(pos)
                     p.closed_at[pos] = obj
                     was = opening.pop(pos, None)
                     if was is not None and not was[1]:
@@ -116,12 +121,23 @@ class Progress:
         return p
 
     def is_closed(self, cls: ObjectClass) -> bool:
-        """Openable and not open now (laptops start open: closed only once closed)."""
+        """Openable and not open now (laptops start open: closed only once closed).
+
+        Per instance for the one the agent stands at when cells are reported: another
+        cabinet left open does not make this one open."""
         if not has(cls, Cap.OPENABLE):
             return False
         if has(cls, Cap.STARTS_OPEN):
             return cls in self.closed_once and cls not in self.open_now
+        if cls is self.at and self.at_cell is not None:
+            return self.at_cell not in self.open_cells
         return cls not in self.open_now
+
+    def is_open(self, cls: ObjectClass) -> bool:
+        """Opened and not closed since (the instance stood at, when cells are reported)."""
+        if cls is self.at and self.at_cell is not None and not has(cls, Cap.STARTS_OPEN):
+            return self.at_cell in self.open_cells
+        return cls in self.open_now
 
 
 class Scene:
@@ -532,6 +548,13 @@ class KnowledgeReasoner:
                 if has(first, Cap.PICKUP) and scene.seen(first):
                     plan.think(f"The next step puts it in the {_fmt(scene, first)}.")
                     return first  # a movable receptacle: go to it, not to what it stands on
+                if has(first, Cap.PICKUP) and not here_any:
+                    # "Put the fork in the mug" with no mug in sight and no place named
+                    # here: the mug is where mugs are kept, closed away (the put step
+                    # opens it there).
+                    box = self._likely_container(plan, first, nxt)
+                    if box is not None:
+                        return box
                 # The step's own name for the place wins when it agrees with the next step.
                 named = {cc for mm, _ in there for cc in mm.candidates}
                 for c in here_any:
@@ -627,7 +650,7 @@ class KnowledgeReasoner:
         if has(obj, Cap.STARTS_OPEN) and obj not in progress.closed_once:
             plan.think(f"A {obj.value} stands open; it must be closed before it is carried.")
             plan.add(Action.CLOSE, obj, stated=Verb.CLOSE in step.verbs)
-        elif at is not None and at in progress.open_now and not scene.near(obj, at):
+        elif at is not None and progress.is_open(at) and not scene.near(obj, at):
             plan.think(f"The {at.value} is still open: I take the {obj.value} and close it.")
             close_after = at
         else:
@@ -721,6 +744,8 @@ class KnowledgeReasoner:
             first = named[0][1]
             if has(first, Cap.PICKUP) and (scene.seen(first) or first is at):
                 target = first  # "put the pen in the mug on the desk"
+            elif has(first, Cap.PICKUP) and at is not None and progress.is_closed(at):
+                target = first  # the mug unseen, at a closed cabinet: it is inside
             elif (at is not None and any(at in m.candidates for m, _ in named)) or (
                 at is not None and has(at, Cap.RECEPTACLE) and not has(at, Cap.PICKUP)
             ):
