@@ -361,6 +361,8 @@ class _Episode:
             if ok:
                 self.last_target = held  # reported at the delivered object's cell
                 self.put_as[held] = (before, self.gotos)
+                # It is in there now: that container is no longer one opened in vain.
+                self.emptied.get(self.state.obj(held).cls, set()).discard(oid)
             return ok
         if action is Action.PICKUP:
             base, _ = sim_class(cls)
@@ -748,7 +750,7 @@ class _Episode:
             return
         # Pointed into a closed container (the fridge the localizer, or the oracle, put
         # the apple in): stand at it and let the completer decide to open it.
-        box = self._closed_container_at(cell, cls)
+        box = self._closed_container_at(cell, cls) if CLASSES[cls].pickupable else None
         if box is not None and self._approach(box):
             raise _AtClosedContainer(cls, box)
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import re
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from thinkbot.client.schema import (
     Action,
@@ -314,10 +314,36 @@ class KnowledgeReasoner:
         plan.think(f"The step asks to {verb.value.replace('_', ' ')}.")
         handler = getattr(self, f"_do_{verb.value}")
         handler(plan, step, progress, goal, nxt)
+        self._then_chain(plan, step, progress, goal, nxt, verb)
         if not plan.subgoals:
             plan.think("I find nothing in this step that I can act on.")
         subgoals = plan.subgoals[: request.options.max_subgoals]
         return " ".join(plan.thoughts), subgoals
+
+    def _then_chain(
+        self,
+        plan: _Plan,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        nxt: ParsedStep | None,
+        verb: Verb,
+    ) -> None:
+        """ "Clean the cup and take it back" before the cup is in hand (it was not where
+        the last step looked): take it first, then the chain the step names."""
+        if verb is not Verb.PICKUP or progress.holding is not None:
+            return
+        if not step.verbs & {Verb.HEAT, Verb.COOL, Verb.CLEAN}:
+            return
+        taken = [sg.object for sg in plan.subgoals if sg.action is Action.PICKUP]
+        if not taken:
+            return
+        after = replace(progress, holding=taken[-1], at=None, at_cell=None)
+        chain = self._chain_kind(step, after, goal)
+        if chain is None:
+            return
+        plan.think(f"With the {taken[-1].value} in hand, the step goes on: {chain.value}.")
+        getattr(self, f"_do_{chain.value}")(plan, step, after, goal, nxt)
 
     # -- what the step asks -------------------------------------------------------------
 
