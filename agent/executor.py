@@ -292,6 +292,7 @@ class _Episode:
             except _AtClosedContainer as exc:
                 self.note(f"at a closed container: {exc}")
                 self._report(Action.GOTO, exc.container_id)
+                self.focus[self.state.obj(exc.container_id).cls] = exc.container_id
                 self.gotos += 1
                 self.news = exc.container_id not in self.reported
                 self.reported.add(exc.container_id)
@@ -356,6 +357,12 @@ class _Episode:
                 self.note(f"PutObject {where}: nothing in hand")
                 return False
             oid = self.reach(where, text, instruction)
+            box = self.state.obj(oid)
+            lid = CLASSES[box.cls].movable_receptacle and CLASSES[box.cls].openable
+            # A box's lid: ALFRED leaves boxes open, so no completer plans to open one;
+            # a closed lid is lifted as part of putting in, not a sub-goal.
+            if lid and not box.is_open and self.act("OpenObject", oid):
+                self._report(Action.OPEN, oid)
             before = self._condition(held)
             ok = self.act("PutObject", oid)
             if ok:
@@ -750,7 +757,8 @@ class _Episode:
             return
         # Pointed into a closed container (the fridge the localizer, or the oracle, put
         # the apple in): stand at it and let the completer decide to open it.
-        box = self._closed_container_at(cell, cls) if CLASSES[cls].pickupable else None
+        info = CLASSES.get(cls)
+        box = self._closed_container_at(cell, cls) if info and info.pickupable else None
         if box is not None and self._approach(box):
             raise _AtClosedContainer(cls, box)
 
