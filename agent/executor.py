@@ -184,7 +184,7 @@ class _Episode:
         # Objects put somewhere, with their (hot, cold, clean) state just before: not to
         # take again unless an appliance has changed them since (heat, cool, clean chains).
         self.put_as: dict[str, tuple[tuple[bool, bool, bool], int]] = {}
-        self.gotos = 0  # GotoLocation sub-goals done: a put is sealed once the agent moves on
+        self.gotos = 0  # GotoLocation sub-goals tried: a put is sealed once the agent moves on
         self.news = False  # the last sub-goal run ended at a closed container to report
         self.reported: set[str] = set()  # closed containers reported so far
         self.emptied: dict[str, set[str]] = {}  # wanted class -> containers opened without it
@@ -347,8 +347,8 @@ class _Episode:
                 # elsewhere on the way, the guess is stale and the completer should know.
                 base = sim_class(hint)[0]
                 self.watch = (base, len(self.mapper.instances(base)))
+            self.gotos += 1  # counted when tried: a walk that fails has still moved on
             self.last_target = self.reach(cls, text, instruction, hint=hint)
-            self.gotos += 1
             return True
         if action is Action.PUT:
             where = sg.receptacle.value if sg.receptacle is not None else cls
@@ -770,6 +770,7 @@ class _Episode:
             if (
                 o.cls != cls
                 and CLASSES[o.cls].openable
+                and CLASSES[o.cls].receptacle  # a laptop opens, but holds nothing
                 and not o.is_open
                 and o.id not in self.emptied.get(cls, set())
                 and cell in self.state.cells_of(o.id)
