@@ -57,6 +57,7 @@ from thinkbot.sim.world import Pose, State
 # Bounds that keep a hopeless episode from spinning until MAX_STEPS.
 MAX_ASKS_PER_STEP = 4  # /complete calls for one human step (the first ask + re-asks)
 DIST_SCALE = 10  # cells: a search cell this far away counts half as likely; 0 = ranking as is
+MAX_FREE_ASKS_PER_STEP = 8  # re-asks that each ruled out one more container
 MAX_SEARCHES = 3  # search targets tried for one unseen object
 MAX_APPROACHES = 3  # walks toward one seen instance before trying another
 NAV_MOVES = 300  # actions one walk may take
@@ -274,15 +275,20 @@ class _Episode:
 
     def execute(self) -> None:
         for step_idx, instruction in enumerate(self.steps):
-            asks = 0
+            asks = free = 0
             while asks < MAX_ASKS_PER_STEP:
                 self.news = False
+                emptied = sum(len(v) for v in self.emptied.values())
                 subgoals = self.ask(step_idx)
                 if not subgoals or self._run_subgoals(step_idx, subgoals, instruction):
                     break
-                # A re-ask that reports a new closed container to open is progress, not
-                # a retry (only the first report of each container is free).
-                asks += 0 if self.news else 1
+                # A re-ask after ruling out one more container (opened empty, or newly
+                # reported closed) is progress through the likely places, not a retry.
+                self.news |= sum(len(v) for v in self.emptied.values()) > emptied
+                if self.news and free < MAX_FREE_ASKS_PER_STEP:
+                    free += 1
+                else:
+                    asks += 1
 
     def _run_subgoals(self, step_idx: int, subgoals: list[SubGoal], instruction: str) -> bool:
         """The step's sub-goals in order; False when one failed (the caller asks again)."""
