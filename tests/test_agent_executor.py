@@ -197,3 +197,98 @@ def test_searches_the_room_once_the_likely_drawers_are_empty(client: ThinkBotCli
     opened = [s.object.value for s in run.subgoals_done if s.action.value == "OpenObject"]
     assert opened[:2] == ["Drawer", "Drawer"], run.log
     assert record.success, run.log
+
+
+SINK_KITCHEN = [
+    "#############",
+    "#CCCC..SS.FF#",
+    "#.........FF#",
+    "#...........#",
+    "#...TT......#",
+    "#...TT......#",
+    "#...........#",
+    "#KK..KK..KK.#",
+    "#############",
+]
+
+
+def test_a_search_that_ends_at_a_closed_cabinet_hands_it_to_the_completer(
+    client: ThinkBotClient,
+) -> None:
+    """The oracle points into the cabinet the mug is in; the executor stands at it and
+    reports it (a recovered GotoLocation at its cell) rather than opening it on its own;
+    the completer then opens that very cabinet."""
+    scene = from_ascii(SINK_KITCHEN)
+    state = build_state(scene, Pose(6, 3, "N"), [Placement("Mug", "Cabinet|3")])
+    steps = ["Find a mug.", "Take the mug.", "Go to the table.", "Put the mug on the table."]
+    ex = Executor(client, get_ablation("gt-location"))
+    final, run = ex.execute(state, "Put a mug on the table.", steps)
+    cabinet = set(final.cells_of("Cabinet|3"))
+    done = run.subgoals_done
+    reported = [
+        i
+        for i, s in enumerate(done)
+        if s.action.value == "GotoLocation"
+        and s.recovered
+        and s.position is not None
+        and (s.position.x, s.position.y) in cabinet
+    ]
+    assert reported, run.log
+    opened_after = [
+        s
+        for s in done[reported[0] :]
+        if s.action.value == "OpenObject"
+        and s.position is not None
+        and (s.position.x, s.position.y) in cabinet
+    ]
+    assert opened_after, run.log
+    assert any("closed container" in line for line in run.log), run.log
+    held_mug = [s for s in done if s.action.value == "PickupObject" and s.object.value == "Mug"]
+    assert held_mug and final.obj("Mug|1").parent == "DiningTable|1", run.log
+
+
+def test_pick_two_does_not_take_the_first_one_back_out_of_the_sink(
+    client: ThinkBotClient,
+) -> None:
+    """The first apple goes into the sink (a basin with a faucet, which changes what is
+    washed in it); walking on for the second must not fetch the first one again."""
+    scene = from_ascii(SINK_KITCHEN)
+    state = build_state(
+        scene,
+        Pose(6, 3, "N"),
+        [Placement("Apple", "CounterTop|1"), Placement("Apple", "DiningTable|1")],
+    )
+    task = TaskSpec("pick_two_obj_and_place", "Apple", "SinkBasin")
+    steps = [
+        "Go to the counter.",
+        "Pick up the apple.",
+        "Go to the sink.",
+        "Put the apple in the sink.",
+        "Go to the table.",
+        "Pick up the apple.",
+        "Go to the sink.",
+        "Put the apple in the sink.",
+    ]
+    run = _run(
+        client, get_ablation("gt-location"), state, "Put two apples in the sink.", steps, task
+    )
+    assert run.success, run.log
+    picked = [s for s in run.subgoals_done if s.action.value == "PickupObject"]
+    assert len(picked) == 2 and picked[0].position != picked[1].position, run.log
+
+
+def test_a_closed_box_is_opened_to_put_into_it(client: ThinkBotClient) -> None:
+    scene = from_ascii(SINK_KITCHEN)
+    state = build_state(
+        scene,
+        Pose(6, 3, "N"),
+        [Placement("Box", "DiningTable|1"), Placement("Pen", "CounterTop|1")],
+    )
+    steps = ["Go to the counter.", "Pick up the pen.", "Go to the box.", "Put the pen in the box."]
+    final, run = Executor(client, get_ablation("gt-location")).execute(
+        state, "Put a pen in the box.", steps
+    )
+    assert final.obj("Pen|1").parent == "Box|1", run.log
+    opened = [s for s in run.subgoals_done if s.action.value == "OpenObject"]
+    assert opened and opened[0].object.value == "Box" and opened[0].recovered, run.log
+    assert run.failed_actions == 0, run.log

@@ -460,3 +460,33 @@ def test_an_object_seen_in_a_closed_again_drawer_needs_the_open() -> None:
     still_open = done[:2] + done[3:]
     out = _answer(steps, still_open, seen)
     assert not [sg for sg in out if sg.action is A.OPEN and sg.object is C.Drawer], out
+
+
+def test_the_cabinet_stood_at_is_closed_though_another_is_open() -> None:
+    """Open/closed is per instance when cells are reported: a cabinet left open across
+    the kitchen does not make the one the agent now stands at open."""
+    steps = ["Take a mug.", "Put it in the sink."]
+    seen = {"Cabinet": [(3, 2), (9, 2)], "SinkBasin": [(6, 2)]}
+    done = [_at("OpenObject", "Cabinet", 3, 2), _at("GotoLocation", "Cabinet", 9, 2)]
+    out = _answer(steps, done, seen)
+    opens = [sg for sg in out if sg.action is A.OPEN]
+    assert opens and opens[0].object is C.Cabinet, out
+    # Without cells the class-level view stays: one cabinet is open, none to open.
+    plain = [*_done(("OpenObject", "Cabinet")), SubGoal(action=A.GOTO, object=C.Cabinet)]
+    assert not [sg for sg in _answer(steps, plain, seen) if sg.action is A.OPEN]
+
+
+def test_a_chain_step_reached_before_the_pickup_takes_the_object_then_does_the_chain() -> None:
+    """ "Clean the cup and take it back" while the cup is still to be found (the last
+    step looked in the wrong place): take it first, then the whole cleaning chain."""
+    steps = ["Go to the sink.", "Clean the cup under the faucet and take it back."]
+    out = plan(steps, 1, _done(("GotoLocation", "SinkBasin")), task="Put a clean cup away.")
+    acts = [(a, o) for a, o, _ in out]
+    assert ("PickupObject", "Cup") in acts, out
+    start = acts.index(("PickupObject", "Cup"))
+    assert acts[start + 1 :] == [
+        ("PutObject", "Cup"),
+        ("ToggleObjectOn", "Faucet"),
+        ("ToggleObjectOff", "Faucet"),
+        ("PickupObject", "Cup"),
+    ], out
