@@ -269,7 +269,9 @@ _EXTRA_NAMES: Final[dict[str, tuple[C, ...]]] = {
     "nightstand": (C.SideTable,),
     "bedside table": (C.SideTable,),
     "stand": (C.SideTable, C.TVStand),
-    "coffee table": (C.CoffeeTable, C.SideTable),
+    # Said exactly, it is that table even before it is seen (the room is mapped as the
+    # agent walks; a side table in view does not make an unseen coffee table absent).
+    "coffee table": (C.CoffeeTable,),
     "low table": (C.CoffeeTable, C.SideTable),
     "couch": (C.Sofa,),
     "sofa": (C.Sofa,),
