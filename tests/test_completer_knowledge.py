@@ -490,3 +490,16 @@ def test_a_chain_step_reached_before_the_pickup_takes_the_object_then_does_the_c
         ("ToggleObjectOff", "Faucet"),
         ("PickupObject", "Cup"),
     ], out
+
+
+@pytest.mark.parametrize(
+    ("text", "slices"),
+    [
+        ("Search for a potato slice.", False),
+        ("Grab the tomato slices.", False),
+        ("Slice the potato with the knife.", True),
+        ("Use the knife to slice the apple.", True),
+    ],
+)
+def test_slice_after_a_foods_name_is_the_piece(text: str, slices: bool) -> None:
+    assert (Verb.SLICE in parse_step(text).verbs) is slices
