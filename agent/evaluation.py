@@ -166,7 +166,7 @@ def bar_chart(summaries: list[dict[str, Any]], path: Path, title: str) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    metrics = ("PLWGC", "GC", "PLWSR", "SR")
+    metrics = ("SR", "GC", "PLWSR", "PLWGC")  # the paper's Table 2 order
     rows = [s["ablation"] for s in summaries]
     x = np.arange(len(metrics))
     width = 0.8 / max(len(rows), 1)
@@ -177,9 +177,10 @@ def bar_chart(summaries: list[dict[str, Any]], path: Path, title: str) -> None:
         ax.bar_label(bars, fmt="%.0f", fontsize=7)
     ax.set_xticks(x, metrics)
     ax.set_ylabel("percent")
-    ax.set_ylim(0, 105)
+    ax.set_ylim(0, 108)
     ax.set_title(title)
-    ax.legend(fontsize=8, ncol=3)
+    # Below the axes: inside, the legend would cover the tallest bars' labels.
+    ax.legend(fontsize=8, ncol=len(rows), loc="upper center", bbox_to_anchor=(0.5, -0.08))
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)

@@ -8,7 +8,16 @@ unsearched cell, the nearest frontier, or the simulator's truth for the oracle r
 looking around there and asking again once the map changed. In reach, the executor
 acts with a GridHome ``LowAction``. A failed action or an object that cannot be found
 sends it back to the completer with the true progress and the new observations (closed
-loop), a bounded number of times per step.
+loop), a bounded number of times per step; a re-ask that ruled out one more container
+(opened empty, or newly found closed) does not count against that bound.
+
+A search that ends at a closed container (the localizer, or the oracle, put the object
+in the fridge) does not open it: opening is a sub-goal nobody stated, so recovering it
+is the completer's job. The executor stands at the container, reports it as a done
+GotoLocation at its cell, and asks again; the completer, which tracks open and closed
+per reported cell, then plans the open. The no-completer row never opens it. The one
+exception is a box's lid, lifted when putting into the box (ALFRED leaves boxes open,
+so no completer plans that open).
 
 The agent knows only what it observed (the mapper), plus its own sensor geometry: it
 uses the simulator's visibility test to pick standing poses from which a known object

@@ -106,9 +106,11 @@ _VERB_WORDS: dict[Verb, frozenset[str]] = {
 }
 _SWITCH_WORDS = frozenset(["turn", "switch", "flip", "click", "power", "press", "light"])
 _SLICE_NOUN_BEFORE = frozenset(
-    ["a", "the", "one", "another", "of", "some", "two", "slice", "piece", "sliced"]
-    # "search for a potato slice": after the food's name it is the piece.
-    + ["apple", "bread", "lettuce", "potato", "tomato"]
+    [
+        *("a", "the", "one", "another", "of", "some", "two", "slice", "piece", "sliced"),
+        # "search for a potato slice": after the food's name it is the piece.
+        *("apple", "bread", "lettuce", "potato", "tomato"),
+    ]
 )
 
 
