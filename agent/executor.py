@@ -191,8 +191,8 @@ class _Episode:
         self.heatmap: np.ndarray | None = None
         self.room = _room(scene.room_type)
         self.focus: dict[str, str] = {}  # class -> the instance its sub-goals act on
-        # Objects put somewhere, with their (hot, cold, clean) state just before: not to
-        # take again unless an appliance has changed them since (heat, cool, clean chains).
+        # Objects put somewhere: their (hot, cold, clean) state just before, and the walk
+        # count then. ``placed()`` reads delivery from these.
         self.put_as: dict[str, tuple[tuple[bool, bool, bool], int]] = {}
         self.gotos = 0  # GotoLocation sub-goals tried: a put is sealed once the agent moves on
         self.news = False  # the last sub-goal run ended at a closed container to report
@@ -372,11 +372,11 @@ class _Episode:
                 self.note(f"PutObject {where}: nothing in hand")
                 return False
             oid = self.reach(where, text, instruction)
-            box = self.state.obj(oid)
-            lid = CLASSES[box.cls].movable_receptacle and CLASSES[box.cls].openable
+            recep = self.state.obj(oid)
+            lid = CLASSES[recep.cls].movable_receptacle and CLASSES[recep.cls].openable
             # A box's lid: ALFRED leaves boxes open, so no completer plans to open one;
             # a closed lid is lifted as part of putting in, not a sub-goal.
-            if lid and not box.is_open and self.act("OpenObject", oid):
+            if lid and not recep.is_open and self.act("OpenObject", oid):
                 self._report(Action.OPEN, oid)
             before = self._condition(held)
             ok = self.act("PutObject", oid)
