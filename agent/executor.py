@@ -195,7 +195,6 @@ class _Episode:
         # count then. ``placed()`` reads delivery from these.
         self.put_as: dict[str, tuple[tuple[bool, bool, bool], int]] = {}
         self.gotos = 0  # GotoLocation sub-goals tried: a put is sealed once the agent moves on
-        self.news = False  # the last sub-goal run ended at a closed container to report
         self.reported: set[str] = set()  # closed containers reported so far
         self.emptied: dict[str, set[str]] = {}  # wanted class -> containers opened without it
         self.opened_for: dict[str, set[str]] = {}  # wanted class -> containers opened for it
@@ -286,18 +285,20 @@ class _Episode:
         for step_idx, instruction in enumerate(self.steps):
             asks = free = 0
             while asks < MAX_ASKS_PER_STEP:
-                self.news = False
-                emptied = sum(len(v) for v in self.emptied.values())
+                before = self._containers_ruled_out()
                 subgoals = self.ask(step_idx)
                 if not subgoals or self._run_subgoals(step_idx, subgoals, instruction):
                     break
                 # A re-ask after ruling out one more container (opened empty, or newly
                 # reported closed) is progress through the likely places, not a retry.
-                self.news |= sum(len(v) for v in self.emptied.values()) > emptied
-                if self.news and free < MAX_FREE_ASKS_PER_STEP:
+                news = self._containers_ruled_out() > before
+                if news and free < MAX_FREE_ASKS_PER_STEP:
                     free += 1
                 else:
                     asks += 1
+
+    def _containers_ruled_out(self) -> int:
+        return sum(len(v) for v in self.emptied.values()) + len(self.reported)
 
     def _run_subgoals(self, step_idx: int, subgoals: list[SubGoal], instruction: str) -> bool:
         """The step's sub-goals in order; False when one failed (the caller asks again)."""
@@ -309,7 +310,6 @@ class _Episode:
                 self._report(Action.GOTO, exc.container_id)
                 self.focus[self.state.obj(exc.container_id).cls] = exc.container_id
                 self.gotos += 1
-                self.news = exc.container_id not in self.reported
                 self.reported.add(exc.container_id)
                 if sg.action is Action.GOTO and i == len(subgoals) - 1:
                     continue  # the step's walk ended where the object is: the step is done
@@ -337,17 +337,15 @@ class _Episode:
         self.last_target = None
         if oid is None or sg.action not in _POSITIONED:
             return sg
-        cell = self._instance_cell(oid)
-        if cell is None:
-            return sg
-        return sg.model_copy(update={"position": Point(x=cell[0], y=cell[1])})
+        position = self._instance_point(oid)
+        return sg if position is None else sg.model_copy(update={"position": position})
 
-    def _instance_cell(self, oid: str) -> tuple[int, int] | None:
+    def _instance_point(self, oid: str) -> Point | None:
         """The map cell the observed list gives the instance (its first seen cell)."""
         cls = self.state.obj(oid).cls
         for i, x, y in self.mapper.instances(cls):
             if i == oid:
-                return (x, y)
+                return Point(x=x, y=y)
         return None
 
     # -- sub-goals -----------------------------------------------------------------------
@@ -795,13 +793,12 @@ class _Episode:
 
     def _report(self, action: Action, oid: str) -> None:
         """Records an action the executor took on its own as a recovered sub-goal."""
-        cell = self._instance_cell(oid)
         self.run.subgoals_done.append(
             SubGoal(
                 action=action,
                 object=ObjectClass(self.state.obj(oid).cls),
                 recovered=True,
-                position=Point(x=cell[0], y=cell[1]) if cell else None,
+                position=self._instance_point(oid),
             )
         )
 
