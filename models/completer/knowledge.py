@@ -814,15 +814,15 @@ class KnowledgeReasoner:
             "switch it on and off, open it, take the food back and close it."
         )
         said = step.verbs
-        if progress.is_closed(oven):
-            plan.add(Action.OPEN, oven, stated=Verb.OPEN in said)
-        plan.add(Action.PUT, obj, oven, stated=Verb.PUT in said)
-        plan.add(Action.CLOSE, oven, stated=Verb.CLOSE in said)
-        plan.add(Action.TOGGLE_ON, oven, stated=Verb.HEAT in said or Verb.TOGGLE_ON in said)
-        plan.add(Action.TOGGLE_OFF, oven, stated=Verb.TOGGLE_OFF in said)
-        plan.add(Action.OPEN, oven, stated=False)
-        plan.add(Action.PICKUP, obj, stated=Verb.PICKUP in said)
-        plan.add(Action.CLOSE, oven, stated=False)
+        self._through(
+            plan,
+            progress,
+            step,
+            obj,
+            oven,
+            put_said=Verb.PUT in said,
+            switch_said=Verb.HEAT in said or Verb.TOGGLE_ON in said,
+        )
 
     def _do_cool(
         self,
@@ -841,13 +841,40 @@ class KnowledgeReasoner:
             "wait, open it, take it back and close it."
         )
         said = step.verbs
-        if progress.is_closed(fridge):
-            plan.add(Action.OPEN, fridge, stated=Verb.OPEN in said)
-        plan.add(Action.PUT, obj, fridge, stated=Verb.PUT in said or Verb.COOL in said)
-        plan.add(Action.CLOSE, fridge, stated=Verb.CLOSE in said)
-        plan.add(Action.OPEN, fridge, stated=False)
+        self._through(
+            plan,
+            progress,
+            step,
+            obj,
+            fridge,
+            put_said=Verb.PUT in said or Verb.COOL in said,
+            switch_said=None,
+        )
+
+    @staticmethod
+    def _through(
+        plan: _Plan,
+        progress: Progress,
+        step: ParsedStep,
+        obj: ObjectClass,
+        appliance: ObjectClass,
+        *,
+        put_said: bool,
+        switch_said: bool | None,
+    ) -> None:
+        """ALFRED's expert heats and cools alike: open, put in, close, (switch on and off
+        when ``switch_said`` is not None), open, take it back, close."""
+        said = step.verbs
+        if progress.is_closed(appliance):
+            plan.add(Action.OPEN, appliance, stated=Verb.OPEN in said)
+        plan.add(Action.PUT, obj, appliance, stated=put_said)
+        plan.add(Action.CLOSE, appliance, stated=Verb.CLOSE in said)
+        if switch_said is not None:
+            plan.add(Action.TOGGLE_ON, appliance, stated=switch_said)
+            plan.add(Action.TOGGLE_OFF, appliance, stated=Verb.TOGGLE_OFF in said)
+        plan.add(Action.OPEN, appliance, stated=False)
         plan.add(Action.PICKUP, obj, stated=Verb.PICKUP in said)
-        plan.add(Action.CLOSE, fridge, stated=False)
+        plan.add(Action.CLOSE, appliance, stated=False)
 
     def _do_clean(
         self,
