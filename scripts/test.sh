@@ -9,6 +9,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 # shellcheck source=scripts/setup.sh
 source "$ROOT/scripts/setup.sh" all
+bash "$ROOT/scripts/system_deps.sh"
 
 echo "== ruff check"
 "$PY" -m ruff check .
