@@ -9,6 +9,7 @@ from __future__ import annotations
 import typer
 
 from thinkbot.agent import cli_alfred, cli_completer, cli_eval, cli_localizer, cli_serve, cli_sim
+from thinkbot.agent.cli_output import quiet_third_party, widen_when_piped
 
 app = typer.Typer(
     help="ThinkBot planning service, GridHome simulator and evaluation.", no_args_is_help=True
@@ -18,6 +19,17 @@ sim_app = typer.Typer(
 )
 bench_app = typer.Typer(help="External benchmarks of the two modules.", no_args_is_help=True)
 app.add_typer(sim_app, name="sim")
+
+
+@app.callback()
+def _global_options(
+    verbose: bool = typer.Option(
+        False, "--verbose", "-v", help="Also show third-party progress bars (model loading)."
+    ),
+) -> None:
+    quiet_third_party(verbose=verbose)
+
+
 app.add_typer(bench_app, name="bench")
 
 cli_serve.register(app)
@@ -29,4 +41,5 @@ cli_eval.register(app)
 
 
 def main() -> None:
+    widen_when_piped()
     app()

@@ -112,12 +112,23 @@ def settings_table() -> str:
 
 # Read by the client, not by the service.
 _CLIENT_VARIABLES = frozenset({"THINKBOT_BASE_URL"})
+# Read by other parts of the project (the ALFRED reader's cache, the tests' ALFRED data and
+# snapshots, the scripts): set for them, not typos of a service setting.
+_PROJECT_VARIABLES = frozenset(
+    {
+        "THINKBOT_CACHE",
+        "THINKBOT_ALFRED",
+        "THINKBOT_UPDATE_SNAPSHOTS",
+        "THINKBOT_DEMO_PORT",
+        "THINKBOT_REINSTALL",
+    }
+)
 
 
 def unknown_variables(environ: Mapping[str, str]) -> list[str]:
     """``THINKBOT_*`` variables that are no setting: usually a typo that would otherwise be
     ignored in silence (``THINKBOT_LIMIT__MAX_BODY_BYTES``)."""
-    known = {row[0] for row in settings_rows()} | _CLIENT_VARIABLES
+    known = {row[0] for row in settings_rows()} | _CLIENT_VARIABLES | _PROJECT_VARIABLES
     return sorted(
         name
         for name in environ

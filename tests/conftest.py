@@ -2,6 +2,11 @@
 
 Service fixtures here: ``make_client`` (the real app in process, models loaded) and
 ``live_server`` (``thinkbot serve`` in a subprocess on 127.0.0.1, a free port).
+
+ALFRED data: every test that reads it takes the ``alfred_dir`` fixture (or ``alfred_tarball``
+for the few that read the lite tarball itself), so all of them find it the same way
+(``$THINKBOT_ALFRED``, else ``../shared/alfred`` beside the checkout) and skip with the same
+message, which says where the data comes from (README "ALFRED data").
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator
-from contextlib import ExitStack
+from contextlib import AbstractContextManager, ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +28,62 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 # Regenerate committed snapshots (OpenAPI document, README settings table) instead of
 # comparing against them: THINKBOT_UPDATE_SNAPSHOTS=1 pytest tests/test_service_openapi.py ...
 UPDATE_SNAPSHOTS = os.environ.get("THINKBOT_UPDATE_SNAPSHOTS") == "1"
+
+ALFRED_ENV = "THINKBOT_ALFRED"
+ALFRED_JSON = "json_2.1.0"
+
+
+def alfred_path() -> Path:
+    """Where the tests look for ALFRED: ``$THINKBOT_ALFRED``, else ``../shared/alfred``."""
+    configured = os.environ.get(ALFRED_ENV)
+    return Path(configured).expanduser() if configured else REPO_ROOT.parent / "shared" / "alfred"
+
+
+def alfred_skip_reason(path: Path) -> str:
+    """The one skip message of every ALFRED test: what is missing and how to provide it."""
+    return (
+        f"no ALFRED data at {path}: set {ALFRED_ENV} to a folder holding {ALFRED_JSON}/, "
+        "layouts/ and splits/ (or alfred_lite.tar.gz); README.md 'ALFRED data' says where "
+        "ALFRED's JSON comes from"
+    )
+
+
+def _has_alfred(path: Path) -> bool:
+    # The layouts open_alfred accepts: an ALFRED-like root, a real checkout (data/...), the
+    # unpacked lite folder, the lite tarball, or a folder that holds the tarball.
+    if path.is_file():
+        return path.name.endswith(".tar.gz")
+    roots = (path, path / "data", path / "alfred_lite")
+    return any((r / ALFRED_JSON).is_dir() for r in roots) or any(path.glob("alfred*.tar.gz"))
+
+
+@pytest.fixture(scope="session")
+def alfred_skip_message() -> Callable[[Path], str]:
+    """``alfred_skip_reason``, for the test that holds the README to the same words."""
+    return alfred_skip_reason
+
+
+@pytest.fixture(scope="session")
+def alfred_dir() -> Path:
+    """The ALFRED data the tests read (any layout ``open_alfred`` accepts), or a skip."""
+    path = alfred_path()
+    if not _has_alfred(path):
+        pytest.skip(alfred_skip_reason(path))
+    return path
+
+
+@pytest.fixture(scope="session")
+def alfred_tarball(alfred_dir: Path) -> Path:
+    """``alfred_lite.tar.gz`` itself, for the tests of the tarball reader and its cache."""
+    if alfred_dir.is_file():
+        return alfred_dir
+    found = sorted(alfred_dir.glob("alfred*.tar.gz"))
+    if not found:
+        pytest.skip(
+            f"{alfred_dir} holds ALFRED unpacked; this test reads the lite tarball "
+            f"(alfred_lite.tar.gz): point {ALFRED_ENV} at the folder that holds it"
+        )
+    return found[0]
 
 
 @pytest.fixture(scope="session")
@@ -76,28 +137,20 @@ def free_port() -> int:
         return port
 
 
-@pytest.fixture(scope="session")
-def live_server() -> Iterator[str]:
-    """``thinkbot serve`` as its own process on 127.0.0.1; yields the base URL."""
+@contextmanager
+def serve_process(args: list[str]) -> Iterator[str]:
+    """Runs ``args``, a ``thinkbot serve`` command line with ``{port}`` where its port goes
+    (a free one on 127.0.0.1), as its own process without the caller's THINKBOT_* settings;
+    yields the base URL once ``/readyz`` is 200, and stops the process after."""
     import httpx
 
     port = free_port()
+    args = [a.replace("{port}", str(port)) for a in args]
+
     env = {k: v for k, v in os.environ.items() if not k.startswith("THINKBOT_")}
-    cmd = [
-        sys.executable,
-        "-c",
-        "from thinkbot.agent.cli import main; main()",
-        "serve",
-        "--host",
-        "127.0.0.1",
-        "--port",
-        str(port),
-        "--log-level",
-        "warning",
-    ]
     # A file, not a pipe: a full pipe would block the server once its log grows.
     log = tempfile.TemporaryFile()  # noqa: SIM115 (closed in the finally below)
-    proc = subprocess.Popen(cmd, cwd=REPO_ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen(args, cwd=REPO_ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
     base_url = f"http://127.0.0.1:{port}"
     try:
         with httpx.Client(base_url=base_url, timeout=5.0) as http:
@@ -122,3 +175,28 @@ def live_server() -> Iterator[str]:
             proc.kill()
             proc.wait()
         log.close()
+
+
+@pytest.fixture(scope="session")
+def start_server() -> Callable[[list[str]], AbstractContextManager[str]]:
+    """``start_server(args)``: ``serve_process`` for tests that start their own server."""
+    return serve_process
+
+
+@pytest.fixture(scope="session")
+def live_server() -> Iterator[str]:
+    """``thinkbot serve`` as its own process on 127.0.0.1; yields the base URL."""
+    cmd = [
+        sys.executable,
+        "-c",
+        "from thinkbot.agent.cli import main; main()",
+        "serve",
+        "--host",
+        "127.0.0.1",
+        "--port",
+        "{port}",
+        "--log-level",
+        "warning",
+    ]
+    with serve_process(cmd) as base_url:
+        yield base_url

@@ -11,15 +11,11 @@ import pytest
 from typer.testing import CliRunner
 
 from thinkbot.agent.ablations import ABLATIONS, LocationSource, get_ablation
-from thinkbot.agent.episodes import EvalEpisode, alfred_episodes, default_alfred_path
+from thinkbot.agent.episodes import EvalEpisode, alfred_episodes
 from thinkbot.agent.evaluation import evaluate, validate_document
 from thinkbot.agent.service_runner import in_process
 from thinkbot.client import ThinkBotClient, ThinkBotError
 from thinkbot.client.schema import LocalizeRequest
-
-REPO = Path(__file__).resolve().parent.parent
-ALFRED = default_alfred_path(REPO)
-needs_alfred = pytest.mark.skipif(not ALFRED.exists(), reason=f"no ALFRED data at {ALFRED}")
 
 
 @pytest.fixture(scope="module")
@@ -29,10 +25,8 @@ def client() -> Iterator[ThinkBotClient]:
 
 
 @pytest.fixture(scope="module")
-def alfred_pair() -> list[EvalEpisode]:
-    if not ALFRED.exists():
-        pytest.skip(f"no ALFRED data at {ALFRED}")
-    return list(alfred_episodes(ALFRED, "valid_seen", 2))
+def alfred_pair(alfred_dir: Path) -> list[EvalEpisode]:
+    return list(alfred_episodes(alfred_dir, "valid_seen", 2))
 
 
 def _model_available(client: ThinkBotClient, name: str) -> bool:
@@ -60,7 +54,6 @@ def _model_available(client: ThinkBotClient, name: str) -> bool:
     return True
 
 
-@needs_alfred
 @pytest.mark.parametrize("name", list(ABLATIONS))
 def test_each_ablation_runs(
     client: ThinkBotClient, alfred_pair: list[EvalEpisode], name: str
@@ -78,8 +71,7 @@ def test_each_ablation_runs(
             assert rec.localize_calls == 0  # frontier and oracle rows never ask /localize
 
 
-@needs_alfred
-def test_eval_command_writes_the_documented_json(tmp_path: Path) -> None:
+def test_eval_command_writes_the_documented_json(tmp_path: Path, alfred_dir: Path) -> None:
     from thinkbot.agent.cli import app
 
     out = tmp_path / "eval.json"
@@ -88,7 +80,7 @@ def test_eval_command_writes_the_documented_json(tmp_path: Path) -> None:
         [
             "eval",
             "--alfred",
-            str(ALFRED),
+            str(alfred_dir),
             "--split",
             "valid_seen",
             "--episodes",

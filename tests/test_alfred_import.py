@@ -1,4 +1,4 @@
-"""The ALFRED importer and the expert replay on the shared lite data (skipped when absent)."""
+"""The ALFRED importer and the expert replay on the shared lite data (skipped without it)."""
 
 from __future__ import annotations
 
@@ -23,8 +23,6 @@ from thinkbot.sim.dynamics import step
 from thinkbot.sim.perception import in_reach
 from thinkbot.sim.world import Fixture, ObjectState, Pose, Scene, State
 
-ALFRED_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "alfred"
-
 # One valid_seen trajectory per task type, plus the cases the importer infers things for.
 CASES = {
     "look": "look_at_obj_in_light-AlarmClock-None-DeskLamp-323/trial_T20190909_044715_250790",
@@ -41,10 +39,8 @@ CASES = {
 
 
 @pytest.fixture(scope="module")
-def source() -> AlfredSource:
-    if not ALFRED_DIR.exists():
-        pytest.skip(f"ALFRED lite data not at {ALFRED_DIR}")
-    return open_alfred(ALFRED_DIR)
+def source(alfred_dir: Path) -> AlfredSource:
+    return open_alfred(alfred_dir)
 
 
 def _room(ascii_rows: list[str]) -> State:
@@ -216,7 +212,7 @@ def test_unknown_class_is_a_clear_error(source: AlfredSource) -> None:
     assert result.ok, result.reason
 
 
-def test_cli_alfred_replay(source: AlfredSource, tmp_path: Path) -> None:
+def test_cli_alfred_replay(alfred_dir: Path, tmp_path: Path) -> None:
     from thinkbot.agent.cli import app
 
     out = tmp_path / "r.json"
@@ -226,7 +222,7 @@ def test_cli_alfred_replay(source: AlfredSource, tmp_path: Path) -> None:
             "sim",
             "alfred-replay",
             "--alfred",
-            str(ALFRED_DIR),
+            str(alfred_dir),
             "--split",
             "valid_seen",
             "--limit",
@@ -243,7 +239,7 @@ def test_cli_alfred_replay(source: AlfredSource, tmp_path: Path) -> None:
     assert s["rate"] == pytest.approx(s["replayed_ok"] / 12)
     assert s["rate"] >= 0.75
     bad = CliRunner().invoke(
-        app, ["sim", "alfred-replay", "--alfred", str(ALFRED_DIR), "--split", "nope"]
+        app, ["sim", "alfred-replay", "--alfred", str(alfred_dir), "--split", "nope"]
     )
     assert bad.exit_code == 2 and "nope" in bad.output
 

@@ -1,4 +1,4 @@
-"""The ALFRED reader on the shared lite data (skipped when ../shared/alfred is absent)."""
+"""The ALFRED reader on the shared lite data (skipped without it: tests/conftest.py)."""
 
 from __future__ import annotations
 
@@ -16,17 +16,14 @@ from thinkbot.sim.alfred import (
     room_type_of,
 )
 
-ALFRED_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "alfred"
 HEAT_SLICED = (
     "pick_heat_then_place_in_recep-AppleSliced-None-CounterTop-13/trial_T20190907_085559_213102"
 )
 
 
 @pytest.fixture(scope="module")
-def source() -> AlfredSource:
-    if not ALFRED_DIR.exists():
-        pytest.skip(f"ALFRED lite data not at {ALFRED_DIR}")
-    return open_alfred(ALFRED_DIR)
+def source(alfred_dir: Path) -> AlfredSource:
+    return open_alfred(alfred_dir)
 
 
 def test_parse_object_id_plain_sliced_and_part() -> None:
@@ -146,7 +143,9 @@ def test_open_unpacked_root_matches_tarball(source: AlfredSource, tmp_path: Path
         open_alfred(tmp_path)
 
 
-def test_reads_a_real_checkout_layout(source: AlfredSource, tmp_path: Path) -> None:
+def test_reads_a_real_checkout_layout(
+    source: AlfredSource, alfred_tarball: Path, tmp_path: Path
+) -> None:
     """A real ALFRED checkout keeps trajectories in data/json_2.1.0 and layouts in gen/layouts."""
     import tarfile
 
@@ -158,8 +157,7 @@ def test_reads_a_real_checkout_layout(source: AlfredSource, tmp_path: Path) -> N
             for s in ("layout.npy", "objects.json", "openable.json")
         },
     }
-    tar_path = next(ALFRED_DIR.glob("*.tar.gz"))
-    with tarfile.open(tar_path, "r|gz") as tf:
+    with tarfile.open(alfred_tarball, "r|gz") as tf:
         for member in tf:
             if member.name in want:
                 fh = tf.extractfile(member)
@@ -176,9 +174,9 @@ def test_reads_a_real_checkout_layout(source: AlfredSource, tmp_path: Path) -> N
 
 
 def test_tarball_cache_built_once_and_memory_fallback(
-    source: AlfredSource, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    source: AlfredSource, alfred_tarball: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    tar_path = next(ALFRED_DIR.glob("*.tar.gz"))
+    tar_path = alfred_tarball
     monkeypatch.setenv("THINKBOT_CACHE", str(tmp_path / "cache"))
     fresh = open_alfred(tar_path)
     blobs = list((tmp_path / "cache" / "alfred").glob("*.blob"))

@@ -6,7 +6,6 @@ import itertools
 import json
 from pathlib import Path
 
-import pytest
 from typer.testing import CliRunner
 
 from thinkbot.agent.cli import app
@@ -14,10 +13,6 @@ from thinkbot.client.schema import CompleterBackend
 from thinkbot.models.completer import CompleterConfig, LLMConfig, build_completer
 from thinkbot.models.completer.benchmark import alfred_episodes, gridhome_episodes, run_sync
 
-ALFRED = Path(__file__).resolve().parents[1].parent / "shared" / "alfred"
-needs_alfred = pytest.mark.skipif(
-    not (ALFRED / "alfred_lite.tar.gz").exists(), reason="ALFRED lite data not in ../shared/alfred"
-)
 KEYS = {
     "annotations",
     "steps",
@@ -35,10 +30,11 @@ def _score(episodes: list, backend: CompleterBackend) -> dict:
     return run_sync(completer, episodes, backend=backend)["summary"]
 
 
-@needs_alfred
-def test_alfred_protocol_hides_what_the_expert_takes_from_closed_containers() -> None:
+def test_alfred_protocol_hides_what_the_expert_takes_from_closed_containers(
+    alfred_dir: Path,
+) -> None:
     # The first valid_seen annotations with an Open in their gold.
-    episodes = list(itertools.islice(alfred_episodes(ALFRED, "valid_seen"), 400))
+    episodes = list(itertools.islice(alfred_episodes(alfred_dir, "valid_seen"), 400))
     with_open = [
         (ep, i)
         for ep in episodes
@@ -65,9 +61,8 @@ def test_alfred_protocol_hides_what_the_expert_takes_from_closed_containers() ->
                 assert len(gold) == 1
 
 
-@needs_alfred
-def test_knowledge_beats_literal_on_alfred_opens_and_steps() -> None:
-    episodes = list(itertools.islice(alfred_episodes(ALFRED, "valid_seen"), 0, 800, 8))
+def test_knowledge_beats_literal_on_alfred_opens_and_steps(alfred_dir: Path) -> None:
+    episodes = list(itertools.islice(alfred_episodes(alfred_dir, "valid_seen"), 0, 800, 8))
     knowledge = _score(episodes, CompleterBackend.KNOWLEDGE)
     literal = _score(episodes, CompleterBackend.LITERAL)
     assert set(knowledge) >= KEYS
@@ -90,8 +85,7 @@ def test_gridhome_protocol_runs_and_recovers_opens() -> None:
         assert knowledge["open_recall"] > literal["open_recall"]
 
 
-@needs_alfred
-def test_cli_writes_the_summary(tmp_path: Path) -> None:
+def test_cli_writes_the_summary(tmp_path: Path, alfred_dir: Path) -> None:
     out = tmp_path / "bench.json"
     result = CliRunner().invoke(
         app,
@@ -99,7 +93,7 @@ def test_cli_writes_the_summary(tmp_path: Path) -> None:
             "bench",
             "completer",
             "--alfred",
-            str(ALFRED / "alfred_lite.tar.gz"),
+            str(alfred_dir),
             "--split",
             "valid_seen",
             "--backend",

@@ -16,8 +16,6 @@ from thinkbot.sim.dynamics import step
 from thinkbot.sim.expert import expert_plan
 from thinkbot.sim.tasks import goal_conditions, goal_satisfied
 
-ALFRED_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "alfred"
-
 CASES = {
     "on_goal_cool": "pick_cool_then_place_in_recep-Bread-None-CounterTop-7/"
     "trial_T20190909_045605_307949",
@@ -41,10 +39,8 @@ CASES = {
 
 
 @pytest.fixture(scope="module")
-def source() -> AlfredSource:
-    if not ALFRED_DIR.exists():
-        pytest.skip("shared ALFRED data not available")
-    return open_alfred(ALFRED_DIR)
+def source(alfred_dir: Path) -> AlfredSource:
+    return open_alfred(alfred_dir)
 
 
 @pytest.mark.parametrize("key", sorted(CASES))

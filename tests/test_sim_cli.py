@@ -64,6 +64,8 @@ def test_sim_render_png_and_gif(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     assert "goal:" in res.output
     with Image.open(png) as im:
-        assert im.size[0] >= 80 and len(set(im.convert("RGB").getdata())) > 5
+        # getcolors, not getdata: Pillow deprecates getdata (removed in Pillow 14)
+        colors = im.convert("RGB").getcolors(im.size[0] * im.size[1])
+        assert im.size[0] >= 80 and colors is not None and len(colors) > 5
     with Image.open(gif) as g:
         assert getattr(g, "n_frames", 1) > 2

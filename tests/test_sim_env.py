@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from gymnasium.envs.registration import EnvSpec
 from gymnasium.utils.env_checker import check_env
 from PIL import Image
 
@@ -18,6 +19,14 @@ from thinkbot.sim.splits import make_episode
 
 def test_gymnasium_check_env() -> None:
     env = GridHomeEnv(EnvParams(split="valid_unseen"), render_mode="rgb_array")
+    # GridHome registers nothing with gymnasium (no import-time side effects), so the env has
+    # no spec; one given here lets check_env also build it for every declared render mode
+    # (without a spec it warns that it cannot).
+    env.spec = EnvSpec(
+        "GridHome-v0",
+        entry_point="thinkbot.sim.env:GridHomeEnv",
+        kwargs={"params": EnvParams(split="valid_unseen")},
+    )
     check_env(env, skip_render_check=False)
 
 
@@ -106,7 +115,8 @@ def test_render_png_and_gif(tmp_path: Path) -> None:
     assert cell[1] < 100 and cell[0] > 100 and cell[2] > 100
     png = tmp_path / "scene.png"
     img.save(png)
-    assert png.stat().st_size > 500 and Image.open(png).size == img.size
+    with Image.open(png) as saved:  # closed: an open file would be a ResourceWarning
+        assert png.stat().st_size > 500 and saved.size == img.size
     frames = []
     s = ep.state
     for a in ep.plan.low_actions[:6]:

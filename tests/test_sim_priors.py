@@ -10,14 +10,12 @@ import pytest
 from thinkbot.sim.derive_priors import derive
 
 REPO = Path(__file__).resolve().parents[1]
-TARBALL = REPO.parent / "shared" / "alfred" / "alfred_lite.tar.gz"
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not TARBALL.exists(), reason="shared ALFRED lite data not available")
-def test_committed_priors_are_reproducible_from_alfred_train() -> None:
+def test_committed_priors_are_reproducible_from_alfred_train(alfred_tarball: Path) -> None:
     committed = json.loads((REPO / "sim" / "data" / "alfred_priors.json").read_text())
-    derived = json.loads(json.dumps(derive(TARBALL)))
+    derived = json.loads(json.dumps(derive(alfred_tarball)))
     assert derived == committed
     assert set(derived["receptacles"]) == {"kitchen", "living_room", "bedroom", "bathroom"}
     # Only train went in: one count per train trajectory (the lite data has 6,574), none of
