@@ -8,7 +8,15 @@ from __future__ import annotations
 
 import typer
 
-from thinkbot.agent import cli_alfred, cli_completer, cli_eval, cli_localizer, cli_serve, cli_sim
+from thinkbot.agent import (
+    cli_alfred,
+    cli_completer,
+    cli_eval,
+    cli_llm,
+    cli_localizer,
+    cli_serve,
+    cli_sim,
+)
 from thinkbot.agent.cli_output import quiet_third_party, widen_when_piped
 
 app = typer.Typer(
@@ -33,6 +41,7 @@ def _global_options(
 app.add_typer(bench_app, name="bench")
 
 cli_serve.register(app)
+cli_llm.register(app)
 cli_sim.register(sim_app)
 cli_alfred.register(sim_app)
 cli_completer.register(bench_app)

@@ -28,6 +28,7 @@ import httpx
 from thinkbot.client.schema import CompleteOptions, CompleterBackend, CompleteRequest
 from thinkbot.models.completer import CompleterConfig, LLMConfig, build_completer
 from thinkbot.models.completer.benchmark import alfred_episodes, gridhome_episodes, requests_of
+from thinkbot.models.completer.llama_cpp_check import explain_exit
 
 ALFRED = Path(__file__).resolve().parents[1].parent / "shared" / "alfred"
 
@@ -95,8 +96,9 @@ def _start_llama() -> tuple[subprocess.Popen[bytes], str]:
     base = f"http://127.0.0.1:{port}/v1"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise RuntimeError(f"llama.cpp server exited ({proc.returncode}); log: {log.name}")
+        if proc.poll() is not None:  # explain_exit names the fix for a bad build
+            why = explain_exit(proc.returncode, Path(log.name).read_text(errors="replace"))
+            raise RuntimeError(f"{why}\nlog: {log.name}")
         try:
             if httpx.get(f"{base}/models", timeout=2).status_code == 200:
                 return proc, base

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import importlib.util
 import signal
+import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -71,11 +73,54 @@ def test_the_cmake_args_come_from_the_file_without_the_project() -> None:
     assert done.stdout.split() == list(CMAKE_ARGS)
 
 
-@pytest.mark.skipif(
+needs_llama = pytest.mark.skipif(
     importlib.util.find_spec("llama_cpp") is None, reason="llama-cpp-python is not installed"
 )
+
+
+@needs_llama
 def test_the_installed_build_loads_and_runs_a_token() -> None:
     from thinkbot.models.completer.llm import bundled_gguf
 
     version = check_llama_cpp(model=bundled_gguf())
     assert version[0].isdigit()
+
+
+@needs_llama
+def test_llm_server_serves_the_bundled_model_and_stops_with_its_parent() -> None:
+    import httpx
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    cmd = [str(Path(sys.executable).parent / "thinkbot"), "llm-server", "--port", str(port)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    url = f"http://127.0.0.1:{port}/v1/models"
+    try:
+        deadline = time.monotonic() + 120
+        while True:
+            assert proc.poll() is None, proc.stdout.read() if proc.stdout else ""
+            try:
+                if httpx.get(url, timeout=2).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            assert time.monotonic() < deadline, "llama.cpp server not ready in 120 s"
+            time.sleep(0.5)
+        assert proc.stdout is not None
+        assert f"THINKBOT_LLM__BASE_URL=http://127.0.0.1:{port}/v1" in proc.stdout.readline()
+    finally:
+        proc.terminate()  # a supervisor's SIGTERM: the server child goes too
+        proc.wait(timeout=30)
+    with pytest.raises(httpx.HTTPError):
+        httpx.get(url, timeout=2)
+
+
+def test_llm_server_refuses_a_missing_model_with_a_message(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from thinkbot.agent.cli import app
+
+    result = CliRunner().invoke(app, ["llm-server", "--model", str(tmp_path / "none.gguf")])
+    assert result.exit_code == 2
+    assert "no GGUF file at" in result.output
