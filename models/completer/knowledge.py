@@ -27,9 +27,12 @@ from thinkbot.client.schema import (
     Point,
     SubGoal,
 )
+from thinkbot.models.completer.goal import APPLIANCE_FOR, Goal, GoalState
 from thinkbot.models.completer.knowledge_base import (
+    APPLIANCES,
     BESIDE_COUNTER,
     GOAL_WORDS,
+    LAST_RESORT,
     SLICED,
     Cap,
     has,
@@ -81,8 +84,10 @@ class Progress:
                 if pos is not None:
                     # Taken again (out of the microwave, the fridge, the sink): not delivered.
                     p.delivered = [(k, c) for k, c in p.delivered if not (k is obj and c == pos)]
-                if obj is chilling:
-                    p.cooled = True  # taken back out of the fridge: the cooling chain is done
+                if obj is chilling or (p.at is not None and has(p.at, Cap.COOLER)):
+                    # Taken back out of the fridge, or first taken from it: people call
+                    # it cold either way.
+                    p.cooled = True
             elif sg.action is Action.PUT:
                 where = sg.receptacle or obj
                 chilling = obj if has(where, Cap.COOLER) else None
@@ -183,6 +188,12 @@ class Scene:
     def seen(self, cls: ObjectClass) -> bool:
         return cls in self.cells
 
+    def with_cap(self, cap: Cap) -> ObjectClass:
+        """The appliance with ``cap`` in this room: an observed one, else the usual one."""
+        usual = [c for c in APPLIANCES if has(c, cap)]
+        seen = [c for c in usual if self.seen(c)]
+        return (seen or usual)[0]
+
     def resolve(
         self, candidates: tuple[ObjectClass, ...], anchor: ObjectClass | None = None
     ) -> ObjectClass:
@@ -190,6 +201,7 @@ class Scene:
         seen = [c for c in candidates if c in self.cells]
         if not seen:
             return candidates[0]
+        seen = [c for c in seen if c not in LAST_RESORT] or seen
         if anchor is None or anchor not in self.cells or len(seen) == 1:
             return seen[0]
         anchors = self.cells[anchor]
@@ -230,6 +242,34 @@ class Scene:
         return best[1] if best is not None and best[0] <= 2 * _NEAR_CELLS else None
 
 
+_VERB_WORDS: dict[Verb, str] = {
+    Verb.GOTO: "go somewhere",
+    Verb.PICKUP: "pick something up",
+    Verb.PUT: "put what I hold somewhere",
+    Verb.OPEN: "open something",
+    Verb.CLOSE: "close something",
+    Verb.TOGGLE_ON: "switch something on",
+    Verb.TOGGLE_OFF: "switch something off",
+    Verb.SLICE: "slice something",
+    Verb.HEAT: "heat what I hold",
+    Verb.COOL: "cool what I hold",
+    Verb.CLEAN: "clean what I hold",
+    Verb.CARRY: "carry what I hold somewhere",
+}
+
+
+_STATE_VERB: dict[GoalState, Verb] = {
+    GoalState.HEATED: Verb.HEAT,
+    GoalState.COOLED: Verb.COOL,
+    GoalState.CLEANED: Verb.CLEAN,
+}
+
+
+def _says_state(step: ParsedStep, state: GoalState, cap: Cap) -> bool:
+    """Whether ``step`` does ``state`` itself: its verb, or the appliance named."""
+    return _STATE_VERB[state] in step.verbs or any(has(c, cap) for c in step.classes())
+
+
 def _dist(a: tuple[int, int], b: tuple[int, int]) -> float:
     return float(((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2) ** 0.5)
 
@@ -240,6 +280,8 @@ class _Plan:
 
     scene: Scene
     step: ParsedStep
+    goal: Goal
+    later: list[ParsedStep] = field(default_factory=list)  # the steps after this one
     thoughts: list[str] = field(default_factory=list)
     subgoals: list[SubGoal] = field(default_factory=list)
     box_at: tuple[int, int] | None = None  # the cell of the container found to hold it
@@ -288,6 +330,12 @@ def _describe(action: Action, obj: ObjectClass, receptacle: ObjectClass | None) 
     return text
 
 
+def _cell(scene: Scene, cls: ObjectClass) -> tuple[int, int] | None:
+    """Where an observed ``cls`` is, as a cell (what is put in it is taken back there)."""
+    pos = scene.position(cls)
+    return (pos.x, pos.y) if pos is not None else None
+
+
 def _fmt(scene: Scene, cls: ObjectClass) -> str:
     pos = scene.position(cls)
     return f"{cls.value} at ({pos.x}, {pos.y})" if pos else f"{cls.value} (not observed)"
@@ -303,15 +351,18 @@ class KnowledgeReasoner:
         nxt = parse_step(steps[index + 1]) if index + 1 < len(steps) else None
         progress = Progress.of(request.completed)
         scene = Scene(request.observed, progress)
-        goal = parse_step(request.task)
-        plan = _Plan(scene=scene, step=step)
+        the_goal = Goal.of(request.task)
+        goal = the_goal.parsed
+        later = [parse_step(s) for s in steps[index + 1 :]]
+        plan = _Plan(scene=scene, step=step, goal=the_goal, later=later)
+        plan.think(the_goal.describe())
         plan.think(f'Current step {index + 1}/{len(steps)}: "{step.text.strip()}".')
         if progress.holding is not None:
             plan.think(f"I am holding the {progress.holding.value}.")
         if progress.at is not None:
             plan.think(f"I am at the {progress.at.value}.")
         verb = self._step_verb(step, progress, goal)
-        plan.think(f"The step asks to {verb.value.replace('_', ' ')}.")
+        plan.think(f"The step asks me to {_VERB_WORDS[verb]}.")
         handler = getattr(self, f"_do_{verb.value}")
         handler(plan, step, progress, goal, nxt)
         self._then_chain(plan, step, progress, goal, nxt, verb)
@@ -783,6 +834,7 @@ class KnowledgeReasoner:
         if target is None:
             plan.think("The step does not say where, and I am at no receptacle.")
             return
+        progress = self._states_before_put(plan, held, target, progress)
         plan.think(f"I put the {held.value} in/on the {_fmt(scene, target)}.")
         if has(target, Cap.OPENABLE) and progress.is_closed(target):
             plan.think(f"The {target.value} is closed: open it first, close it after.")
@@ -796,6 +848,65 @@ class KnowledgeReasoner:
                 plan.think(f"The {target.value} is inside the {box.value}; I leave it open.")
                 plan.add(Action.OPEN, box, stated=Verb.OPEN in step.verbs)
         plan.add(Action.PUT, held, target, stated=True)
+
+    def _states_before_put(
+        self, plan: _Plan, held: ObjectClass, target: ObjectClass, progress: Progress
+    ) -> Progress:
+        """The goal's states the held object still lacks are recovered before its put:
+        "put a chilled mug on the table" with the mug in hand and never in the fridge
+        goes by the fridge first. The progress after that round trip is returned."""
+        goal = plan.goal
+        if not goal.is_object(held):
+            return progress
+        if goal.destination is not None and target not in goal.destination:
+            return progress  # not the goal's last put ("put the apple slice in the pan")
+        if has(target, Cap.PICKUP):
+            return progress
+        if GoalState.SLICED in goal.states and held in SLICED:
+            return progress  # the whole is set down to be sliced: the pieces get the states
+        done = {
+            GoalState.HEATED: progress.heated,
+            GoalState.COOLED: progress.cooled,
+            GoalState.CLEANED: progress.cleaned,
+        }
+        nothing_said = parse_step("")
+        for state, cap in APPLIANCE_FOR.items():
+            if state not in goal.states or done[state] or has(target, cap):
+                continue
+            if any(_says_state(later, state, cap) for later in plan.later):
+                continue  # a later step does it: that is where the chain belongs
+            appliance = plan.scene.with_cap(cap)
+            plan.think(
+                f"The task wants the {held.value} {state.value}, and no step so far did it: "
+                f"before the put I take it through the {_fmt(plan.scene, appliance)}."
+            )
+            plan.add(Action.GOTO, appliance, stated=False)
+            progress = replace(progress, at=appliance, at_cell=None)
+            if state is GoalState.CLEANED:
+                self._wash(plan, nothing_said, held, appliance)
+                progress = replace(progress, cleaned=True)
+            else:
+                switch = False if state is GoalState.HEATED else None
+                self._through(
+                    plan,
+                    progress,
+                    nothing_said,
+                    held,
+                    appliance,
+                    put_said=False,
+                    switch_said=switch,
+                )
+                progress = replace(
+                    progress,
+                    heated=progress.heated or state is GoalState.HEATED,
+                    cooled=progress.cooled or state is GoalState.COOLED,
+                    open_now=progress.open_now - {appliance},
+                    closed_once=progress.closed_once | {appliance},
+                )
+            plan.think(f"Now the {held.value} is {state.value}: back to the {target.value}.")
+            plan.add(Action.GOTO, target, stated=False)
+            progress = replace(progress, at=target, at_cell=None)
+        return progress
 
     def _do_heat(
         self,
@@ -873,7 +984,7 @@ class KnowledgeReasoner:
             plan.add(Action.TOGGLE_ON, appliance, stated=switch_said)
             plan.add(Action.TOGGLE_OFF, appliance, stated=Verb.TOGGLE_OFF in said)
         plan.add(Action.OPEN, appliance, stated=False)
-        plan.add(Action.PICKUP, obj, stated=Verb.PICKUP in said)
+        plan.add(Action.PICKUP, obj, stated=Verb.PICKUP in said, cell=_cell(plan.scene, appliance))
         plan.add(Action.CLOSE, appliance, stated=False)
 
     def _do_clean(
@@ -894,11 +1005,16 @@ class KnowledgeReasoner:
             f"Cleaning means the {basin.value} with the faucet: put the {obj.value} in, "
             "run the water, stop it, take it back."
         )
+        self._wash(plan, step, obj, basin)
+
+    @staticmethod
+    def _wash(plan: _Plan, step: ParsedStep, obj: ObjectClass, basin: ObjectClass) -> None:
+        """ALFRED's expert cleans in a basin: put in, faucet on and off, take it back."""
         said = step.verbs
         plan.add(Action.PUT, obj, basin, stated=Verb.PUT in said)
         plan.add(Action.TOGGLE_ON, C.Faucet, stated=Verb.TOGGLE_ON in said or Verb.CLEAN in said)
         plan.add(Action.TOGGLE_OFF, C.Faucet, stated=Verb.TOGGLE_OFF in said)
-        plan.add(Action.PICKUP, obj, stated=Verb.PICKUP in said)
+        plan.add(Action.PICKUP, obj, stated=Verb.PICKUP in said, cell=_cell(plan.scene, basin))
 
     def _do_slice(
         self,

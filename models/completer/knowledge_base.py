@@ -168,6 +168,13 @@ BESIDE_COUNTER: Final = frozenset({C.SinkBasin, C.StoveBurner, C.CoffeeMachine, 
 """Fixtures built into or standing on the counter: people name them to say where on the
 counter something is ("walk to the sink" when the apple lies on the counter by the sink)."""
 
+APPLIANCES: Final = (C.Microwave, C.Fridge, C.SinkBasin, C.BathtubBasin, C.Sink, C.Bathtub)
+"""Where a state is reached, most usual first; the reasoner picks one by capability."""
+
+LAST_RESORT: Final = frozenset({C.CounterTop})
+"""Classes a name covers only when nothing else it names is observed: "table" is the
+counter only in a room without a table (the counter may lie nearer the object named)."""
+
 SLICED: Final[dict[C, C]] = {
     C.Apple: C.AppleSliced,
     C.Bread: C.BreadSliced,

@@ -1,0 +1,134 @@
+"""The task sentence as the goal: its parse, and the chain a goal state needs recovered
+before the put (the README's chilled-mug example is read from the README itself)."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from thinkbot.client.schema import CompleteRequest, ObjectClass
+from thinkbot.models.completer.goal import Goal, GoalState
+from thinkbot.models.completer.knowledge import KnowledgeCompleter
+
+C = ObjectClass
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+@pytest.mark.parametrize(
+    ("task", "obj", "states", "destination"),
+    [
+        ("Put a chilled mug on the dining table.", C.Mug, {GoalState.COOLED}, C.DiningTable),
+        ("Chill a mug and put it on the table.", C.Mug, {GoalState.COOLED}, C.DiningTable),
+        (
+            "Place a cold, clean tomato on the counter.",
+            C.Tomato,
+            {GoalState.COOLED, GoalState.CLEANED},
+            C.CounterTop,
+        ),
+        (
+            "Put a knife and a microwaved apple slice in the sink.",
+            C.Apple,
+            {GoalState.HEATED, GoalState.SLICED},
+            C.SinkBasin,
+        ),
+        # Names are not states: a microwave oven table, cleaning spray, the water tank.
+        ("Place a knife on the microwave oven table.", C.Knife, set(), C.DiningTable),
+        ("Put a cleaning spray on the toilet's water tank.", C.SprayBottle, set(), C.Toilet),
+        (
+            "Fill the mug with water and put it in the coffee maker.",
+            C.Mug,
+            {GoalState.CLEANED},
+            C.CoffeeMachine,
+        ),
+        ("Examine a book under the lamp.", C.Book, {GoalState.LIT}, None),
+    ],
+)
+def test_goal_parse(
+    task: str, obj: ObjectClass, states: set[GoalState], destination: ObjectClass | None
+) -> None:
+    goal = Goal.of(task)
+    assert goal.obj is not None and goal.obj[0] is obj
+    assert goal.states == states
+    assert (goal.destination[0] if goal.destination else None) is destination
+
+
+def test_goal_count_and_vessel() -> None:
+    assert Goal.of("Put two pillows on the sofa.").count == 2
+    goal = Goal.of("Put a pan with a spoon in it in the sink.")
+    assert goal.obj is not None and goal.obj[0] is C.Spoon
+    assert goal.vessel is not None and goal.vessel[0] is C.Pan
+
+
+def _readme_request() -> dict[str, object]:
+    body = re.search(
+        r"/complete -H 'content-type: application/json' -d '(\{.*?\})'", README.read_text(), re.S
+    )
+    assert body is not None, "README has no /complete example"
+    return json.loads(body.group(1))
+
+
+def _chain(answer_subgoals: list[object]) -> list[tuple[str, str, str | None]]:
+    return [
+        (sg.action.value, sg.object.value, sg.receptacle.value if sg.receptacle else None)  # type: ignore[attr-defined]
+        for sg in answer_subgoals
+    ]
+
+
+def test_readme_chilled_mug_recovers_the_fridge_chain_before_the_put() -> None:
+    request = CompleteRequest.model_validate(_readme_request())
+    assert "chilled" in request.task and request.current_step == 1
+    answer = KnowledgeCompleter().answer(request)
+    assert _chain(answer.subgoals) == [
+        ("GotoLocation", "Fridge", None),
+        ("OpenObject", "Fridge", None),
+        ("PutObject", "Mug", "Fridge"),
+        ("CloseObject", "Fridge", None),
+        ("OpenObject", "Fridge", None),
+        ("PickupObject", "Mug", None),
+        ("CloseObject", "Fridge", None),
+        ("GotoLocation", "DiningTable", None),
+        ("PutObject", "Mug", "DiningTable"),
+    ]
+    assert [sg.recovered for sg in answer.subgoals] == [True] * 8 + [False]
+    assert "The task wants the Mug cooled" in answer.thought_chain
+    # The README shows this very answer: the thought chain word for word, and each row.
+    shown = " ".join(README.read_text().split())
+    assert answer.thought_chain in shown
+    for sg in answer.subgoals:
+        rec = f" -> {sg.receptacle.value}" if sg.receptacle else ""
+        row = (
+            f"{sg.action.value} {sg.object.value}{rec} {'recovered' if sg.recovered else 'stated'}"
+        )
+        assert " ".join(row.split()) in shown
+
+
+@pytest.mark.parametrize(
+    "task", ["Put a cold mug on the dining table.", "Chill a mug and put it on the dining table."]
+)
+def test_other_words_for_cold_recover_the_same_chain(task: str) -> None:
+    request = CompleteRequest.model_validate({**_readme_request(), "task": task})
+    got = _chain(KnowledgeCompleter().answer(request).subgoals)
+    assert got[0] == ("GotoLocation", "Fridge", None) and got[-1] == (
+        "PutObject",
+        "Mug",
+        "DiningTable",
+    )
+
+
+def test_a_later_step_that_cools_keeps_the_chain_for_itself() -> None:
+    request = CompleteRequest.model_validate(
+        {
+            **_readme_request(),
+            "instructions": [
+                "Take the mug from the counter.",
+                "Put it on the dining table.",
+                "Chill the mug in the fridge.",
+                "Put it on the dining table.",
+            ],
+        }
+    )
+    got = _chain(KnowledgeCompleter().answer(request).subgoals)
+    assert got == [("PutObject", "Mug", "DiningTable")]
