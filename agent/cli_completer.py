@@ -12,6 +12,8 @@ from typing import Annotated
 
 import typer
 
+from thinkbot.agent.episodes import INSTRUCTION_MODES, INSTRUCTIONS_HELP
+
 _BACKENDS = ("knowledge", "literal", "openai", "local")
 
 
@@ -51,6 +53,7 @@ def register(app: typer.Typer) -> None:
         ),
         llm_timeout: Annotated[float, typer.Option(min=0.1, help="LLM timeout, seconds.")] = 120.0,
         max_tokens: Annotated[int, typer.Option(min=16, help="LLM answer budget.")] = 256,
+        instructions: Annotated[str, typer.Option(help=INSTRUCTIONS_HELP)] = "full",
     ) -> None:
         """Open recall/precision, step and plan exact match, and latency per request."""
         from rich.console import Console
@@ -65,6 +68,12 @@ def register(app: typer.Typer) -> None:
             run_sync,
         )
 
+        if instructions not in INSTRUCTION_MODES:
+            raise typer.BadParameter(
+                f"--instructions must be one of {', '.join(INSTRUCTION_MODES)}"
+            )
+        if alfred is not None and instructions != "full":
+            raise typer.BadParameter("--instructions rewrites GridHome's steps; ALFRED's are human")
         if backend not in _BACKENDS:
             raise typer.BadParameter(f"--backend must be one of {', '.join(_BACKENDS)}")
         if backend == "openai" and not llm_url:
@@ -81,7 +90,9 @@ def register(app: typer.Typer) -> None:
                         stride = len(episodes) / limit
                         episodes = [episodes[int(i * stride)] for i in range(limit)]
                 else:
-                    episodes = list(gridhome_episodes(chosen, limit or 100))
+                    episodes = list(
+                        gridhome_episodes(chosen, limit or 100, instructions=instructions)
+                    )
             except (FileNotFoundError, ValueError) as exc:
                 raise typer.BadParameter(str(exc)) from exc
         if not episodes:
@@ -114,12 +125,14 @@ def register(app: typer.Typer) -> None:
             "backend": backend,
             "guard": not no_guard,
             "limit": limit,
+            "instructions": instructions if alfred is None else "human",
             "llm_url": llm_url,
             "llm_model": llm_model if backend in ("openai", "local") else None,
         }
         json_out.parent.mkdir(parents=True, exist_ok=True)
         json_out.write_text(json.dumps(result, indent=1))
-        table = Table(title=f"completer {backend} on {source} {chosen}")
+        mode = f" ({instructions} instructions)" if alfred is None else ""
+        table = Table(title=f"completer {backend} on {source} {chosen}{mode}")
         table.add_column("metric")
         table.add_column("value", justify="right")
         for key, value in summary.items():

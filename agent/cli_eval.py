@@ -12,6 +12,8 @@ from typing import Annotated, Any
 
 import typer
 
+from thinkbot.agent.episodes import INSTRUCTION_MODES, INSTRUCTIONS_HELP
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -41,13 +43,21 @@ def _table(summaries: list[dict[str, Any]], title: str) -> Any:
 
 
 def _episode_source(
-    split: str, n: int, hard: bool, alfred: Path | None, start: int, console: Any
+    split: str,
+    n: int,
+    hard: bool,
+    alfred: Path | None,
+    start: int,
+    console: Any,
+    instructions: str = "full",
 ) -> tuple[list[Any], str]:
     from thinkbot.agent.episodes import AlfredSkips, alfred_episodes, gridhome_episodes
 
     if alfred is not None:
         if hard:
             raise typer.BadParameter("--hard selects a GridHome subset; it has no ALFRED meaning")
+        if instructions != "full":
+            raise typer.BadParameter("--instructions rewrites GridHome's steps; ALFRED's are human")
         skips = AlfredSkips({})
         eps = list(alfred_episodes(alfred, split, n, start=start, skips=skips))
         if skips.reasons:
@@ -56,8 +66,11 @@ def _episode_source(
                 "build or replay them)"
             )
         return eps, f"alfred:{split}"
-    name = f"{split}{':hard' if hard else ''}"
-    return list(gridhome_episodes(split, n, hard=hard, start=start)), name
+    if instructions not in INSTRUCTION_MODES:
+        raise typer.BadParameter(f"--instructions must be one of {', '.join(INSTRUCTION_MODES)}")
+    name = f"{split}{':hard' if hard else ''}{':goal-only' if instructions != 'full' else ''}"
+    grid = gridhome_episodes(split, n, hard=hard, start=start, instructions=instructions)
+    return list(grid), name
 
 
 def run_rows(
@@ -121,6 +134,7 @@ def register(app: typer.Typer) -> None:
         json_out: Annotated[
             Path, typer.Option("--json", help="Where to write the results.")
         ] = Path("eval.json"),
+        instructions: Annotated[str, typer.Option(help=INSTRUCTIONS_HELP)] = "full",
     ) -> None:
         """Runs episodes through the service and prints SR, GC, PLWSR, PLWGC (ALFRED's)."""
         from rich.console import Console
@@ -135,7 +149,9 @@ def register(app: typer.Typer) -> None:
                 get_ablation(name)
             except ValueError as exc:
                 raise typer.BadParameter(str(exc), param_hint="--ablation") from None
-        eps, split_name = _episode_source(split, episodes, hard, alfred, start, console)
+        eps, split_name = _episode_source(
+            split, episodes, hard, alfred, start, console, instructions
+        )
         if not eps:
             raise typer.BadParameter(f"no episodes could be built for {split_name}")
         from thinkbot.client import ThinkBotError

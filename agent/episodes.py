@@ -15,6 +15,11 @@ from pathlib import Path
 from typing import Any
 
 ALFRED_ORDER_SEED = 0
+INSTRUCTION_MODES = ("full", "goal-only")  # thinkbot.sim.instructions.InstructionMode's values
+INSTRUCTIONS_HELP = (
+    "GridHome's instruction mode: full, or goal-only (the steps say where to go and what to "
+    "take and put; goal states only in the task sentence)."
+)
 
 
 @dataclass(frozen=True)
@@ -29,17 +34,20 @@ class EvalEpisode:
 
 
 def gridhome_episodes(
-    split: str, n: int, *, hard: bool = False, start: int = 0
+    split: str, n: int, *, hard: bool = False, start: int = 0, instructions: str = "full"
 ) -> Iterator[EvalEpisode]:
-    """``n`` deterministic GridHome episodes of ``split`` (its hard subset when ``hard``)."""
+    """``n`` deterministic GridHome episodes of ``split`` (its hard subset when ``hard``);
+    ``instructions`` is ``full`` or ``goal-only`` (``thinkbot.sim.instructions``)."""
+    from thinkbot.sim.instructions import InstructionMode
     from thinkbot.sim.splits import SPLITS, make_episode
 
+    mode = InstructionMode(instructions)
     if split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; GridHome splits are {', '.join(SPLITS)}")
     if n < 1:
         raise ValueError(f"--episodes must be at least 1, got {n}")
     for i in range(start, start + n):
-        ep = make_episode(split, i, hard=hard)
+        ep = make_episode(split, i, hard=hard, instructions=mode)
         yield EvalEpisode(
             id=str(ep.id),
             task_type=str(ep.task.task_type),

@@ -11,6 +11,7 @@ from __future__ import annotations
 import random
 import re
 from dataclasses import dataclass
+from enum import StrEnum
 
 from thinkbot.sim.expert import ExpertPlan, HighAction
 from thinkbot.sim.tasks import TaskSpec
@@ -89,6 +90,20 @@ _INSIDE = frozenset(
 FORBIDDEN = re.compile(r"\b(open|opens|opened|opening|close|closes|closed|closing|shut)\b", re.I)
 
 
+class InstructionMode(StrEnum):
+    """How much the steps say.
+
+    ``full``: as ALFRED's annotators write, a step names its transformation ("chill the
+    apple in the fridge"). ``goal-only``: the steps say only where to go and what to take,
+    put or use ("put the apple in the fridge"); the states the goal needs (hot, cold,
+    clean, sliced, looked at in the light) are said only in the task sentence, so the
+    agent has to read every step against the goal.
+    """
+
+    FULL = "full"
+    GOAL_ONLY = "goal-only"
+
+
 @dataclass(frozen=True)
 class Annotation:
     goal: str
@@ -117,13 +132,17 @@ def _obj(cls: str, sliced: bool, rng: random.Random) -> str:
 
 
 def _plural(text: str) -> str:
+    # "set of keys" -> "sets of keys": the head noun takes the plural, before any ending
+    # rule sees the "s" of "keys".
+    if text.startswith(("slice of ", "set of ", "bottle of ", "bar of ", "box of ", "head of ")):
+        head, _, rest = text.partition(" of ")
+        return f"{_plural(head)} of {rest}"
+    if text.endswith("keys"):
+        return text  # already plural
     if text.endswith(("s", "sh", "ch", "x")):
         return text + "es"
     if text.endswith("y") and text[-2:-1] not in "aeiou":
         return text[:-1] + "ies"
-    if text.startswith(("slice of ", "set of ", "bottle of ", "bar of ", "box of ", "head of ")):
-        head, _, rest = text.partition(" of ")
-        return f"{_plural(head)} of {rest}"
     return text + "s"
 
 
@@ -176,8 +195,46 @@ def _goto(
     return _cap(f"{turn} and {tail}." if turn else f"{tail}.")
 
 
+def _goal_only_step(h: HighAction, obj: str, task: TaskSpec, rng: random.Random) -> str | None:
+    """A transformation step that names only the put, the tool or the place (goal-only
+    mode), or ``None`` for the actions written as in the full mode."""
+    appliance = {"HeatObject": "Microwave", "CoolObject": "Fridge", "CleanObject": "SinkBasin"}
+    if h.action in appliance:
+        where = name(appliance[h.action], rng)
+        return _cap(
+            rng.choice(
+                (
+                    f"put the {obj} in the {where}.",
+                    f"place the {obj} inside the {where}.",
+                    f"set the {obj} in the {where}.",
+                )
+            )
+        )
+    if h.action == "SliceObject":
+        knife = name("Knife", rng)
+        return _cap(
+            rng.choice(
+                (f"use the {knife} on the {obj}.", f"use the {knife} on the {obj} where it lies.")
+            )
+        )
+    if h.action == "ToggleObject":
+        lamp = name(h.target_cls, rng)
+        held = name(task.object_target, rng)
+        return _cap(
+            rng.choice(
+                (f"hold the {held} up to the {lamp}.", f"stand with the {held} at the {lamp}.")
+            )
+        )
+    return None
+
+
 def _step(
-    state: State, h: HighAction, nxt: HighAction | None, task: TaskSpec, rng: random.Random
+    state: State,
+    h: HighAction,
+    nxt: HighAction | None,
+    task: TaskSpec,
+    rng: random.Random,
+    mode: InstructionMode = InstructionMode.FULL,
 ) -> str | None:
     sliced = (
         task.object_sliced
@@ -189,6 +246,10 @@ def _step(
     if h.action == "NoOp":
         return None
     obj = _obj(h.target_cls, sliced, rng)
+    if mode is InstructionMode.GOAL_ONLY:
+        sparse = _goal_only_step(h, obj, task, rng)
+        if sparse is not None:
+            return sparse
     rec = name(h.receptacle_cls, rng) if h.receptacle_cls else ""
     if h.action == "PickupObject":
         hidden = h.target_id is not None and state.hidden(h.target_id)
@@ -325,7 +386,12 @@ def goal_text(task: TaskSpec, rng: random.Random) -> str:
 
 
 def write_instructions(
-    plan: ExpertPlan, task: TaskSpec, state: State, rng: random.Random, n: int = 3
+    plan: ExpertPlan,
+    task: TaskSpec,
+    state: State,
+    rng: random.Random,
+    n: int = 3,
+    mode: InstructionMode = InstructionMode.FULL,
 ) -> list[Annotation]:
     """``n`` paraphrased annotations: a goal and one step per high action except the final NoOp.
 
@@ -342,7 +408,7 @@ def write_instructions(
         steps: list[str] = []
         for i, h in enumerate(plan.high_pddl):
             nxt = plan.high_pddl[i + 1] if i + 1 < len(plan.high_pddl) else None
-            text = _step(states[i], h, nxt, task, rng)
+            text = _step(states[i], h, nxt, task, rng, mode)
             if text is not None:
                 steps.append(text)
         goal = goal_text(task, rng)

@@ -25,7 +25,7 @@ from thinkbot.sim.capabilities import (
     alfred_statistics,
 )
 from thinkbot.sim.expert import ExpertError, ExpertPlan, expert_plan
-from thinkbot.sim.instructions import Annotation, write_instructions
+from thinkbot.sim.instructions import Annotation, InstructionMode, write_instructions
 from thinkbot.sim.layouts import generate_scene
 from thinkbot.sim.scenes import Placement, build_state
 from thinkbot.sim.tasks import TASK_TYPES, TaskSpec, goal_satisfied
@@ -196,12 +196,18 @@ def _is_hard(state: State, task: TaskSpec) -> bool:
 
 
 def make_episode(
-    split: str, index: int, hard: bool = False, task_type: str | None = None
+    split: str,
+    index: int,
+    hard: bool = False,
+    task_type: str | None = None,
+    instructions: InstructionMode = InstructionMode.FULL,
 ) -> Episode:
     """The ``index``-th episode of ``split`` (the ``index``-th hard one with ``hard``).
 
     ``task_type`` restricts the draw to one of ``TASK_TYPES`` (a different, equally
-    deterministic sequence of episodes).
+    deterministic sequence of episodes). ``instructions`` picks how much the steps say:
+    the goal-only annotations are drawn from their own seed after the episode is built,
+    so both modes give the same scenes, tasks and expert plans.
     """
     if split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; expected one of {', '.join(SPLITS)}")
@@ -246,13 +252,21 @@ def make_episode(
             + ("-hard" if hard else "")
             + (f"-{task_type}" if task_type else "")
         )
+        if instructions is not InstructionMode.FULL:
+            own = random.Random(f"instructions:{instructions.value}:{eid}")
+            annotations = write_instructions(plan, task, state, own, n=3, mode=instructions)
         return Episode(eid, split, state, task, annotations, plan, is_hard)
     raise RuntimeError(f"could not generate {split} episode {index}: {last_error}")
 
 
 def episodes(
-    split: str, n: int, hard: bool = False, start: int = 0, task_type: str | None = None
+    split: str,
+    n: int,
+    hard: bool = False,
+    start: int = 0,
+    task_type: str | None = None,
+    instructions: InstructionMode = InstructionMode.FULL,
 ) -> Iterator[Episode]:
     """Episodes ``start`` .. ``start + n - 1`` of ``split`` (only hard ones with ``hard``)."""
     for i in range(start, start + n):
-        yield make_episode(split, i, hard, task_type)
+        yield make_episode(split, i, hard, task_type, instructions)

@@ -132,3 +132,49 @@ def test_a_later_step_that_cools_keeps_the_chain_for_itself() -> None:
     )
     got = _chain(KnowledgeCompleter().answer(request).subgoals)
     assert got == [("PutObject", "Mug", "DiningTable")]
+
+
+def _ask(
+    task: str,
+    steps: list[str],
+    current: int,
+    done: list[dict[str, str]],
+    seen: dict[str, tuple[int, int]],
+) -> list[tuple[str, str, str | None]]:
+    request = CompleteRequest.model_validate(
+        {
+            "task": task,
+            "instructions": steps,
+            "current_step": current,
+            "completed": done,
+            "observed": [{"object": k, "x": x, "y": y} for k, (x, y) in seen.items()],
+        }
+    )
+    return _chain(KnowledgeCompleter().answer(request).subgoals)
+
+
+def test_goal_only_steps_use_the_knife_and_hold_up_to_the_lamp() -> None:
+    kitchen = {"Tomato": (3, 3), "CounterTop": (3, 4), "Knife": (5, 4), "Fridge": (8, 1)}
+    got = _ask(
+        "Put a slice of tomato in the fridge.",
+        ["Go to the counter.", "Take the knife.", "Use the knife on the tomato."],
+        2,
+        [
+            {"action": "GotoLocation", "object": "CounterTop"},
+            {"action": "PickupObject", "object": "Knife"},
+        ],
+        kitchen,
+    )
+    assert got == [("SliceObject", "Tomato", None)]
+    room = {"Book": (2, 2), "Desk": (2, 3), "DeskLamp": (4, 3)}
+    got = _ask(
+        "Pick up the book and turn on the desk lamp.",
+        ["Take the book.", "Go to the lamp.", "Hold the book up to the desk lamp."],
+        2,
+        [
+            {"action": "PickupObject", "object": "Book"},
+            {"action": "GotoLocation", "object": "DeskLamp"},
+        ],
+        room,
+    )
+    assert got == [("ToggleObjectOn", "DeskLamp", None)]

@@ -252,8 +252,11 @@ def _d3(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
 _SLICED_NAME = {"Apple", "Bread", "Lettuce", "Potato", "Tomato"}
 
 
-def gridhome_episodes(split: str, n: int, start: int = 0) -> Iterator[Episode]:
-    """Episodes of GridHome ``split`` with their generated instructions (3 per task).
+def gridhome_episodes(
+    split: str, n: int, start: int = 0, instructions: str = "full"
+) -> Iterator[Episode]:
+    """Episodes of GridHome ``split`` with their generated instructions (3 per task), in
+    the ``full`` or ``goal-only`` mode (``thinkbot.sim.instructions.InstructionMode``).
 
     Gold: the expert's primitive sub-goals per high-level step, in ALFRED's vocabulary
     (a piece of a sliced X is ``XSliced``, as ALFRED's objectIds name it). Observed: every
@@ -261,11 +264,12 @@ def gridhome_episodes(split: str, n: int, start: int = 0) -> Iterator[Episode]:
     container's cell).
     """
     from thinkbot.sim.capabilities import CLASSES
+    from thinkbot.sim.instructions import InstructionMode
     from thinkbot.sim.splits import SPLITS, episodes
 
     if split not in SPLITS:
         raise ValueError(f"unknown GridHome split {split!r}; choose one of {', '.join(SPLITS)}")
-    for ep in episodes(split, n, start=start):
+    for ep in episodes(split, n, start=start, instructions=InstructionMode(instructions)):
         steps_n = sum(1 for h in ep.plan.high_pddl if h.action != "NoOp")
         gold: list[list[Gold]] = [[] for _ in range(steps_n)]
         sliced: set[str] = set()

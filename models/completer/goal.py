@@ -16,7 +16,7 @@ from typing import Final
 
 from thinkbot.client.schema import ObjectClass
 from thinkbot.models.completer.knowledge_base import SLICED, Cap, has
-from thinkbot.models.completer.parser import Mention, ParsedStep, parse_step
+from thinkbot.models.completer.parser import Mention, ParsedStep, Verb, parse_step
 
 
 class GoalState(StrEnum):
@@ -90,6 +90,8 @@ class Goal:
         lamp = any(has(c, Cap.LIGHT) for m in parsed.mentions for c in m.candidates)
         if not lamp and not {"light", "lamp"} & set(words):
             said.pop(GoalState.LIT, None)
+        elif lamp and Verb.TOGGLE_ON in parsed.verbs:
+            said.setdefault(GoalState.LIT, len(words))  # "take the pen and turn on the lamp"
         movable = [m for m in parsed.mentions if any(has(c, Cap.PICKUP) for c in m.candidates)]
         vessel: Mention | None = None
         if len(movable) >= 2:

@@ -64,6 +64,7 @@ class Progress:
     closed_at: dict[tuple[int, int], ObjectClass] = field(default_factory=dict)
     delivered: list[tuple[ObjectClass, tuple[int, int]]] = field(default_factory=list)
     searched_here: bool = False  # the container gone to was opened and closed empty
+    from_cooler: set[ObjectClass] = field(default_factory=set)  # taken from a fridge
 
     @classmethod
     def of(cls, completed: list[SubGoal]) -> Progress:
@@ -84,10 +85,12 @@ class Progress:
                 if pos is not None:
                     # Taken again (out of the microwave, the fridge, the sink): not delivered.
                     p.delivered = [(k, c) for k, c in p.delivered if not (k is obj and c == pos)]
-                if obj is chilling or (p.at is not None and has(p.at, Cap.COOLER)):
-                    # Taken back out of the fridge, or first taken from it: people call
-                    # it cold either way.
-                    p.cooled = True
+                if obj is chilling:
+                    p.cooled = True  # taken back out of the fridge: the cooling chain is done
+                # Taken from the fridge in the first place: people call it cold, so a goal
+                # that says cold needs no round trip recovered (a step may still ask one).
+                if p.at is not None and has(p.at, Cap.COOLER):
+                    p.from_cooler.add(obj)
             elif sg.action is Action.PUT:
                 where = sg.receptacle or obj
                 chilling = obj if has(where, Cap.COOLER) else None
@@ -361,7 +364,7 @@ class KnowledgeReasoner:
             plan.think(f"I am holding the {progress.holding.value}.")
         if progress.at is not None:
             plan.think(f"I am at the {progress.at.value}.")
-        verb = self._step_verb(step, progress, goal)
+        verb = self._step_verb(step, progress, goal, the_goal)
         plan.think(f"The step asks me to {_VERB_WORDS[verb]}.")
         handler = getattr(self, f"_do_{verb.value}")
         handler(plan, step, progress, goal, nxt)
@@ -435,7 +438,13 @@ class KnowledgeReasoner:
             return Verb.CLEAN
         return None
 
-    def _step_verb(self, step: ParsedStep, progress: Progress, goal: ParsedStep) -> Verb:
+    def _step_verb(
+        self,
+        step: ParsedStep,
+        progress: Progress,
+        goal: ParsedStep,
+        the_goal: Goal | None = None,
+    ) -> Verb:
         verbs = step.verbs
         holding = progress.holding is not None
         lamp = any(has(c, Cap.LIGHT) for c in step.classes())
@@ -444,6 +453,26 @@ class KnowledgeReasoner:
         chain = self._chain_kind(step, progress, goal)
         if chain is not None and (chain in verbs or verbs & {Verb.PUT, Verb.OPEN}):
             return chain
+        held = progress.holding
+        named = step.classes()
+        if (
+            held is not None
+            and has(held, Cap.KNIFE)
+            and "use" in step.words
+            and any(has(c, Cap.SLICEABLE) and c not in progress.sliced for c in named)
+        ):
+            return Verb.SLICE  # "use the knife on the apple": a knife on food slices it
+        if (
+            held is not None
+            and the_goal is not None
+            and GoalState.LIT in the_goal.states
+            and progress.at is not None
+            and has(progress.at, Cap.LIGHT)
+            and progress.at not in progress.on_now
+            and any(has(c, Cap.LIGHT) for c in named)
+            and Verb.GOTO not in verbs
+        ):
+            return Verb.TOGGLE_ON  # "hold the mug up to the lamp", standing at the lamp
         if (
             Verb.SLICE in verbs
             and progress.holding is not None
@@ -494,6 +523,7 @@ class KnowledgeReasoner:
         progress: Progress,
         goal: ParsedStep,
         say: bool = True,
+        slicing: bool = False,
     ) -> ObjectClass | None:
         """The object a pickup or slice step is about."""
         scene = plan.scene
@@ -503,7 +533,7 @@ class KnowledgeReasoner:
             found = [m for m in goal.mentions if any(has(c, Cap.PICKUP) for c in m.candidates)]
         if not found:
             return None
-        if Verb.SLICE in step.verbs:
+        if Verb.SLICE in step.verbs or slicing:
             food = [m for m in found if any(has(c, Cap.SLICEABLE) for c in m.candidates)]
             found = food or found
         else:
@@ -595,7 +625,7 @@ class KnowledgeReasoner:
         here_any = [c for _, c in self._receptacle_mentions(step, holding, scene)]
         if nxt is None:
             return here_any[0] if here_any else None
-        nverb = self._step_verb(nxt, progress, goal)
+        nverb = self._step_verb(nxt, progress, goal, plan.goal)
         plan.think(f'The next step ("{nxt.text.strip()}") will {nverb.value.replace("_", " ")}.')
         if nverb is Verb.HEAT:
             plan.think("Heating is done in the Microwave.")
@@ -614,7 +644,7 @@ class KnowledgeReasoner:
             plan.think(f"To light the way I need the {lamp.value}.")
             return lamp
         if nverb is Verb.SLICE:
-            obj = self._target(plan, nxt, progress, goal)
+            obj = self._target(plan, nxt, progress, goal, slicing=True)
             if obj is not None:
                 plan.think(f"I slice the {obj.value} where it lies, so I go to it.")
             return obj
@@ -866,7 +896,7 @@ class KnowledgeReasoner:
             return progress  # the whole is set down to be sliced: the pieces get the states
         done = {
             GoalState.HEATED: progress.heated,
-            GoalState.COOLED: progress.cooled,
+            GoalState.COOLED: progress.cooled or held in progress.from_cooler,
             GoalState.CLEANED: progress.cleaned,
         }
         nothing_said = parse_step("")
@@ -1024,7 +1054,7 @@ class KnowledgeReasoner:
         goal: ParsedStep,
         nxt: ParsedStep | None,
     ) -> None:
-        obj = self._target(plan, step, progress, goal)
+        obj = self._target(plan, step, progress, goal, slicing=True)
         if obj is None or not has(obj, Cap.SLICEABLE):
             plan.think("Nothing sliceable is named.")
             return
