@@ -28,6 +28,7 @@ class Ablation:
     backend: CompleterBackend | None  # None: the server's default completer
     location: LocationSource
     model: LocalizerModel | None = None  # for LocationSource.LOCALIZER; None = server default
+    in_table: bool = True  # one of the paper's Table 2 rows (what ``--ablation all`` runs)
 
 
 ABLATIONS: dict[str, Ablation] = {
@@ -40,12 +41,23 @@ ABLATIONS: dict[str, Ablation] = {
             LocationSource.LOCALIZER,
             LocalizerModel.FULL,
         ),
+        # The paper's row: FILM/Prompter's template planner (stated actions plus the task
+        # type's heat/cool/clean/slice/look chains), without the recovery of unstated steps.
         Ablation(
             "no-completer",
             "w/o Instruction Completer",
+            CompleterBackend.TEMPLATE,
+            LocationSource.LOCALIZER,
+            LocalizerModel.FULL,
+        ),
+        # A stricter strawman kept for comparison: one primitive per step, no chains.
+        Ablation(
+            "no-completer-literal",
+            "w/o Instruction Completer (literal, one action per step)",
             CompleterBackend.LITERAL,
             LocationSource.LOCALIZER,
             LocalizerModel.FULL,
+            in_table=False,
         ),
         Ablation(
             "no-localizer",
@@ -72,6 +84,11 @@ ABLATIONS: dict[str, Ablation] = {
         ),
     )
 }
+
+
+def table_rows() -> list[str]:
+    """The names ``--ablation all`` runs: the paper's Table 2 rows, in its order."""
+    return [name for name, a in ABLATIONS.items() if a.in_table]
 
 
 def get_ablation(name: str) -> Ablation:

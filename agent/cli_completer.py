@@ -14,7 +14,7 @@ import typer
 
 from thinkbot.agent.episodes import INSTRUCTION_MODES, INSTRUCTIONS_HELP
 
-_BACKENDS = ("knowledge", "literal", "openai", "local")
+_BACKENDS = ("knowledge", "literal", "template", "openai", "local")
 
 
 def register(app: typer.Typer) -> None:
@@ -29,7 +29,7 @@ def register(app: typer.Typer) -> None:
         ] = None,
         split: Annotated[
             str | None,
-            typer.Option(help="Split (default: valid_seen on ALFRED, valid_unseen on GridHome)."),
+            typer.Option(help="Split (default: valid_seen, the development split)."),
         ] = None,
         backend: Annotated[
             str, typer.Option(help=f"Completer backend: {', '.join(_BACKENDS)}.")
@@ -80,7 +80,7 @@ def register(app: typer.Typer) -> None:
             raise typer.BadParameter("--backend openai needs --llm-url")
         console = Console()
         source = "alfred" if alfred is not None else "gridhome"
-        chosen = split or ("valid_seen" if alfred is not None else "valid_unseen")
+        chosen = split or "valid_seen"  # the development split; others are checks
         with console.status(f"reading {source} {chosen}"):
             try:
                 if alfred is not None:

@@ -15,6 +15,7 @@ import typer
 from thinkbot.agent.episodes import INSTRUCTION_MODES, INSTRUCTIONS_HELP
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
+GRIDHOME_EPISODES = 200  # GridHome episodes per row when --episodes is not given
 
 
 def _service(url: str | None) -> AbstractContextManager[Any]:
@@ -30,46 +31,54 @@ def _table(summaries: list[dict[str, Any]], title: str) -> Any:
 
     table = Table(title=title)
     table.add_column("ablation")
-    for key in ("SR", "GC", "PLWSR", "PLWGC"):
+    for key in ("SR", "GC", "PLWSR", "PLWGC", "SR_built", "hard_SR"):
         table.add_column(key, justify="right")
     table.add_column("episodes", justify="right")
+    table.add_column("skipped", justify="right")
     for s in summaries:
         table.add_row(
             s["ablation"],
-            *(f"{s[k]:.2f}" for k in ("SR", "GC", "PLWSR", "PLWGC")),
+            *(
+                f"{s[k]:.2f}" if s.get(k) is not None else "-"
+                for k in ("SR", "GC", "PLWSR", "PLWGC", "SR_built", "hard_SR")
+            ),
             str(s["episodes"]),
+            str(s.get("skipped", 0)),
         )
     return table
 
 
 def _episode_source(
     split: str,
-    n: int,
+    n: int | None,
     hard: bool,
     alfred: Path | None,
     start: int,
     console: Any,
     instructions: str = "full",
 ) -> tuple[list[Any], str]:
-    from thinkbot.agent.episodes import AlfredSkips, alfred_episodes, gridhome_episodes
+    from thinkbot.agent.episodes import alfred_episodes, gridhome_episodes
 
     if alfred is not None:
         if hard:
-            raise typer.BadParameter("--hard selects a GridHome subset; it has no ALFRED meaning")
+            raise typer.BadParameter(
+                "--hard selects a GridHome subset; on ALFRED every row says `hard`"
+            )
         if instructions != "full":
             raise typer.BadParameter("--instructions rewrites GridHome's steps; ALFRED's are human")
-        skips = AlfredSkips({})
-        eps = list(alfred_episodes(alfred, split, n, start=start, skips=skips))
-        if skips.reasons:
+        eps = list(alfred_episodes(alfred, split, n, start=start))
+        skipped = sorted({e.trajectory for e in eps if not e.built})
+        if skipped:
             console.print(
-                f"{len(skips.reasons)} ALFRED trajectories skipped (the importer could not "
-                "build or replay them)"
+                f"{len(skipped)} ALFRED trajectories ({sum(not e.built for e in eps)} episodes) "
+                "could not be built or replayed: they count as failures"
             )
         return eps, f"alfred:{split}"
     if instructions not in INSTRUCTION_MODES:
         raise typer.BadParameter(f"--instructions must be one of {', '.join(INSTRUCTION_MODES)}")
     name = f"{split}{':hard' if hard else ''}{':goal-only' if instructions != 'full' else ''}"
-    grid = gridhome_episodes(split, n, hard=hard, start=start, instructions=instructions)
+    count = n or GRIDHOME_EPISODES
+    grid = gridhome_episodes(split, count, hard=hard, start=start, instructions=instructions)
     return list(grid), name
 
 
@@ -107,21 +116,44 @@ def run_rows(
     return out
 
 
+def _command_line(options: dict[str, Any]) -> str:
+    """The command that reproduces this run, written from its parsed options (not argv,
+    which a wrapper or a test runner may have rewritten)."""
+    import shlex
+
+    words = ["thinkbot", "eval"]
+    for name, value in options.items():
+        flag = "--json" if name == "json_out" else f"--{name.replace('_', '-')}"
+        if value is None or value is False:
+            continue
+        words += [flag] if value is True else [flag, str(value)]
+    return shlex.join(words)
+
+
 def register(app: typer.Typer) -> None:
     """Adds ``eval`` and ``demo`` to ``app``."""
 
     @app.command("eval")
     def eval_cmd(
-        split: Annotated[str, typer.Option(help="GridHome or ALFRED split.")] = "valid_unseen",
+        split: Annotated[
+            str, typer.Option(help="GridHome or ALFRED split (valid_seen: the development split).")
+        ] = "valid_seen",
         hard: Annotated[
             bool, typer.Option(help="GridHome's hard subset (hidden objects).")
         ] = False,
-        episodes: Annotated[int, typer.Option(min=1, help="Episodes per ablation row.")] = 200,
+        episodes: Annotated[
+            int | None,
+            typer.Option(
+                min=1,
+                help=f"Episodes per ablation row (default: all of ALFRED's annotations, "
+                f"{GRIDHOME_EPISODES} on GridHome).",
+            ),
+        ] = None,
         ablation: Annotated[
             str,
             typer.Option(
-                help="full, no-completer, no-localizer, no-graph, "
-                "random-location, gt-location, or all."
+                help="full, no-completer, no-completer-literal, no-localizer, no-graph, "
+                "random-location, gt-location, or all (the paper's six Table 2 rows)."
             ),
         ] = "full",
         service: Annotated[
@@ -132,26 +164,35 @@ def register(app: typer.Typer) -> None:
         ] = None,
         start: Annotated[int, typer.Option(min=0, help="Index of the first episode.")] = 0,
         json_out: Annotated[
-            Path, typer.Option("--json", help="Where to write the results.")
+            Path,
+            typer.Option(
+                "--json",
+                help="Where to write the results; per-episode rows go beside it as "
+                "OUT.<ablation>.jsonl.",
+            ),
         ] = Path("eval.json"),
         instructions: Annotated[str, typer.Option(help=INSTRUCTIONS_HELP)] = "full",
     ) -> None:
         """Runs episodes through the service and prints SR, GC, PLWSR, PLWGC (ALFRED's)."""
         from rich.console import Console
 
-        from thinkbot.agent.ablations import ABLATIONS, get_ablation
+        from thinkbot.agent.ablations import get_ablation, table_rows
         from thinkbot.agent.evaluation import bar_chart, document, write_json
+        from thinkbot.agent.records import write_jsonl
 
         console = Console()
-        names = list(ABLATIONS) if ablation == "all" else [ablation]
+        names = table_rows() if ablation == "all" else [ablation]
         for name in names:
             try:
                 get_ablation(name)
             except ValueError as exc:
                 raise typer.BadParameter(str(exc), param_hint="--ablation") from None
-        eps, split_name = _episode_source(
-            split, episodes, hard, alfred, start, console, instructions
-        )
+        try:
+            eps, split_name = _episode_source(
+                split, episodes, hard, alfred, start, console, instructions
+            )
+        except (FileNotFoundError, ValueError) as exc:
+            raise typer.BadParameter(str(exc)) from None
         if not eps:
             raise typer.BadParameter(f"no episodes could be built for {split_name}")
         from thinkbot.client import ThinkBotError
@@ -164,16 +205,28 @@ def register(app: typer.Typer) -> None:
             console.print(f"[red]the service refused a request: {exc}[/]")
             raise typer.Exit(2) from exc
         console.print(_table([s for s, _ in rows], f"ThinkBot on {split_name}"))
+        command = _command_line(
+            {
+                "alfred": alfred,
+                "split": split,
+                "hard": hard,
+                "episodes": episodes,
+                "start": start,
+                "ablation": ablation,
+                "instructions": None if instructions == "full" else instructions,
+                "service": service,
+                "json_out": json_out,
+            }
+        )
+        docs = [document(records, s["ablation"], split_name, command) for s, records in rows]
+        for (s, records), _doc in zip(rows, docs, strict=True):
+            jsonl = json_out.with_name(f"{json_out.stem}.{s['ablation']}.jsonl")
+            write_jsonl(jsonl, [r.row for r in records])
+            console.print(f"per-episode rows: {jsonl}")
         if len(rows) == 1:
-            summ, records = rows[0]
-            write_json(json_out, document(records, summ["ablation"], split_name))
+            write_json(json_out, docs[0])
         else:
-            doc = {"rows": [document(records, s["ablation"], split_name) for s, records in rows]}
-            # Each row also gets its own schema-exact file beside OUT.
-            for s, records in rows:
-                row_path = json_out.with_name(f"{json_out.stem}.{s['ablation']}{json_out.suffix}")
-                write_json(row_path, document(records, s["ablation"], split_name))
-            write_json(json_out, doc)
+            write_json(json_out, {"command": command, "rows": docs})
             png = json_out.with_suffix(".png")
             bar_chart([s for s, _ in rows], png, f"ThinkBot ablations, {split_name}")
             console.print(f"chart: {png}")

@@ -25,7 +25,7 @@ def episode_gif(record: EpisodeRecord, path: Path, *, fps: int = 6) -> Path:
     """The recorded frames of ``record`` with the last localizer heatmap drawn on each."""
     from thinkbot.sim.render import render_state, save_gif
 
-    frames = record.run.frames
+    frames = record.run.frames if record.run is not None else []
     if not frames:
         raise ValueError(f"episode {record.id} was run without recording frames")
     images = [render_state(f.state, heatmap=f.heatmap) for f in frames]

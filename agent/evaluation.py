@@ -1,19 +1,25 @@
 """Runs episodes through the executor and scores them as ALFRED does.
 
-The output document (``--json``) is::
+Every episode gives one ``thinkbot.agent.records.EpisodeRow`` (JSON Lines on disk). The
+output document (``--json``) is::
 
-    {"summary": {"SR", "GC", "PLWSR", "PLWGC", "episodes", "ablation", "split"},
-     "episodes": [{"id", "task_type", "success", "gc", "path_len", "expert_len",
-                   "complete_calls", "localize_calls", "failed_actions"}]}
+    {"command": "thinkbot eval ...",
+     "summary": {"SR", "GC", "PLWSR", "PLWGC", "episodes", "skipped", "SR_built",
+                 "hard_episodes", "hard_SR", "ablation", "split"},
+     "skipped": [{"trajectory", "annotations", "reason"}],
+     "episodes": [EpisodeRow, ...]}
 
-SR, GC, PLWSR and PLWGC are percentages from ``thinkbot.sim.metrics.summarize``;
-``gc`` per episode is the fraction of goal conditions met, in [0, 1].
+SR, GC, PLWSR and PLWGC are percentages from ``thinkbot.sim.metrics.summarize`` over every
+episode: one the importer could not build is a failure (0 goal conditions met, its expert
+length in the denominators), as on ALFRED's leaderboard. ``SR_built`` is SR over the built
+episodes only, ``hard_SR`` SR over the hard ones (the expert opens a container before its
+first pickup); both are null when there are none.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,71 +27,99 @@ from typing import Any
 from thinkbot.agent.ablations import Ablation
 from thinkbot.agent.episodes import EvalEpisode
 from thinkbot.agent.executor import EpisodeRun, Executor, PlanningService
+from thinkbot.agent.records import EpisodeRow
 
-SUMMARY_KEYS = ("SR", "GC", "PLWSR", "PLWGC", "episodes", "ablation", "split")
-EPISODE_KEYS = (
-    "id",
-    "task_type",
-    "success",
-    "gc",
-    "path_len",
-    "expert_len",
-    "complete_calls",
-    "localize_calls",
-    "failed_actions",
+SUMMARY_KEYS = (
+    "SR",
+    "GC",
+    "PLWSR",
+    "PLWGC",
+    "episodes",
+    "skipped",
+    "SR_built",
+    "hard_episodes",
+    "hard_SR",
+    "ablation",
+    "split",
 )
+DOCUMENT_KEYS = ("command", "summary", "skipped", "episodes")
 
 
 @dataclass
 class EpisodeRecord:
-    """One scored episode: the JSON row plus the run (for GIFs and debugging)."""
+    """One scored episode: its row, plus the run (for GIFs and debugging; None when the
+    episode could not be built)."""
 
-    id: str
-    task_type: str
-    success: bool
-    gc: float
-    path_len: int
-    expert_len: int
-    complete_calls: int
-    localize_calls: int
-    failed_actions: int
-    run: EpisodeRun
+    row: EpisodeRow
+    run: EpisodeRun | None
+
+    @property
+    def id(self) -> str:
+        return self.row.key
+
+    @property
+    def task_type(self) -> str:
+        return self.row.task_type
+
+    @property
+    def success(self) -> bool:
+        return self.row.success
+
+    @property
+    def gc(self) -> float:
+        return self.row.gc
+
+    @property
+    def path_len(self) -> int:
+        return self.row.path_len
+
+    @property
+    def expert_len(self) -> int:
+        return self.row.expert_len
+
+    @property
+    def complete_calls(self) -> int:
+        return self.row.complete_calls
+
+    @property
+    def localize_calls(self) -> int:
+        return self.row.localize_calls
 
     def as_json(self) -> dict[str, Any]:
-        return {k: getattr(self, k) for k in EPISODE_KEYS}
-
-    def as_result(self) -> Any:
-        """The row as ``thinkbot.sim.metrics.EpisodeResult``."""
-        from thinkbot.sim.metrics import EpisodeResult
-
-        return EpisodeResult(
-            success=self.success,
-            gc_satisfied=self.run.gc_satisfied,
-            gc_total=self.run.gc_total,
-            path_len=self.path_len,
-            expert_len=self.expert_len,
-        )
+        return self.row.as_json()
 
 
-def run_episode(executor: Executor, episode: EvalEpisode, *, annotation: int = 0) -> EpisodeRecord:
-    """Runs one episode with its ``annotation``-th human instructions and scores it."""
-    if not episode.instructions:
-        raise ValueError(f"episode {episode.id} has no instructions")
-    goal, steps = episode.instructions[annotation % len(episode.instructions)]
-    run = executor.run(episode.state, episode.task, goal, list(steps))
-    gc = run.gc_satisfied / run.gc_total if run.gc_total else 0.0
-    return EpisodeRecord(
-        id=episode.id,
+def _row(episode: EvalEpisode, ablation: str, run: EpisodeRun | None) -> EpisodeRow:
+    satisfied = run.gc_satisfied if run is not None else 0
+    total = run.gc_total if run is not None else episode.gc_total
+    return EpisodeRow(
+        key=episode.key,
+        split=episode.split,
+        trajectory=episode.trajectory,
+        annotation=episode.annotation,
+        ablation=ablation,
         task_type=episode.task_type,
-        success=run.success,
-        gc=round(gc, 6),
-        path_len=run.path_len,
+        hard=episode.hard,
+        built=episode.built,
+        skip_reason=episode.skip_reason,
+        success=run.success if run is not None else False,
+        gc_satisfied=satisfied,
+        gc_total=total,
+        gc=round(satisfied / total, 6),
+        path_len=run.path_len if run is not None else 0,
         expert_len=episode.expert_len,
-        complete_calls=run.complete_calls,
-        localize_calls=run.localize_calls,
-        failed_actions=run.failed_actions,
-        run=run,
+        complete_calls=run.complete_calls if run is not None else 0,
+        localize_calls=run.localize_calls if run is not None else 0,
+        failed_actions=run.failed_actions if run is not None else 0,
     )
+
+
+def run_episode(executor: Executor, episode: EvalEpisode) -> EpisodeRecord:
+    """Runs one episode (a failure row, without running, when it was not built)."""
+    if not episode.built:
+        return EpisodeRecord(_row(episode, executor.ablation.name, None), None)
+    run = executor.run(episode.state, episode.task, episode.goal, list(episode.steps))
+    return EpisodeRecord(_row(episode, executor.ablation.name, run), run)
 
 
 def evaluate(
@@ -101,7 +135,7 @@ def evaluate(
     records: list[EpisodeRecord] = []
     for episode in episodes:
         rec = run_episode(executor, episode)
-        if not record:
+        if not record and rec.run is not None:
             rec.run.frames.clear()
         records.append(rec)
         if on_episode is not None:
@@ -109,22 +143,62 @@ def evaluate(
     return records
 
 
-def summary(records: list[EpisodeRecord], ablation: str, split: str) -> dict[str, Any]:
-    """The ``summary`` object: ALFRED's four metrics in percent plus what was run."""
-    if not records:
-        raise ValueError("no episodes were run; nothing to summarize")
-    from thinkbot.sim.metrics import summarize
+def _rows(items: Iterable[EpisodeRecord | EpisodeRow]) -> list[EpisodeRow]:
+    return [i.row if isinstance(i, EpisodeRecord) else i for i in items]
 
-    metrics = summarize([r.as_result() for r in records])
+
+def _sr(rows: Sequence[EpisodeRow]) -> float | None:
+    return round(100.0 * sum(r.success for r in rows) / len(rows), 2) if rows else None
+
+
+def summary(
+    records: Iterable[EpisodeRecord | EpisodeRow], ablation: str, split: str
+) -> dict[str, Any]:
+    """The ``summary`` object: ALFRED's four metrics in percent plus what was run."""
+    rows = _rows(records)
+    if not rows:
+        raise ValueError("no episodes were run; nothing to summarize")
+    from thinkbot.sim.metrics import EpisodeResult, summarize
+
+    metrics = summarize(
+        EpisodeResult(r.success, r.gc_satisfied, r.gc_total, r.path_len, r.expert_len) for r in rows
+    )
     out: dict[str, Any] = {k: round(float(metrics[k]), 2) for k in ("SR", "GC", "PLWSR", "PLWGC")}
-    out.update(episodes=len(records), ablation=ablation, split=split)
+    hard = [r for r in rows if r.hard]
+    out.update(
+        episodes=len(rows),
+        skipped=sum(not r.built for r in rows),
+        SR_built=_sr([r for r in rows if r.built]),
+        hard_episodes=len(hard),
+        hard_SR=_sr(hard),
+        ablation=ablation,
+        split=split,
+    )
     return out
 
 
-def document(records: list[EpisodeRecord], ablation: str, split: str) -> dict[str, Any]:
+def skipped_list(records: Iterable[EpisodeRecord | EpisodeRow]) -> list[dict[str, Any]]:
+    """The trajectories that were not built, with how many episodes each cost and why."""
+    out: dict[str, dict[str, Any]] = {}
+    for r in _rows(records):
+        if not r.built:
+            entry = out.setdefault(
+                r.trajectory, {"trajectory": r.trajectory, "annotations": 0, "reason": ""}
+            )
+            entry["annotations"] += 1
+            entry["reason"] = entry["reason"] or r.skip_reason
+    return list(out.values())
+
+
+def document(
+    records: Iterable[EpisodeRecord | EpisodeRow], ablation: str, split: str, command: str = ""
+) -> dict[str, Any]:
+    rows = _rows(records)
     return {
-        "summary": summary(records, ablation, split),
-        "episodes": [r.as_json() for r in records],
+        "command": command,
+        "summary": summary(rows, ablation, split),
+        "skipped": skipped_list(rows),
+        "episodes": [r.as_json() for r in rows],
     }
 
 
@@ -136,26 +210,24 @@ def write_json(path: Path, doc: dict[str, Any]) -> None:
 def validate_document(doc: dict[str, Any]) -> None:
     """Raises ValueError when ``doc`` does not follow the output schema (used by tests and
     by anyone consuming a file written by another version)."""
-    if set(doc) != {"summary", "episodes"}:
-        raise ValueError(f"top-level keys must be summary and episodes, got {sorted(doc)}")
+    if set(doc) != set(DOCUMENT_KEYS):
+        raise ValueError(f"top-level keys must be {DOCUMENT_KEYS}, got {sorted(doc)}")
     summ = doc["summary"]
     if set(summ) != set(SUMMARY_KEYS):
         raise ValueError(f"summary keys must be {SUMMARY_KEYS}, got {sorted(summ)}")
-    for key in ("SR", "GC", "PLWSR", "PLWGC"):
-        if not 0.0 <= float(summ[key]) <= 100.0:
+    for key in ("SR", "GC", "PLWSR", "PLWGC", "SR_built", "hard_SR"):
+        if summ[key] is not None and not 0.0 <= float(summ[key]) <= 100.0:
             raise ValueError(f"summary.{key} = {summ[key]} is not a percentage")
-    if summ["episodes"] != len(doc["episodes"]):
+    rows = [EpisodeRow.from_json(row) for row in doc["episodes"]]
+    if summ["episodes"] != len(rows):
         raise ValueError("summary.episodes does not match the number of episode rows")
-    for i, row in enumerate(doc["episodes"]):
-        if set(row) != set(EPISODE_KEYS):
-            raise ValueError(f"episodes[{i}] keys must be {EPISODE_KEYS}, got {sorted(row)}")
-        if not isinstance(row["success"], bool):
-            raise ValueError(f"episodes[{i}].success must be a bool")
-        if not 0.0 <= float(row["gc"]) <= 1.0:
-            raise ValueError(f"episodes[{i}].gc = {row['gc']} is outside [0, 1]")
-        for key in ("path_len", "expert_len", "complete_calls", "localize_calls", "failed_actions"):
-            if not isinstance(row[key], int) or row[key] < 0:
-                raise ValueError(f"episodes[{i}].{key} must be a non-negative int")
+    if summ["skipped"] != sum(not r.built for r in rows):
+        raise ValueError("summary.skipped does not match the rows that were not built")
+    if len({r.key for r in rows}) != len(rows):
+        raise ValueError("two episode rows share a key")
+    recomputed = summary(rows, summ["ablation"], summ["split"])
+    if recomputed != summ:
+        raise ValueError(f"summary does not follow from the rows: {recomputed} != {summ}")
 
 
 def bar_chart(summaries: list[dict[str, Any]], path: Path, title: str) -> None:

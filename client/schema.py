@@ -192,6 +192,7 @@ class CompleterBackend(StrEnum):
     OPENAI = "openai"  # any OpenAI-compatible chat endpoint
     LOCAL = "local"  # causal LM in process (transformers)
     LITERAL = "literal"  # the instruction's own sub-goal, nothing recovered (ablation)
+    TEMPLATE = "template"  # stated actions + the task type's template chains (ablation)
 
 
 class LocalizerModel(StrEnum):

@@ -63,3 +63,14 @@ def summarize(results: Iterable[EpisodeResult]) -> dict[str, float | int]:
         "PLWGC": 100.0 * plwgc,
         "episodes": len(rs),
     }
+
+
+def opens_before_first_pickup(actions: Iterable[str]) -> bool:
+    """The hard-subset test on an expert's action names (ALFRED's or GridHome's): the expert
+    opens a container before it first picks anything up, i.e. the object was hidden."""
+    for kind in actions:
+        if kind == "OpenObject":
+            return True
+        if kind == "PickupObject":
+            return False
+    return False

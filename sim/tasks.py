@@ -123,18 +123,37 @@ def goal_conditions(state: State, task: TaskSpec) -> tuple[int, int]:
         s += min(max(per_recep.values(), default=0), 2)
     else:  # pick_and_place_with_movable_recep
         ts += 3
-        in_mrecep = [o for o in targets if _in_class(state, o, task.mrecep_target)]
-        mreceps_placed = {
-            o.id
-            for o in state.objects
-            if o.cls == task.mrecep_target and _in_class(state, o, task.parent_target)
-        }
-        s += bool(in_mrecep)
-        s += bool(mreceps_placed)
-        # ALFRED's third condition is literally "some target is in some mrecep and some mrecep
-        # is in some parent" (not necessarily the same stack); kept as is for comparability.
-        s += bool(in_mrecep) and bool(mreceps_placed)
+        mreceps = [o for o in state.objects if o.cls == task.mrecep_target]
+        holding_target = {o.parent for o in targets if o.parent is not None}
+        in_parent = {m.id for m in mreceps if _in_class(state, m, task.parent_target)}
+        s += any(m.id in holding_target for m in mreceps)
+        s += bool(in_parent)
+        # ALFRED's third condition is one stack: a movable receptacle that holds a target
+        # and sits in a parent (an apple in one bowl and another bowl on the table is not it).
+        s += bool(in_parent & holding_target)
     return s, ts
+
+
+# How many goal conditions each task type has (ALFRED's ``ts`` before the sliced one), so a
+# trajectory the importer could not build still counts its conditions as unmet.
+CONDITIONS: dict[str, int] = {
+    "pick_and_place_simple": 1,
+    "look_at_obj_in_light": 2,
+    "pick_clean_then_place_in_recep": 3,
+    "pick_heat_then_place_in_recep": 3,
+    "pick_cool_then_place_in_recep": 3,
+    "pick_two_obj_and_place": 2,
+    "pick_and_place_with_movable_recep": 3,
+}
+
+
+def condition_total(task_type: str, sliced: bool) -> int:
+    """ALFRED's goal-condition count for a task type (sliced variants add one; ALFRED's
+    sliced pick-two adds two, counting both pieces)."""
+    if task_type not in CONDITIONS:
+        raise ValueError(f"unknown task type {task_type!r}")
+    extra = (2 if task_type == "pick_two_obj_and_place" else 1) if sliced else 0
+    return CONDITIONS[task_type] + extra
 
 
 def goal_satisfied(state: State, task: TaskSpec) -> bool:

@@ -131,16 +131,34 @@ def test_layout_and_frame_cover_receptacles(source: AlfredSource) -> None:
         source.layout("FloorPlan9999")
 
 
-def test_open_unpacked_root_matches_tarball(source: AlfredSource, tmp_path: Path) -> None:
-    unpacked = Path("/tmp/alfred/alfred_lite")
-    if not unpacked.is_dir():
-        pytest.skip("no unpacked copy to compare with")
-    d = open_alfred(unpacked)
-    assert d.splits() == source.splits()
-    assert d.trajectory_ids("valid_seen") == source.trajectory_ids("valid_seen")
-    assert d.trajectory("train", HEAT_SLICED) == source.trajectory("train", HEAT_SLICED)
+def test_open_unpacked_root_matches_tarball(
+    source: AlfredSource, alfred_tarball: Path, tmp_path: Path
+) -> None:
+    """An unpacked tree reads as the tarball does: the valid_seen split (every trajectory),
+    one train trajectory and the layouts, unpacked here from the tarball itself."""
+    import tarfile
+
+    keep = ("alfred_lite/json_2.1.0/valid_seen/", f"alfred_lite/json_2.1.0/train/{HEAT_SLICED}/")
+    with tarfile.open(alfred_tarball) as tar:
+        members = [
+            m
+            for m in tar.getmembers()
+            if m.isfile() and (m.name.startswith(keep) or "/layouts/FloorPlan13-" in m.name)
+        ]
+        tar.extractall(tmp_path, members=members, filter="data")
+    unpacked = open_alfred(tmp_path / "alfred_lite")
+    assert unpacked.splits() == source.splits()
+    ids = source.trajectory_ids("valid_seen")
+    assert unpacked.trajectory_ids("valid_seen") == ids and len(ids) > 200
+    for tid in ids[:: len(ids) // 5]:
+        assert unpacked.trajectory("valid_seen", tid) == source.trajectory("valid_seen", tid)
+    assert unpacked.trajectory("train", HEAT_SLICED) == source.trajectory("train", HEAT_SLICED)
+    a, b = unpacked.layout("FloorPlan13"), source.layout("FloorPlan13")
+    assert np.array_equal(a.reachable, b.reachable)
+    assert (a.object_types, a.receptacles) == (b.object_types, b.receptacles)
+    (tmp_path / "empty").mkdir()
     with pytest.raises(ValueError):
-        open_alfred(tmp_path)
+        open_alfred(tmp_path / "empty")
 
 
 def test_reads_a_real_checkout_layout(

@@ -99,6 +99,39 @@ def llama_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
             proc.kill()
 
 
+def _spy_raw(completer: object, backend: CompleterBackend) -> list[str]:
+    """Records the text the real LLM produced (the backend's own ``_generate`` still runs)."""
+    llm = completer._backend(backend)  # type: ignore[attr-defined]
+    real = llm._generate
+    seen: list[str] = []
+
+    async def spy(messages: list[dict[str, str]]) -> tuple[str, int, int]:
+        text, p_tok, c_tok = await real(messages)
+        seen.append(text)
+        return text, p_tok, c_tok
+
+    llm._generate = spy
+    return seen
+
+
+def _assert_served_from(request: CompleteRequest, answer: CompleteResponse, raw: str) -> None:
+    """The answer is the LLM's when it was not a fallback, and the knowledge backend's when
+    it was, never a mix: a backend that ignored the LLM (or served garbage) fails here."""
+    from thinkbot.models.completer.guard import AnswerError, parse_answer
+    from thinkbot.models.completer.knowledge import KnowledgeCompleter
+
+    knowledge = KnowledgeCompleter().answer(request).subgoals
+    if answer.fallback.used:
+        assert answer.subgoals == knowledge
+        return
+    try:
+        parsed = parse_answer(raw)
+    except AnswerError as exc:
+        raise AssertionError(f"an unparseable LLM answer was served: {raw!r}") from exc
+    expected = check(request, parsed).subgoals[: request.options.max_subgoals]
+    assert answer.subgoals == expected, (raw, answer.subgoals)
+
+
 def _assert_valid(request: CompleteRequest, answer: CompleteResponse) -> None:
     """Whatever answered, what is served passes the guard's checks again."""
     assert answer.subgoals, answer
@@ -126,6 +159,7 @@ def test_openai_backend_against_a_real_llama_cpp_server(llama_server: str) -> No
         LLMConfig(base_url=llama_server, timeout_s=150, max_tokens=160),
     )
     request = _request(CompleterBackend.OPENAI)
+    raw = _spy_raw(completer, CompleterBackend.OPENAI)
 
     async def run() -> CompleteResponse:
         try:
@@ -137,6 +171,8 @@ def test_openai_backend_against_a_real_llama_cpp_server(llama_server: str) -> No
     usage = completer.usage()
     # The server really answered: tokens were counted on its side.
     assert usage.calls == 1 and usage.prompt_tokens > 200 and usage.completion_tokens > 0
+    assert len(raw) == 1
+    _assert_served_from(request, answer, raw[0])
     if answer.fallback.used:
         # SmolLM2-135M is tiny: a rejected answer is fine, but it must say why.
         assert answer.backend == "knowledge"
@@ -298,6 +334,7 @@ def test_guard_drops_the_impossible_and_keeps_the_rest(faulty_server: str) -> No
 def test_local_backend_loads_the_bundled_model_and_generates() -> None:
     completer = build_completer(CompleterConfig(deadline_s=240), LLMConfig(max_tokens=24))
     request = _request(CompleterBackend.LOCAL)
+    raw = _spy_raw(completer, CompleterBackend.LOCAL)
 
     async def run() -> CompleteResponse:
         try:
@@ -310,8 +347,10 @@ def test_local_backend_loads_the_bundled_model_and_generates() -> None:
     assert usage.calls == 1 and usage.prompt_tokens > 200
     assert 0 < usage.completion_tokens <= 24
     # 24 tokens cannot close the JSON: the guard must catch it and the knowledge backend answer.
-    if answer.fallback.used:
-        assert (answer.fallback.reason or "").startswith("local:")
+    assert len(raw) == 1
+    assert answer.fallback.used, f"a truncated answer was served: {raw[0]!r}"
+    assert (answer.fallback.reason or "").startswith("local:")
+    _assert_served_from(request, answer, raw[0])
     _assert_valid(request, answer)
 
 

@@ -221,14 +221,17 @@ class FakeEncoder:
         return out
 
 
-def test_batcher_merges_concurrent_requests_and_matches_single_calls() -> None:
+@pytest.mark.parametrize("invariant", [False, True])
+def test_batcher_merges_concurrent_requests_and_matches_single_calls(invariant: bool) -> None:
+    """Stacked (``batch_invariant=False``): fewer passes, equal up to float noise. Batch
+    invariant (the default): one pass per map, bit-identical to a call made alone."""
     from thinkbot.models.localizer.inference import NetworkLocalizer, forward_heatmaps
 
     torch.manual_seed(0)
     cfg = LocalizerNetConfig(channels=CATS, dim=16, stem_dim=8, mid_dim=8, heads=2, name="full")
     net = LocalizerNet(cfg).eval()
     encoder = FakeEncoder()
-    loc = NetworkLocalizer(net, encoder, max_batch=8, batch_wait_ms=200)
+    loc = NetworkLocalizer(net, encoder, max_batch=8, batch_wait_ms=200, batch_invariant=invariant)
     try:
         grids = [kitchen_map() for _ in range(6)]
         for i, g in enumerate(grids):
@@ -253,9 +256,20 @@ def test_batcher_merges_concurrent_requests_and_matches_single_calls() -> None:
         for t in threads:
             t.join()
         assert len(results) == len(grids)
-        assert loc.batches_run <= 3  # 7 requests, 2 shapes: merged, not one pass each
+        if invariant:
+            assert loc.batches_run == len(grids)
+        else:
+            assert loc.batches_run <= 3  # 7 requests, 2 shapes: merged, not one pass each
         for i, g in enumerate(grids):
             single = forward_heatmaps(net, encoder, [texts[i]], [g])[0]
+            if invariant:
+                # What travels is the float16 heatmap; compare what the client decodes.
+                alone = decode_heatmap(
+                    loc.localize(
+                        request(g, texts[i], options=LocalizeOptions(heatmap_encoding="list")), g
+                    ).heatmap
+                )
+                np.testing.assert_array_equal(results[i], alone)
             np.testing.assert_allclose(results[i], single, atol=1e-5)
     finally:
         loc.close()

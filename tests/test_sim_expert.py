@@ -12,7 +12,7 @@ from thinkbot.sim.instructions import FORBIDDEN
 from thinkbot.sim.scenes import Placement, build_state, from_ascii
 from thinkbot.sim.splits import LAYOUT_POOLS, SPLITS, Episode, episodes, make_episode
 from thinkbot.sim.tasks import TASK_TYPES, TaskSpec, goal_conditions, goal_satisfied
-from thinkbot.sim.world import Pose, State
+from thinkbot.sim.world import Pose, Scene, State
 
 PER_TYPE = 2  # episodes per (split, task type); the hard subset adds as many again
 
@@ -70,17 +70,30 @@ def test_episodes_are_deterministic_and_splits_differ() -> None:
         assert ra == rb and sa.objects == sb.objects and sa.agent == sb.agent
 
 
+def _geometry(scene: Scene) -> tuple[object, ...]:
+    """A layout as it is walked and seen: size, walls and where each class of fixture
+    stands. Not the scene id, which carries the style letter and so would differ between
+    splits even if their rooms were the same."""
+    return (
+        scene.room_type,
+        scene.width,
+        scene.height,
+        scene.walls,
+        frozenset((f.cls, f.cells) for f in scene.fixtures),
+    )
+
+
 def test_unseen_splits_use_layouts_never_used_for_training() -> None:
     train_style = LAYOUT_POOLS["train"][0]
     assert LAYOUT_POOLS["valid_seen"][0] == LAYOUT_POOLS["test_seen"][0] == train_style
     styles = {LAYOUT_POOLS[s][0] for s in ("valid_unseen", "test_unseen")}
     assert train_style not in styles and len(styles) == 2
-    train_ids = {ep.state.scene.scene_id for ep in episodes("train", 40)}
+    train = {_geometry(ep.state.scene) for ep in episodes("train", 40)}
     for split in ("valid_unseen", "test_unseen"):
-        ids = {ep.state.scene.scene_id for ep in episodes(split, 10)}
-        assert not ids & train_ids
-    seen_ids = {ep.state.scene.scene_id for ep in episodes("valid_seen", 20)}
-    assert seen_ids & train_ids  # seen splits reuse the training layouts
+        unseen = {_geometry(ep.state.scene) for ep in episodes(split, 10)}
+        assert not unseen & train, f"{split} walks a training room"
+    seen = {_geometry(ep.state.scene) for ep in episodes("valid_seen", 20)}
+    assert seen & train  # seen splits reuse the training layouts
 
 
 def test_natural_hard_fraction_and_type_coverage() -> None:

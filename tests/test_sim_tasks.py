@@ -8,7 +8,13 @@ import pytest
 
 from thinkbot.sim.metrics import EpisodeResult, summarize
 from thinkbot.sim.scenes import Placement, build_state, from_ascii
-from thinkbot.sim.tasks import TASK_TYPES, TaskSpec, goal_conditions, goal_satisfied
+from thinkbot.sim.tasks import (
+    TASK_TYPES,
+    TaskSpec,
+    condition_total,
+    goal_conditions,
+    goal_satisfied,
+)
 from thinkbot.sim.world import Pose, State
 
 ROOM = [
@@ -108,8 +114,8 @@ def test_movable_receptacle() -> None:
     bowl_on_table = put(s, "Bowl|1", "DiningTable|1")
     assert goal_conditions(bowl_on_table, task) == (1, 3)
     assert goal_conditions(put(in_bowl, "Bowl|1", "DiningTable|1"), task) == (3, 3)
-    # ALFRED's third condition does not ask for the same stack: apple in one bowl, another
-    # bowl on the table still counts (kept for comparable numbers).
+    # ALFRED's third condition is one stack: the apple in one bowl and another bowl on the
+    # table meets the first two conditions but not the third.
     two_bowls = build_state(
         from_ascii(ROOM),
         Pose(5, 3, "N"),
@@ -119,7 +125,59 @@ def test_movable_receptacle() -> None:
             Placement("Apple", "Bowl|1"),
         ],
     )
-    assert goal_conditions(put(two_bowls, "Bowl|2", "DiningTable|1"), task) == (3, 3)
+    assert goal_conditions(put(two_bowls, "Bowl|2", "DiningTable|1"), task) == (2, 3)
+    assert goal_conditions(put(two_bowls, "Bowl|1", "DiningTable|1"), task) == (3, 3)
+
+
+def test_pick_two_needs_both_in_one_receptacle() -> None:
+    """Two pens in two different cabinets are one condition of two, as ALFRED counts the
+    most targets in any one parent (a rule counting targets in any parent would say 2)."""
+    rows = ["##########", "#CC.KK.KK#", "#........#", "##########"]
+    s = build_state(
+        from_ascii(rows, legend={"C": "CounterTop", "K": "Cabinet"}),
+        Pose(3, 2, "N"),
+        [Placement("Pen", "CounterTop|1"), Placement("Pen", "CounterTop|1")],
+    )
+    task = TaskSpec("pick_two_obj_and_place", "Pen", "Cabinet")
+    apart = put(put(s, "Pen|1", "Cabinet|1"), "Pen|2", "Cabinet|2")
+    assert goal_conditions(apart, task) == (1, 2)
+
+
+def test_look_needs_the_target_in_hand() -> None:
+    """Holding something else under a lit lamp is one condition of two."""
+    lamp = state(
+        Placement("Book", "SideTable|1"),
+        Placement("Pen", "SideTable|1"),
+        Placement("DeskLamp", "Desk|1"),
+    )
+    lit = lamp.with_objects([replace(lamp.obj("DeskLamp|1"), is_on=True)])
+    task = TaskSpec("look_at_obj_in_light", "Book", toggle_target="DeskLamp")
+    pen_held = replace(put(lit, "Pen|1", None), holding="Pen|1")
+    assert goal_conditions(pen_held, task) == (1, 2)
+
+
+def test_condition_totals_match_goal_conditions() -> None:
+    """The table of condition counts (used for trajectories the importer cannot build) says
+    what ``goal_conditions`` counts, per task type, sliced or not."""
+    s = state(
+        Placement("Apple", "CounterTop|1"),
+        Placement("Bowl", "CounterTop|1"),
+        Placement("DeskLamp", "Desk|1"),
+    )
+    for task_type in TASK_TYPES:
+        for sliced in (False, True):
+            if sliced and task_type == "pick_two_obj_and_place":
+                continue  # no sliced pick-two in GridHome (its count is ALFRED's, 2 + 2)
+            task = TaskSpec(
+                task_type,
+                "Apple",
+                "" if task_type == "look_at_obj_in_light" else "DiningTable",
+                toggle_target="DeskLamp" if task_type == "look_at_obj_in_light" else "",
+                mrecep_target="Bowl" if task_type == "pick_and_place_with_movable_recep" else "",
+                object_sliced=sliced,
+            )
+            assert goal_conditions(s, task)[1] == condition_total(task_type, sliced)
+    assert condition_total("pick_two_obj_and_place", True) == 4
 
 
 def test_task_spec_validation() -> None:

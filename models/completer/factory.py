@@ -21,6 +21,7 @@ from thinkbot.models.completer.cache import ResponseCache
 from thinkbot.models.completer.knowledge import KnowledgeCompleter
 from thinkbot.models.completer.literal import LiteralCompleter
 from thinkbot.models.completer.llm import LocalCompleter, OpenAICompleter, Usage
+from thinkbot.models.completer.template import TemplateCompleter
 
 __all__ = ["LiteralCompleter", "ThinkBotCompleter", "build_completer"]
 
@@ -33,6 +34,7 @@ class ThinkBotCompleter:
         self.llm = llm
         self.knowledge = KnowledgeCompleter()
         self.literal = LiteralCompleter()
+        self.template = TemplateCompleter()
         self._openai: OpenAICompleter | None = None
         self._local: LocalCompleter | None = None
         self.cache = ResponseCache(config.cache_size)
@@ -42,6 +44,8 @@ class ThinkBotCompleter:
             return self.knowledge
         if which is CompleterBackend.LITERAL:
             return self.literal
+        if which is CompleterBackend.TEMPLATE:
+            return self.template
         if which is CompleterBackend.OPENAI:
             if self._openai is None:
                 self._openai = OpenAICompleter(self.config, self.llm, self.knowledge)

@@ -27,6 +27,14 @@ class LocalizerConfig(BaseModel):
         ),
     )
     max_batch: int = Field(default=16, ge=1, le=256)
+    batch_invariant: bool = Field(
+        default=True,
+        description=(
+            "Run each request's forward pass on its own, so an answer never depends on what "
+            "else was in flight (a batched pass changes the last bits of the heatmap, and "
+            "near-tied cells then swap). False stacks concurrent maps: faster, not reproducible."
+        ),
+    )
     batch_wait_ms: float = Field(default=2.0, ge=0, le=1000)
     threads: int = Field(default=0, ge=0, description="torch threads; 0 leaves torch's default.")
 

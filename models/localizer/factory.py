@@ -53,7 +53,11 @@ class ThinkBotLocalizer:
                 model = load_model(weights / m.value)
                 model.config.name = m.value
                 self._networks[m.value] = NetworkLocalizer(
-                    model, encoder, config.max_batch, config.batch_wait_ms
+                    model,
+                    encoder,
+                    config.max_batch,
+                    config.batch_wait_ms,
+                    batch_invariant=config.batch_invariant,
                 )
         if config.default_model.value in self._missing:
             raise ModelUnavailableError(

@@ -4,6 +4,11 @@ The service calls ``localize`` from several worker threads at once. Each call ha
 to one batcher thread, which waits up to ``batch_wait_ms`` for up to ``max_batch`` jobs,
 groups them by map shape and runs each group as one forward pass under
 ``torch.inference_mode``. Batching amortises the per-call overhead of the small network.
+
+A stacked pass is not bit-identical to a single one (the kernels block the work differently
+by batch size), and the agent ranks near-tied heatmap cells, so a batched answer would
+depend on which other requests happened to be in flight. ``batch_invariant`` (the default)
+therefore still collects jobs in the one batcher thread but runs each map on its own.
 """
 
 from __future__ import annotations
@@ -88,6 +93,8 @@ class NetworkLocalizer:
         encoder: TextEncoder,
         max_batch: int = 16,
         batch_wait_ms: float = 2.0,
+        *,
+        batch_invariant: bool = True,
     ) -> None:
         if max_batch < 1:
             raise ValueError("max_batch must be >= 1")
@@ -96,6 +103,7 @@ class NetworkLocalizer:
         self.name = model.config.name
         self.max_batch = max_batch
         self.batch_wait_s = batch_wait_ms / 1000.0
+        self.batch_invariant = batch_invariant
         self.batches_run = 0  # forward passes so far (tests check that batching happens)
         self._jobs: queue.Queue[_Job | None] = queue.Queue()
         self._closed = False
@@ -147,15 +155,18 @@ class NetworkLocalizer:
             if first is None:
                 return
             jobs = self._collect(first)
+            groups = [[j] for j in jobs] if self.batch_invariant else [jobs]
             try:
-                heats = forward_heatmaps(
-                    self.model,
-                    self.encoder,
-                    [j.text for j in jobs],
-                    [j.grid for j in jobs],
-                    [j.target for j in jobs],
-                )
-                self.batches_run += len({j.grid.shape for j in jobs})
+                heats = []
+                for group in groups:
+                    heats += forward_heatmaps(
+                        self.model,
+                        self.encoder,
+                        [j.text for j in group],
+                        [j.grid for j in group],
+                        [j.target for j in group],
+                    )
+                    self.batches_run += len({j.grid.shape for j in group})
             except Exception as exc:  # every waiting caller gets the error, the thread lives on
                 for j in jobs:
                     j.future.set_exception(exc)

@@ -43,20 +43,18 @@ class TextEncoder:
     def encode(self, texts: list[str]) -> list[torch.Tensor]:
         """One (L_i, 384) float32 tensor per text (padding tokens removed)."""
         with self._lock:
-            missing = [t for t in dict.fromkeys(texts) if t not in self._cache]
-            if missing:
-                batch = self._tokenizer(
-                    missing,
-                    padding=True,
-                    truncation=True,
-                    max_length=MAX_TOKENS,
-                    return_tensors="pt",
+            # One text per pass: padded beside a longer text, BERT's features of the same
+            # words differ in the last bits, so a text's features would depend on which
+            # texts were new in the same call (and the agent's choices on those bits).
+            for text in dict.fromkeys(texts):
+                if text in self._cache:
+                    continue
+                tokens = self._tokenizer(
+                    [text], truncation=True, max_length=MAX_TOKENS, return_tensors="pt"
                 )
                 with torch.inference_mode():
-                    hidden = self._model(**batch).last_hidden_state  # (n, L, 384)
-                lengths = batch["attention_mask"].sum(dim=1).tolist()
-                for text, feats, n in zip(missing, hidden, lengths, strict=True):
-                    self._cache[text] = feats[: int(n)].clone()
+                    hidden = self._model(**tokens).last_hidden_state  # (1, L, 384)
+                self._cache[text] = hidden[0].clone()
             out = []
             for t in texts:
                 self._cache.move_to_end(t)
