@@ -3,9 +3,10 @@
 For each human step the executor asks the completer for the step's sub-goals (task,
 steps, current step, completed sub-goals, observed objects, room). Each sub-goal needs
 an instance of its object in reach: a seen instance is walked to directly; an unseen
-one is searched for at the cell the row's location source gives (the localizer's best
-unsearched cell, the nearest frontier, or the simulator's truth for the oracle row),
-looking around there and asking again once the map changed. In reach, the executor
+one is searched for where the row's location source points (for the localizer rows,
+the cell to stand at with the most heatmap mass around it per step of walking, over the
+whole map; the nearest frontier; or the simulator's truth for the oracle row), looking
+around there and asking again, with the grown map, for the next search. In reach, the executor
 acts with a GridHome ``LowAction``. A failed action or an object that cannot be found
 sends it back to the completer with the true progress and the new observations (closed
 loop), a bounded number of times per step; a re-ask that ruled out one more container
@@ -39,6 +40,7 @@ from thinkbot.agent.navigation import (
     DELTAS,
     GridPose,
     frontier_cells,
+    likeliest_per_step,
     path_distances,
     plan_path,
 )
@@ -65,7 +67,12 @@ from thinkbot.sim.world import Pose, State
 
 # Bounds that keep a hopeless episode from spinning until MAX_STEPS.
 MAX_ASKS_PER_STEP = 4  # /complete calls for one human step (the first ask + re-asks)
-DIST_SCALE = 10  # cells: a search cell this far away counts half as likely; 0 = ranking as is
+# The search policy over the localizer's heatmap: stand where the most heat lies within
+# SEARCH_RADIUS cells per step of walking there (+ WALK_OFFSET). Chosen on GridHome and
+# ALFRED valid_seen against the earlier top-20-peaks rule (valid_seen full PLWSR 59.9 ->
+# 63.8 GridHome, 59.8 -> 61.6 ALFRED).
+SEARCH_RADIUS = 2
+WALK_OFFSET = 4.0
 MAX_FREE_ASKS_PER_STEP = 8  # re-asks that each ruled out one more container
 MAX_SEARCHES = 3  # search targets tried for one unseen object
 MAX_APPROACHES = 3  # walks toward one seen instance before trying another
@@ -563,7 +570,7 @@ class _Episode:
             target = self._search_target(text, base, instruction)
             if target is None:
                 raise _NotFound(f"{cls}: nowhere left to search")
-            self._search_at(target, base)
+            self._search_at(*target, base)
 
     def _usable(self, oid: str, sliced: bool) -> bool:
         if self.state.holding == oid:
@@ -691,7 +698,10 @@ class _Episode:
             return self._frontier_order()
         return self.localize(text, cls, instruction)
 
-    def _search_target(self, text: str, cls: str, instruction: str) -> tuple[int, int] | None:
+    def _search_target(
+        self, text: str, cls: str, instruction: str
+    ) -> tuple[tuple[int, int], tuple[int, int]] | None:
+        """Where to look next: (the cell to stand at, the likeliest cell in view there)."""
         searched = self.searched.setdefault(cls, [])
         self.scores = {}
         # The localizer reads the map, which shows the ones already delivered: not there.
@@ -704,18 +714,29 @@ class _Episode:
         ]
         if not fresh:
             return None
-        if DIST_SCALE > 0 and self.scores:
-            # Expected payoff per step: a likely cell far away can lose to a nearly as
-            # likely one close by.
-            dist = path_distances((self.pose.x, self.pose.y), self.mapper.passable(optimistic=True))
-            top = max(self.scores.values()) or 1.0
-            return max(
-                fresh,
-                key=lambda c: (
-                    (self.scores.get(c, 0.0) / top) / (1.0 + _reach_cost(dist, *c) / DIST_SCALE)
-                ),
-            )
-        return fresh[0]
+        if self.scores and self.heatmap is not None:  # this search asked the localizer
+            spot = self._likeliest_spot(self.heatmap, searched, delivered)
+            if spot is not None:
+                return spot
+        return fresh[0], fresh[0]
+
+    def _likeliest_spot(
+        self,
+        heatmap: np.ndarray,
+        searched: list[tuple[int, int]],
+        delivered: set[tuple[int, int]],
+    ) -> tuple[tuple[int, int], tuple[int, int]] | None:
+        """The whole heatmap against walking cost (``likeliest_per_step``), minus what is
+        known not to hold the object: the delivered ones' cells, and the surroundings of
+        the spots already searched for it (looked at up close, all around)."""
+        heat = heatmap.astype(np.float64).copy()
+        for x, y in delivered:
+            heat[y, x] = 0.0
+        r = SEARCH_RADIUS
+        for sx, sy in searched:
+            heat[max(0, sy - r) : sy + r + 1, max(0, sx - r) : sx + r + 1] = 0.0
+        dist = path_distances((self.pose.x, self.pose.y), self.mapper.passable(optimistic=True))
+        return likeliest_per_step(heat, dist, r, WALK_OFFSET)
 
     def _oracle_cells(self, cls: str) -> list[tuple[int, int]]:
         """Ground-truth cells of every instance of ``cls``, nearest first (gt-location)."""
@@ -741,9 +762,13 @@ class _Episode:
         mask[self.pose.y, self.pose.x] = True
         return mask
 
-    def _search_at(self, cell: tuple[int, int], cls: str) -> None:
-        """Walks to (or next to) ``cell`` and looks around; stops once ``cls`` is seen."""
+    def _search_at(self, cell: tuple[int, int], focus: tuple[int, int], cls: str) -> None:
+        """Walks to (or next to) ``cell`` and looks around; stops once ``cls`` is seen.
+
+        ``focus`` is the likeliest cell in view there: when it belongs to a closed
+        container, the search ends standing at that container."""
         self.searched.setdefault(cls, []).append(cell)
+        self.note(f"search {cls} at {cell} (likeliest {focus}) from {(self.pose.x, self.pose.y)}")
         x, y = cell
         before = len(self.mapper.instances(cls))
 
@@ -771,7 +796,7 @@ class _Episode:
         # Pointed into a closed container (the fridge the localizer, or the oracle, put
         # the apple in): stand at it and let the completer decide to open it.
         info = CLASSES.get(cls)
-        box = self._closed_container_at(cell, cls) if info and info.pickupable else None
+        box = self._closed_container_at(focus, cls) if info and info.pickupable else None
         if box is not None and self._approach(box):
             raise _AtClosedContainer(cls, box)
 

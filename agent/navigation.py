@@ -170,3 +170,40 @@ def path_distances(start: tuple[int, int], passable: np.ndarray) -> np.ndarray:
                 dist[ny, nx] = dist[y, x] + 1
                 queue.append((nx, ny))
     return dist
+
+
+def window_mass(heat: np.ndarray, radius: int) -> np.ndarray:
+    """(H, W): the sum of ``heat`` over the (2r+1)^2 square around each cell (zeros outside)."""
+    if radius < 0:
+        raise ValueError(f"radius must be >= 0, got {radius}")
+    k = 2 * radius + 1
+    padded = np.pad(heat.astype(np.float64), radius)
+    integral = np.pad(padded.cumsum(0).cumsum(1), ((1, 0), (1, 0)))
+    return integral[k:, k:] - integral[:-k, k:] - integral[k:, :-k] + integral[:-k, :-k]
+
+
+def likeliest_per_step(
+    heat: np.ndarray, dist: np.ndarray, radius: int, walk_offset: float
+) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    """Where to look next over the whole heatmap: (the cell to stand at, the likeliest cell
+    around it), or None when no reachable cell has heat around it.
+
+    Every reachable cell competes: its score is the heat within ``radius`` of it (what a
+    look around from there shows up close) over (the steps to walk there + ``walk_offset``).
+    The offset sets the trade: near 0, the nearest plausible spot wins; large, the likeliest
+    region anywhere on the map. ``dist`` is ``path_distances``' output (-1 = unreachable).
+    """
+    if heat.shape != dist.shape:
+        raise ValueError(f"heat {heat.shape} and dist {dist.shape} differ in shape")
+    if walk_offset <= 0:
+        raise ValueError(f"walk_offset must be > 0, got {walk_offset}")
+    mass = window_mass(heat, radius)
+    ok = (dist >= 0) & (mass > 0)
+    if not ok.any():
+        return None
+    utility = np.where(ok, mass / (np.maximum(dist, 0) + walk_offset), -1.0)
+    y, x = (int(v) for v in np.unravel_index(int(np.argmax(utility)), utility.shape))
+    y0, x0 = max(0, y - radius), max(0, x - radius)
+    window = heat[y0 : y + radius + 1, x0 : x + radius + 1]
+    fy, fx = np.unravel_index(int(np.argmax(window)), window.shape)
+    return (x, y), (x0 + int(fx), y0 + int(fy))

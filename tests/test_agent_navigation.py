@@ -11,9 +11,11 @@ from thinkbot.agent.navigation import (
     ahead,
     facing_poses,
     frontier_cells,
+    likeliest_per_step,
     path_distances,
     plan_path,
     rotate,
+    window_mass,
 )
 
 # '#' blocked, '.' free.
@@ -107,3 +109,39 @@ def test_path_distances_bfs() -> None:
 def test_bad_heading_is_rejected() -> None:
     with pytest.raises(ValueError, match="heading"):
         GridPose(0, 0, "up")
+
+
+def test_window_mass_sums_the_square_around_each_cell() -> None:
+    heat = np.zeros((5, 6))
+    heat[2, 3] = 1.0
+    heat[0, 0] = 0.5
+    mass = window_mass(heat, 1)
+    assert mass.shape == heat.shape
+    assert mass[2, 3] == mass[1, 2] == mass[3, 4] == 1.0
+    assert mass[2, 1] == 0.0  # two columns away
+    assert mass[1, 1] == 0.5 and mass[0, 0] == 0.5
+    np.testing.assert_allclose(window_mass(heat, 0), heat)
+    with pytest.raises(ValueError):
+        window_mass(heat, -1)
+
+
+def test_likeliest_per_step_trades_heat_against_walking() -> None:
+    passable = grid(ROOM)
+    dist = path_distances((1, 1), passable)  # the agent in the top-left corner
+    heat = np.zeros(passable.shape)
+    heat[2, 2] = 0.3  # a wall-side spot next to the agent, fairly likely
+    heat[5, 5] = 1.0  # the likeliest cell, eight steps away
+    near = likeliest_per_step(heat, dist, 1, walk_offset=1.0)
+    assert near is not None and near[1] == (2, 2)
+    assert near[0] in {(1, 1), (2, 1), (1, 2), (1, 3), (3, 1)}  # stands right beside it
+    far = likeliest_per_step(heat, dist, 1, walk_offset=50.0)
+    assert far is not None and far[1] == (5, 5)
+    assert dist[far[0][1], far[0][0]] >= 0 and max(abs(far[0][0] - 5), abs(far[0][1] - 5)) <= 1
+    # Heat adds up around a standing cell: a cluster outweighs a lone peak.
+    heat[5, 5] = 0.0
+    heat[5, 1] = heat[4, 1] = heat[5, 2] = 0.6
+    cluster = likeliest_per_step(heat, dist, 1, walk_offset=50.0)
+    assert cluster is not None and cluster[0] in {(1, 4), (1, 5), (2, 5)}
+    assert likeliest_per_step(np.zeros(passable.shape), dist, 1, walk_offset=1.0) is None
+    with pytest.raises(ValueError):
+        likeliest_per_step(heat, dist, 1, walk_offset=0.0)
