@@ -29,6 +29,15 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         train_episodes: Annotated[int, typer.Option(min=1, help="GridHome train episodes.")] = 1500,
         valid_episodes: Annotated[int, typer.Option(min=1, help="valid_seen episodes.")] = 60,
         threads: Annotated[int, typer.Option(min=0, help="torch threads (0 = default).")] = 2,
+        alfred: Annotated[
+            Path | None, typer.Option(help="ALFRED folder or tarball: add its train scenes.")
+        ] = None,
+        alfred_trajectories: Annotated[
+            int, typer.Option(min=0, help="ALFRED train trajectories to learn from.")
+        ] = 2000,
+        graph_prior: Annotated[
+            bool, typer.Option(help="Start the graph from ALFRED train's co-occurrence.")
+        ] = True,
     ) -> None:
         """Train the multimodal object localizer on GridHome's train split (CPU)."""
         from thinkbot.models.localizer.factory import SHIPPED_WEIGHTS
@@ -45,6 +54,9 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
             train_episodes=train_episodes,
             valid_episodes=valid_episodes,
             threads=threads,
+            alfred=None if alfred is None else str(alfred),
+            alfred_trajectories=alfred_trajectories if alfred is not None else 0,
+            graph_prior=graph_prior and not no_graph,
         )
         summary = train(cfg)
         best = summary.get("best_valid_seen")

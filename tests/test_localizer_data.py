@@ -2,19 +2,27 @@
 
 from __future__ import annotations
 
+import math
 import random
+from pathlib import Path
 
 import numpy as np
+import pytest
+import torch
 
 from thinkbot.models.localizer.common import target_from_text
 from thinkbot.models.localizer.data import (
+    NATURAL_NAMES,
+    alfred_train_dataset,
     explore_actions,
     make_dataset,
+    merge,
     rollout_maps,
     subgoal_text,
     truth_mask,
 )
 from thinkbot.models.localizer.evaluate import distance_to_truth_m, score_heatmap, summarize
+from thinkbot.models.localizer.train import cooccurrence_init
 from thinkbot.sim.mapping import CATEGORIES
 from thinkbot.sim.scenes import Placement, build_state, from_ascii
 from thinkbot.sim.world import Pose, State
@@ -93,3 +101,41 @@ def test_scores_hit_within_one_metre() -> None:
     far = score_heatmap(heat, truth)
     assert not far.top1
     assert summarize([near, far]) == {"top1": 0.5, "top3": 0.5, "mean_dist_m": 1.125, "n": 2}
+
+
+ALFRED = Path(__file__).resolve().parents[2] / "shared" / "alfred"
+
+
+def test_cooccurrence_starts_the_graph_where_alfred_keeps_things() -> None:
+    classes = ["Egg", "Fridge", "CounterTop", "Toilet", "Apple"]
+    table = cooccurrence_init(classes)
+    assert table.shape == (5, 5)
+    assert torch.all(table <= 0) and torch.all(torch.diagonal(table) == 0)
+    egg = table[0]
+    assert egg[1] > egg[3] and egg[2] > egg[3]  # eggs start in fridges and on counters
+    assert egg[3] == pytest.approx(math.log(1e-3))  # never on a toilet in ALFRED train
+    # Rows are log shares: the receptacle shares of one class sum to at most 1.
+    off = torch.exp(table) * (1 - torch.eye(5))
+    assert torch.all(off.sum(1) <= 1 + 1e-5)
+
+
+def test_merge_keeps_each_example_on_its_own_map() -> None:
+    a, b = make_dataset("train", 1, seed=5), make_dataset("train", 1, seed=5, start=1)
+    both = merge(a, b)
+    assert len(both) == len(a) + len(b)
+    for i in (0, len(a), len(both) - 1):
+        grid, text, truth, _ = both.item(i)
+        src, j = (a, i) if i < len(a) else (b, i - len(a))
+        grid0, text0, truth0, _ = src.item(j)
+        assert text == text0 and np.array_equal(grid, grid0) and np.array_equal(truth, truth0)
+
+
+@pytest.mark.skipif(not ALFRED.exists(), reason=f"ALFRED data not at {ALFRED}")
+def test_alfred_train_scenes_give_examples_on_their_own_maps() -> None:
+    data = alfred_train_dataset(str(ALFRED), 3, seed=0)
+    assert len(data.snapshots) == 6  # the start turn and one point of the walk, per scene
+    assert data.examples and all(e.source == "alfred" for e in data.examples)
+    for i in range(len(data)):
+        grid, text, truth, ex = data.item(i)
+        assert truth.any() and grid.shape[1:] == truth.shape
+        assert target_from_text(text) == ex.target or ex.target in NATURAL_NAMES

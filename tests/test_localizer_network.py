@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -177,3 +178,54 @@ def test_tiny_config_overfits_a_handful_of_examples() -> None:
     hits = target.flatten(1).gather(1, best[:, None]).squeeze(1)
     assert first is not None and float(loss.detach()) < 0.3 * first
     assert hits.sum() == n
+
+
+def test_graph_prior_paints_the_classes_the_target_is_kept_in() -> None:
+    model = LocalizerNet(tiny_config(graph_prior=True))
+    graph = model.graph
+    assert graph is not None and graph.cooc is not None
+    mug, sink, fridge = (CLASSES.index(c) for c in ("Mug", "SinkBasin", "Fridge"))
+    with torch.no_grad():
+        graph.cooc.fill_(-30.0)
+        graph.cooc.fill_diagonal_(0.0)
+        graph.cooc[mug, sink] = math.log(0.5)
+        graph.cooc[mug, fridge] = 3.0  # capped at weight 1: no class outranks a sighting
+    classes = torch.zeros(2, len(CLASSES), 4, 4)
+    classes[:, sink, 1, 1] = 1.0
+    classes[:, mug, 2, 2] = 1.0
+    classes[:, fridge, 3, 3] = 1.0
+    painted = graph.prior_map(classes, torch.tensor([mug, -1]))
+    assert painted.shape == (2, 1, 4, 4)
+    assert painted[0, 0, 1, 1].item() == pytest.approx(0.5)
+    assert painted[0, 0, 2, 2].item() == pytest.approx(1.0)
+    assert painted[0, 0, 3, 3].item() == pytest.approx(1.0)
+    assert painted[0, 0, 0, 0].item() == 0.0
+    assert painted[1].abs().max().item() == 0.0  # unknown target: nothing painted
+
+
+def test_no_graph_with_the_graph_prior_is_the_same_network_minus_the_graph() -> None:
+    torch.manual_seed(4)
+    full = LocalizerNet(tiny_config(graph_prior=True))
+    ablated = LocalizerNet(tiny_config(use_graph=False, graph_prior=True, name="no-graph"))
+    state = full.state_dict()
+    stem_key = "stem.0.weight"
+    assert state[stem_key].shape[1] == ablated.state_dict()[stem_key].shape[1] + 1
+    # The painted channel is the stem's last input; without it and the graph's outputs
+    # the full network computes exactly what the ablation does.
+    shared = {k: v for k, v in state.items() if k in ablated.state_dict()}
+    shared[stem_key] = state[stem_key][:, :-1]
+    ablated.load_state_dict(shared)
+    full.eval()
+    ablated.eval()
+    grid, text = random_batch(2, 16, 16)
+    target = torch.tensor([len(BASE_CHANNELS) + 2, -1])
+    with torch.inference_mode():
+        before = full(grid, text, None, target) - ablated(grid, text, None, target)
+        assert before.abs().max() > 1e-4
+        assert full.graph is not None
+        for lin in (full.graph.to_tokens, full.graph.context):
+            lin.weight.zero_()
+            lin.bias.zero_()
+        full.stem[0].weight[:, -1].zero_()
+        after = ablated(grid, text, None, target)
+        torch.testing.assert_close(full(grid, text, None, target), after)

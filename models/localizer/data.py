@@ -216,6 +216,42 @@ def rollout_maps(
             on_snapshot(state, acc.grid, state.agent.cell)
 
 
+def snapshot_examples(
+    dataset: Dataset,
+    state: State,
+    grid: np.ndarray,
+    agent: tuple[int, int],
+    source: str,
+    plan_targets: list[tuple[str, str]],
+    rng: random.Random,
+    targets_per_snapshot: int = 4,
+) -> None:
+    """Adds one map snapshot and its examples: up to two of the task's own (action, class)
+    targets, the rest other classes present in the scene."""
+    snap_index = len(dataset.snapshots)
+    dataset.snapshots.append(Snapshot.pack(grid, agent))
+    present = scene_classes(state)
+    picks: list[tuple[str, str]] = []
+    for action, cls in rng.sample(plan_targets, min(2, len(plan_targets))):
+        picks.append((action, cls))
+    others = [c for c in present if c not in {c for _, c in picks}]
+    for cls in rng.sample(others, min(len(others), targets_per_snapshot - len(picks))):
+        picks.append((plausible_action(cls, rng), cls))
+    for action, cls in picks:
+        mask = truth_mask(state, cls)
+        if not mask.any():
+            continue
+        dataset.examples.append(
+            Example(
+                snap_index,
+                subgoal_text(action, cls, rng),
+                cls,
+                np.packbits(mask.ravel()),
+                source,
+            )
+        )
+
+
 def episode_examples(
     dataset: Dataset,
     episode: Episode,
@@ -234,28 +270,7 @@ def episode_examples(
             plan_targets.append((sub.action, sub.object_cls))
 
     def add(s: State, grid: np.ndarray, agent: tuple[int, int], source: str) -> None:
-        snap_index = len(dataset.snapshots)
-        dataset.snapshots.append(Snapshot.pack(grid, agent))
-        present = scene_classes(s)
-        picks: list[tuple[str, str]] = []
-        for action, cls in rng.sample(plan_targets, min(2, len(plan_targets))):
-            picks.append((action, cls))
-        others = [c for c in present if c not in {c for _, c in picks}]
-        for cls in rng.sample(others, min(len(others), targets_per_snapshot - len(picks))):
-            picks.append((plausible_action(cls, rng), cls))
-        for action, cls in picks:
-            mask = truth_mask(s, cls)
-            if not mask.any():
-                continue
-            dataset.examples.append(
-                Example(
-                    snap_index,
-                    subgoal_text(action, cls, rng),
-                    cls,
-                    np.packbits(mask.ravel()),
-                    source,
-                )
-            )
+        snapshot_examples(dataset, s, grid, agent, source, plan_targets, rng, targets_per_snapshot)
 
     expert = list(plan.low_actions)
     if expert:
@@ -285,3 +300,69 @@ def make_dataset(
         if progress is not None:
             progress(i - start + 1)
     return dataset
+
+
+def alfred_train_dataset(
+    path: str,
+    n_trajectories: int,
+    seed: int = 0,
+    progress: Callable[[int], None] | None = None,
+    explore_steps: int = 60,
+) -> Dataset:
+    """Examples from ALFRED **train** trajectories' scenes as GridHome imports them.
+
+    Real floor plans with ALFRED's own object placements. Per trajectory: the map after a
+    full turn at the start pose (what an episode starts from) and one along a random
+    exploration walk; targets are the task's object and receptacles plus other classes of
+    the scene. A seeded sample spreads the ``n_trajectories`` over the split's task types.
+    """
+    from thinkbot.sim.alfred import open_alfred
+    from thinkbot.sim.alfred_import import import_trajectory
+
+    source = open_alfred(path)
+    dataset = Dataset(categories=list(CATEGORIES))
+    ids = sorted(source.trajectory_ids("train"))
+    random.Random(f"{seed}:alfred-train").shuffle(ids)
+    made = 0
+    for traj_id in ids:
+        if made >= n_trajectories:
+            break
+        try:
+            traj = source.trajectory("train", traj_id)
+            state = import_trajectory(source, traj).state
+        except (ValueError, KeyError):  # the importer cannot build every scene
+            continue
+        rng = random.Random(f"{seed}:alfred:{traj_id}")
+        pp = traj.pddl_params
+        targets = [("PickupObject", pp.object_target)]
+        if pp.parent_target:
+            targets.append(("PutObject", pp.parent_target))
+        if pp.mrecep_target:
+            targets.append(("PickupObject", pp.mrecep_target))
+        if pp.toggle_target:
+            targets.append(("ToggleObjectOn", pp.toggle_target))
+        targets = [(a, c) for a, c in targets if c in CATEGORIES]
+        turn = [LowAction("RotateRight")] * 4
+        walk = turn + explore_actions(rng, explore_steps)
+        times = {4, rng.randrange(5, len(walk) + 1)}
+
+        def add(s: State, grid: np.ndarray, agent: tuple[int, int]) -> None:
+            snapshot_examples(dataset, s, grid, agent, "alfred", targets, rng)  # noqa: B023
+
+        rollout_maps(state, walk, times, add, True)
+        made += 1
+        if progress is not None:
+            progress(made)
+    return dataset
+
+
+def merge(a: Dataset, b: Dataset) -> Dataset:
+    """One dataset holding both (same channels); ``b``'s snapshot indices are shifted."""
+    if a.categories != b.categories:
+        raise ValueError("datasets with different channels cannot be merged")
+    shift = len(a.snapshots)
+    out = Dataset(categories=list(a.categories), snapshots=a.snapshots + b.snapshots)
+    out.examples = a.examples + [
+        Example(e.snapshot + shift, e.text, e.target, e.truth, e.source) for e in b.examples
+    ]
+    return out

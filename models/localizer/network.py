@@ -71,6 +71,10 @@ class LocalizerNetConfig:
     mixes: int = 4  # how many channel mixes early fusion feeds the stem
     use_instruction: bool = False  # append the human step to the sub-goal text
     use_target: bool = True  # read the request's target class when given (text alone works)
+    # The graph's class-to-class edges also paint the target's neighbours onto the map: a
+    # learned (K, K) table, started from ALFRED train's co-occurrence (where each class is
+    # kept), whose row for the target weighs every class channel into one stem input.
+    graph_prior: bool = False
     name: str = "full"  # model name reported in responses
 
     def __post_init__(self) -> None:
@@ -110,13 +114,29 @@ def _conv(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequent
 class CorrelationGraph(nn.Module):
     """Object correlation graph over the K class channels (Eq. 2-3); see the module doc."""
 
-    def __init__(self, num_classes: int, dim: int) -> None:
+    def __init__(self, num_classes: int, dim: int, prior: bool = False) -> None:
         super().__init__()
         self.class_embed = nn.Parameter(torch.randn(num_classes, dim) * 0.02)  # (K, d)
+        # log w[i, j]: how strongly class j's cells point at class i (see ``prior_map``).
+        # Zeros until training copies in the co-occurrence statistics.
+        self.cooc = nn.Parameter(torch.zeros(num_classes, num_classes)) if prior else None
         self.w_e = nn.Linear(dim, num_classes, bias=False)  # W_e: (d, K)
         self.w_a = nn.Linear(dim, dim, bias=False)  # W_a: (d, d)
         self.to_tokens = nn.Linear(dim, dim)
         self.context = nn.Linear(dim, dim)
+
+    def prior_map(self, classes: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """(B, 1, H, W): each class channel weighted by its edge from the target's node.
+
+        ``classes`` (B, K, H, W); ``target`` (B,) node index, -1 where unknown (zeros then).
+        Weights are exp(log w) capped at 1, so the target's own cells (self edge 0) score 1
+        and a class where it is often kept scores its share; the table is learned.
+        """
+        if self.cooc is None:
+            raise RuntimeError("this graph was built without the co-occurrence table")
+        known = (target >= 0).to(classes.dtype)  # (B,)
+        weights = torch.exp(self.cooc[target.clamp_min(0)].clamp(max=0.0)) * known[:, None]
+        return torch.einsum("bk,bkhw->bhw", weights, classes).unsqueeze(1)
 
     def forward(self, tokens: torch.Tensor, masks: torch.Tensor) -> torch.Tensor:
         """tokens (B, N, d) map features X't; masks (B, N, K) class presence per token."""
@@ -143,6 +163,8 @@ class LocalizerNet(nn.Module):
         c, d = len(config.channels), config.dim
         self.text_proj = nn.Sequential(nn.Linear(config.text_dim, d), nn.LayerNorm(d))
         extra = config.mixes + 1 if config.early_fusion else 0
+        self.painted = config.use_graph and config.graph_prior and config.use_target
+        extra += 1 if self.painted else 0
         if config.early_fusion:
             self.channel_select = nn.Linear(config.text_dim, config.mixes * c)
             if config.use_target:
@@ -159,7 +181,11 @@ class LocalizerNet(nn.Module):
         if config.use_target:
             # One learned token per class, appended to the text tokens when the target is known.
             self.target_token = nn.Embedding(c, d)
-        self.graph = CorrelationGraph(len(config.graph_classes), d) if config.use_graph else None
+        self.graph = (
+            CorrelationGraph(len(config.graph_classes), d, prior=self.painted)
+            if config.use_graph
+            else None
+        )
         self.norm_q = nn.LayerNorm(d)
         self.attn = nn.MultiheadAttention(d, config.heads, batch_first=True)
         self.fuse = nn.Sequential(_conv(3 * d, d), _conv(d, d))
@@ -219,6 +245,11 @@ class LocalizerNet(nn.Module):
             select = torch.softmax(logits, dim=-1)
             mix = torch.einsum("bmc,bchw->bmhw", select, grid)  # (B, M, H, W)
             x_in = torch.cat([grid, mix, own], dim=1)
+        if self.painted and self.graph is not None:
+            k0 = len(BASE_CHANNELS)
+            node = target - k0 if target is not None else torch.full((b,), -1, device=grid.device)
+            node = torch.where(node >= 0, node, torch.full_like(node, -1))
+            x_in = torch.cat([x_in, self.graph.prior_map(grid[:, k0:], node)], dim=1)
         f0 = self.stem(x_in)  # (B, stem, H, W)
         f1 = self.down1(f0)  # (B, mid, H/2, W/2)
         x = self.down2(f1)  # X't (B, d, h, w)

@@ -50,6 +50,14 @@ class TrainConfig:
     unseen_rate: float = 0.5
     augment_transpose: bool = False  # also swap rows/columns (untried: the shipped runs had it off)
     train_episodes: int = 1500
+    # ALFRED train trajectories whose imported scenes join the training data (0 = GridHome
+    # only; needs ``alfred``, a folder or alfred_lite.tar.gz). Train split only.
+    alfred: str | None = None
+    alfred_trajectories: int = 0
+    # Start the graph's class-to-class table from ALFRED train's co-occurrence statistics
+    # (``sim/derive_priors.py``'s placement counts) and learn it from there.
+    graph_prior: bool = False
+    alfred_valid: int = 150  # ALFRED valid_seen examples joining the validation set
     valid_episodes: int = 60
     valid_examples: int = 600
     eval_every: int = 150
@@ -57,29 +65,75 @@ class TrainConfig:
     cache_dir: str = field(default_factory=lambda: str(Path.home() / ".cache" / "thinkbot"))
 
 
-def cached_dataset(
-    split: str, n_episodes: int, seed: int, cache_dir: str, progress: Callable[[int], None] | None
-) -> Dataset:
-    """``make_dataset`` with an on-disk cache (a local pickle this code wrote; never shipped)."""
-    from thinkbot.models.localizer.data import make_dataset
+def _cached(key: str, cache_dir: str, build: Callable[[], Dataset]) -> Dataset:
+    """``build()`` with an on-disk cache (a local pickle this code wrote; never shipped)."""
     from thinkbot.sim.mapping import CATEGORIES
 
     # The channel list is part of the key: GridHome may add map classes between runs.
     channels = hashlib.sha256("|".join(CATEGORIES).encode()).hexdigest()[:8]
-    name = f"localizer-data-v{DATA_VERSION}-{channels}-{split}-{n_episodes}-{seed}.pkl"
-    path = Path(cache_dir) / name
+    path = Path(cache_dir) / f"localizer-data-v{DATA_VERSION}-{channels}-{key}.pkl"
     if path.is_file():
         with path.open("rb") as f:
             data = pickle.load(f)
         if isinstance(data, Dataset) and data.categories == list(CATEGORIES):
             return data
-    data = make_dataset(split, n_episodes, seed=seed, progress=progress)
+    data = build()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(f".{os.getpid()}.tmp")  # concurrent runs never share a temp file
     with tmp.open("wb") as f:
         pickle.dump(data, f, protocol=pickle.HIGHEST_PROTOCOL)
     tmp.replace(path)
     return data
+
+
+def cached_dataset(
+    split: str, n_episodes: int, seed: int, cache_dir: str, progress: Callable[[int], None] | None
+) -> Dataset:
+    """``make_dataset`` through the on-disk cache."""
+    from thinkbot.models.localizer.data import make_dataset
+
+    return _cached(
+        f"{split}-{n_episodes}-{seed}",
+        cache_dir,
+        lambda: make_dataset(split, n_episodes, seed=seed, progress=progress),
+    )
+
+
+def cached_alfred(path: str, n: int, seed: int, cache_dir: str) -> Dataset:
+    """``alfred_train_dataset`` (ALFRED train scenes) through the same cache."""
+    from thinkbot.models.localizer.data import alfred_train_dataset
+
+    return _cached(
+        f"alfred-train-{n}-{seed}", cache_dir, lambda: alfred_train_dataset(path, n, seed)
+    )
+
+
+def cooccurrence_init(classes: list[str], floor: float = 1e-3) -> torch.Tensor:
+    """(K, K) log-weights: row i = log P(an instance of class i starts in class j), from
+    ALFRED train's placement counts over every room type, capped at 0; the diagonal is 0 (a
+    class's own cells point at it) and pairs never seen get log(``floor``)."""
+    from thinkbot.sim.capabilities import alfred_statistics
+
+    placement: dict[str, dict[str, dict[str, int]]] = alfred_statistics()["placement"]
+    counts: dict[str, dict[str, float]] = {}
+    for per_room in placement.values():
+        for obj, receps in per_room.items():
+            row = counts.setdefault(obj, {})
+            for recep, n in receps.items():
+                row[recep] = row.get(recep, 0.0) + float(n)
+    index = {c: j for j, c in enumerate(classes)}
+    table = torch.full((len(classes), len(classes)), math.log(floor))
+    for obj, row in counts.items():
+        i = index.get(obj)
+        total = sum(row.values())
+        if i is None or total <= 0:
+            continue
+        for recep, share in row.items():
+            j = index.get(recep)
+            if j is not None:
+                table[i, j] = math.log(max(share / total, floor))
+    table.fill_diagonal_(0.0)
+    return table
 
 
 def target_seen(data: Dataset) -> np.ndarray:
@@ -262,12 +316,29 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
             lambda n: bar.update(task, completed=n),
         )  # fmt: skip
         bar.update(task, completed=cfg.train_episodes)
+        if cfg.alfred and cfg.alfred_trajectories > 0:
+            from thinkbot.models.localizer.data import merge
+
+            task_a = bar.add_task("data alfred train", total=None, info="")
+            alfred_data = cached_alfred(
+                cfg.alfred, cfg.alfred_trajectories, cfg.seed, cfg.cache_dir
+            )
+            train_data = merge(train_data, alfred_data)
+            bar.update(task_a, total=1, completed=1, info=f"{len(alfred_data)} examples")
         task_v = bar.add_task("data valid_seen", total=cfg.valid_episodes, info="")
         valid_data = cached_dataset(
             "valid_seen", cfg.valid_episodes, cfg.seed, cfg.cache_dir,
             lambda n: bar.update(task_v, completed=n),
         )  # fmt: skip
         bar.update(task_v, completed=cfg.valid_episodes)
+        if cfg.alfred and cfg.alfred_valid > 0:
+            from thinkbot.models.localizer.benchmark import alfred_dataset
+            from thinkbot.models.localizer.data import merge
+
+            # Checkpoints are chosen on valid_seen of both sources (seed 1: not the
+            # benchmark's own sample of seed 0).
+            extra = alfred_dataset(cfg.alfred, "valid_seen", cfg.alfred_valid, seed=1)
+            valid_data = merge(valid_data, extra)
         data_s = time.monotonic() - t0
 
         encoder = TextEncoder()
@@ -275,9 +346,15 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         text_features = dict(zip(texts, encoder.encode(texts), strict=True))
 
         net_cfg = LocalizerNetConfig(
-            channels=list(train_data.categories), use_graph=cfg.use_graph, name=name
+            channels=list(train_data.categories),
+            use_graph=cfg.use_graph,
+            graph_prior=cfg.graph_prior,
+            name=name,
         )
         model = LocalizerNet(net_cfg)
+        if model.graph is not None and model.graph.cooc is not None:
+            with torch.no_grad():
+                model.graph.cooc.copy_(cooccurrence_init(net_cfg.graph_classes))
         model.train()
         opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         warmup = 50
