@@ -82,10 +82,22 @@ def _episode_source(
     return list(grid), name
 
 
+def rows_path(json_out: Path, ablation: str) -> Path:
+    """Where an ablation row's per-episode JSON Lines go: beside ``--json``."""
+    return json_out.with_name(f"{json_out.stem}.{ablation}.jsonl")
+
+
 def run_rows(
-    client: Any, names: list[str], episodes: list[Any], split_name: str, console: Any
+    client: Any,
+    names: list[str],
+    episodes: list[Any],
+    split_name: str,
+    console: Any,
+    json_out: Path | None = None,
 ) -> list[tuple[dict[str, Any], list[Any]]]:
-    """Every ablation row over the same episodes, with one progress bar per row."""
+    """Every ablation row over the same episodes, with one progress bar per row. With
+    ``json_out``, each episode's row is appended to its JSON Lines file as it finishes, so
+    a run stopped early keeps the episodes it did."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
     from thinkbot.agent.ablations import get_ablation
@@ -106,12 +118,27 @@ def run_rows(
             task = progress.add_task(f"{name:<16}", total=len(episodes), sr=0.0)
             wins = [0, 0]
 
-            def tick(rec: Any, task: Any = task, wins: list[int] = wins) -> None:
+            stream = None
+            if json_out is not None:
+                path = rows_path(json_out, name)
+                path.parent.mkdir(parents=True, exist_ok=True)
+                stream = path.open("w")
+
+            def tick(
+                rec: Any, task: Any = task, wins: list[int] = wins, stream: Any = stream
+            ) -> None:
                 wins[0] += int(rec.success)
                 wins[1] += 1
                 progress.update(task, advance=1, sr=100.0 * wins[0] / wins[1])
+                if stream is not None:
+                    stream.write(rec.row.line() + "\n")
+                    stream.flush()
 
-            records = evaluate(client, ablation, episodes, on_episode=tick)
+            try:
+                records = evaluate(client, ablation, episodes, on_episode=tick)
+            finally:
+                if stream is not None:
+                    stream.close()
             out.append((summary(records, name, split_name), records))
     return out
 
@@ -178,7 +205,6 @@ def register(app: typer.Typer) -> None:
 
         from thinkbot.agent.ablations import get_ablation, table_rows
         from thinkbot.agent.evaluation import bar_chart, document, write_json
-        from thinkbot.agent.records import write_jsonl
 
         console = Console()
         names = table_rows() if ablation == "all" else [ablation]
@@ -199,7 +225,7 @@ def register(app: typer.Typer) -> None:
 
         try:
             with _service(service) as client:
-                rows = run_rows(client, names, eps, split_name, console)
+                rows = run_rows(client, names, eps, split_name, console, json_out)
         except ThinkBotError as exc:
             # e.g. a row whose localizer has no trained weights on this service
             console.print(f"[red]the service refused a request: {exc}[/]")
@@ -219,10 +245,8 @@ def register(app: typer.Typer) -> None:
             }
         )
         docs = [document(records, s["ablation"], split_name, command) for s, records in rows]
-        for (s, records), _doc in zip(rows, docs, strict=True):
-            jsonl = json_out.with_name(f"{json_out.stem}.{s['ablation']}.jsonl")
-            write_jsonl(jsonl, [r.row for r in records])
-            console.print(f"per-episode rows: {jsonl}")
+        for s, _ in rows:
+            console.print(f"per-episode rows: {rows_path(json_out, s['ablation'])}")
         if len(rows) == 1:
             write_json(json_out, docs[0])
         else:
@@ -231,6 +255,34 @@ def register(app: typer.Typer) -> None:
             bar_chart([s for s, _ in rows], png, f"ThinkBot ablations, {split_name}")
             console.print(f"chart: {png}")
         console.print(f"results: {json_out}")
+
+    @app.command("summarize")
+    def summarize_cmd(
+        rows: Annotated[
+            list[Path], typer.Argument(help="Per-episode JSON Lines files (one per ablation row).")
+        ],
+    ) -> None:
+        """Recomputes the table from per-episode rows (e.g. agent/results/*.jsonl), so every
+        figure can be checked against the episodes behind it."""
+        from rich.console import Console
+
+        from thinkbot.agent.evaluation import summary
+        from thinkbot.agent.records import read_jsonl
+
+        summaries = []
+        for path in rows:
+            try:
+                found = read_jsonl(path)
+            except (OSError, ValueError) as exc:
+                raise typer.BadParameter(str(exc)) from None
+            if not found:
+                raise typer.BadParameter(f"{path} holds no episode rows")
+            names = {r.ablation for r in found}
+            splits = {r.split for r in found}
+            if len(names) != 1 or len(splits) != 1:
+                raise typer.BadParameter(f"{path} mixes rows {sorted(names)} of {sorted(splits)}")
+            summaries.append(summary(found, names.pop(), splits.pop()))
+        Console().print(_table(summaries, "ThinkBot, recomputed from per-episode rows"))
 
     @app.command("demo")
     def demo_cmd(

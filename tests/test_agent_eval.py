@@ -107,6 +107,12 @@ def test_eval_command_writes_the_documented_json(tmp_path: Path, alfred_dir: Pat
     # The same rows as JSON Lines beside the document, one per episode.
     lines = read_jsonl(tmp_path / "eval.gt-location.jsonl")
     assert [r.as_json() for r in lines] == rows
+    # The table can be recomputed from the rows alone.
+    again = CliRunner().invoke(
+        app, ["summarize", str(tmp_path / "eval.gt-location.jsonl")], env={"COLUMNS": "200"}
+    )
+    assert again.exit_code == 0, again.output
+    assert f"{summ['SR']:.2f}" in again.output and "gt-location" in again.output
     assert "SR" in result.output and "PLWGC" in result.output
 
 
