@@ -29,7 +29,8 @@ def _service(url: str | None) -> AbstractContextManager[Any]:
 def _table(summaries: list[dict[str, Any]], title: str) -> Any:
     from rich.table import Table
 
-    table = Table(title=title)
+    # The JSON's per-episode gc is each episode's fraction; the table's GC pools conditions.
+    table = Table(title=title, caption="GC: goal conditions met over all episodes' conditions")
     table.add_column("ablation")
     for key in ("SR", "GC", "PLWSR", "PLWGC", "SR_built", "hard_SR"):
         table.add_column(key, justify="right")

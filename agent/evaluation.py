@@ -14,6 +14,10 @@ episode: one the importer could not build is a failure (0 goal conditions met, i
 length in the denominators), as on ALFRED's leaderboard. ``SR_built`` is SR over the built
 episodes only, ``hard_SR`` SR over the hard ones (the expert opens a container before its
 first pickup); both are null when there are none.
+
+The summary's GC pools the conditions of all episodes (met over total, as ALFRED does), so
+it is not the mean of the per-episode ``gc`` fractions: an episode with five conditions
+weighs more than one with two.
 """
 
 from __future__ import annotations
