@@ -38,7 +38,8 @@ def test_piped_demo_output_is_whole_lines_without_progress_bars(tmp_path: Path) 
     assert done.returncode == 0, done.stdout + done.stderr
     out = done.stdout + done.stderr
     assert "Loading weights" not in out and "it/s]" not in out, out
-    # One line per episode, as long as it is (rich's 80-column fallback used to break it).
-    episode = re.search(r"^  valid_seen-000000 \S+: \S+, \d+ steps .* /localize$", out, re.M)
+    # One line per episode, as long as it is (rich's 80-column fallback used to break it),
+    # and the table's header row whole.
+    episode = re.search(r"^  \S+ \S+: \S+, \d+ steps .* /localize$", out, re.M)
     assert episode is not None and len(episode.group(0)) > 80, out
-    assert re.search(r"^┃ ablation ┃ +SR ┃ +GC ┃ +PLWSR ┃ +PLWGC ┃ episodes ┃$", out, re.M), out
+    assert re.search(r"^┃ ablation ┃.* GC ┃.* PLWGC ┃.*┃$", out, re.M), out

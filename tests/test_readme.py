@@ -40,7 +40,7 @@ class Block:
     lang: str
     code: str
     before: str  # the prose paragraph just above the block
-    after: str  # the prose up to the next block or heading
+    after: str  # the prose (and shown output) up to the next example to run or heading
 
 
 def readme_blocks(text: str) -> list[Block]:
@@ -49,7 +49,9 @@ def readme_blocks(text: str) -> list[Block]:
     for i, m in enumerate(matches):
         start_prev = matches[i - 1].end() if i else 0
         before = text[start_prev : m.start()].rstrip().split("\n\n")[-1]
-        end_next = matches[i + 1].start() if i + 1 < len(matches) else len(text)
+        # up to the next example to run: a ```text block between is this one's output
+        runnable = [n for n in matches[i + 1 :] if n.group(2) in ("bash", "python")]
+        end_next = runnable[0].start() if runnable else len(text)
         after = re.split(r"^#", text[m.end() : end_next], maxsplit=1, flags=re.M)[0]
         blocks.append(Block(m.group(2), textwrap.dedent(m.group(3)), before, after))
     return blocks
