@@ -178,3 +178,22 @@ def test_goal_only_steps_use_the_knife_and_hold_up_to_the_lamp() -> None:
         room,
     )
     assert got == [("ToggleObjectOn", "DeskLamp", None)]
+
+
+def test_head_noun_of_names_side_by_side() -> None:
+    from thinkbot.models.completer.parser import parse_step
+
+    step = parse_step("Pick up the glass vase from the counter.")
+    assert [m.phrase for m in step.mentions] == ["vase", "counter"]
+    assert step.mentions[0].candidates[0] is C.Vase
+    assert parse_step("Take the bread knife.").mentions[0].candidates[0] is C.Knife
+
+
+def test_a_narrower_name_in_the_task_wins_over_the_steps_vaguer_one() -> None:
+    bath = {"SoapBar": (2, 2), "SoapBottle": (2, 3), "SinkBasin": (2, 4), "Toilet": (6, 6)}
+    steps = ["Go to the sink.", "Pick up the soap from the sink."]
+    done = [{"action": "GotoLocation", "object": "SinkBasin"}]
+    got = _ask("Put two bars of soap on the toilet.", steps, 1, done, bath)
+    assert got == [("PickupObject", "SoapBar", None)]
+    got = _ask("Put two soap bottles on the toilet.", steps, 1, done, bath)
+    assert got == [("PickupObject", "SoapBottle", None)]

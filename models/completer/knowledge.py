@@ -542,8 +542,17 @@ class KnowledgeReasoner:
         mention = found[0]
         usable = tuple(c for c in mention.candidates if has(c, Cap.PICKUP))
         sliced = [c for c in usable if c in progress.sliced]
+        by_goal = self._goal_names(plan, mention, usable)
         if sliced:
             cls = sliced[0]
+        elif by_goal is not None:
+            cls = by_goal
+            if say:
+                plan.think(
+                    f'"{mention.phrase}" could name {" or ".join(c.value for c in usable)}; '
+                    f"the task sentence names the {cls.value}, and one is observed."
+                )
+            return cls
         elif (
             at is not None and progress.is_closed(at) and not any(scene.near(c, at) for c in usable)
         ):
@@ -554,6 +563,23 @@ class KnowledgeReasoner:
         if say:
             self._say_synonym(plan, mention, cls)
         return cls
+
+    @staticmethod
+    def _goal_names(
+        plan: _Plan, mention: Mention, usable: tuple[ObjectClass, ...]
+    ) -> ObjectClass | None:
+        """The class the task sentence gives a step's vaguer name: "soap" is the SoapBar
+        when the task says "two bars of soap", "knife" the ButterKnife of "a butter
+        knife", provided one is observed."""
+        if len(usable) < 2:
+            return None
+        for named in (plan.goal.obj, plan.goal.vessel):
+            if not named or len(named) >= len(mention.candidates):
+                continue  # only a narrower name in the task says more than the step
+            cls = named[0]
+            if cls in usable and plan.scene.seen(cls):
+                return cls
+        return None
 
     def _receptacle_mentions(
         self,

@@ -356,6 +356,7 @@ _EXTRA_NAMES: Final[dict[str, tuple[C, ...]]] = {
     "soap bar": (C.SoapBar,),
     "soap bottle": (C.SoapBottle,),
     "soap dispenser": (C.SoapBottle,),
+    "dispenser": (C.SoapBottle,),
     "dish soap": (C.SoapBottle,),
     "spray": (C.SprayBottle,),
     "toilet paper": (C.ToiletPaper,),
@@ -378,6 +379,7 @@ _EXTRA_NAMES: Final[dict[str, tuple[C, ...]]] = {
     "wash cloth": (C.Cloth,),
     "cloth": (C.Cloth,),
     "brush": (C.ScrubBrush,),
+    "spoon": (C.Spoon, C.Ladle),  # a ladle when no spoon is observed
     "toilet brush": (C.ScrubBrush,),
     "salt": (C.SaltShaker,),
     "salt shaker": (C.SaltShaker,),
@@ -433,6 +435,14 @@ def _class_phrases(cls: C) -> list[str]:
     return [spaced, cls.value.lower()]
 
 
+def _plural_word(word: str) -> str:
+    if word.endswith("knife"):
+        return word[:-2] + "ves"
+    if word.endswith("y") and word[-2:-1] not in "aeiou":
+        return word[:-1] + "ies"
+    return word + ("es" if word.endswith(("s", "sh", "ch", "x")) else "s")
+
+
 def _build_names() -> dict[str, tuple[C, ...]]:
     names: dict[str, tuple[C, ...]] = {}
     for cls in C:
@@ -443,12 +453,12 @@ def _build_names() -> dict[str, tuple[C, ...]]:
     names.update(_EXTRA_NAMES)
     plurals: dict[str, tuple[C, ...]] = {}
     for phrase, classes in names.items():
-        last = phrase.split()[-1]
-        plural = phrase + ("es" if last.endswith(("s", "sh", "ch", "x")) else "s")
-        if last.endswith("y") and last[-2:-1] not in "aeiou":
-            plural = phrase[:-1] + "ies"
-        if last.endswith("knife"):
-            plural = phrase[:-2] + "ves"
+        head, of, rest = phrase.partition(" of ")
+        if of and " " not in head:
+            plural = f"{_plural_word(head)} of {rest}"  # "bars of soap"
+        else:
+            *before, last = phrase.split()
+            plural = " ".join([*before, _plural_word(last)])
         plurals.setdefault(plural, classes)
     for plural, classes in plurals.items():
         names.setdefault(plural, classes)

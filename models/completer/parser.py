@@ -235,7 +235,27 @@ def find_mentions(words: tuple[str, ...]) -> tuple[Mention, ...]:
                 break
         else:
             i += 1
-    return tuple(found)
+    return _heads(words, found)
+
+
+def _heads(words: tuple[str, ...], found: list[Mention]) -> tuple[Mention, ...]:
+    """Keeps the head noun of names written side by side: in "the glass vase", "the bread
+    knife", "the computer desk" the last name is the thing, the one before it a modifier.
+    The head takes the modifier's span, so "from the glass vase" still reads as inside."""
+    out: list[Mention] = []
+    for m in found:
+        if out and out[-1].end == m.start:
+            first = out.pop()
+            m = Mention(
+                first.start,
+                m.end,
+                m.phrase,
+                m.candidates,
+                _is_landmark(words, first.start),
+                _is_inside(words, first.start),
+            )
+        out.append(m)
+    return tuple(out)
 
 
 def _verbs(words: tuple[str, ...]) -> frozenset[Verb]:
