@@ -3,12 +3,16 @@
     .venv/bin/python bench/bench_localizer.py [--weights DIR] [--threads N] [--json OUT]
 
 Measures, in one run so the numbers share the machine's state:
-- p50 / p90 forward latency for one 1 x C x 64 x 64 map with the text features cached
-  (target <= 10 ms), and p50 of the whole ``localize`` call (batcher, peaks, encoding);
-- throughput at batch 16 (maps per second);
-- FLOPs per forward (``torch.utils.flop_counter``, multiply-add = 2 FLOPs) and the achieved
-  GFLOP/s over the machine's measured fp32 matmul GFLOP/s.
-The CPU is shared, so run it when the machine is quiet and report the spread.
+- the fp32 matmul GFLOP/s of this machine at the same thread count (the ceiling);
+- FLOPs per forward (``torch.utils.flop_counter`` on the module, multiply-add = 2 FLOPs):
+  the network's arithmetic as specified, the numerator of every efficiency below;
+- p50 latency of one 1 x C x 64 x 64 map, text features cached, for the module forward
+  (``LocalizerNet.__call__``, the baseline row) and the serving forward (``fused_forward``);
+- throughput at batch 16 (maps per second) for both, and the efficiency
+  (module FLOPs / time) / matmul rate; the issue's target is >= 0.40 for the batched forward;
+- p50 of the whole in-process ``localize`` call (batcher hand-off, peaks, heatmap encoding)
+  and how far it sits above the serving forward (target: at most 2 ms).
+The CPU is shared, so the ratios are the figures to compare between runs, not the times.
 """
 
 from __future__ import annotations
@@ -20,20 +24,24 @@ import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from thinkbot.client.maps import encode_map
+from thinkbot.client.maps import decode_map, encode_map
 from thinkbot.client.schema import LocalizeRequest, ObjectClass
 from thinkbot.models.localizer.factory import SHIPPED_WEIGHTS
+from thinkbot.models.localizer.fused_forward import fused_forward
 from thinkbot.models.localizer.inference import NetworkLocalizer
-from thinkbot.models.localizer.network import load_model
+from thinkbot.models.localizer.network import LocalizerNet, load_model
 from thinkbot.models.localizer.text import TextEncoder, pad_text
 
+TEXT = "Pick up the mug"
 
-def _times_ms(call: Callable[[], object], n: int, warmup: int = 10) -> list[float]:
+
+def times_ms(call: Callable[[], object], n: int, warmup: int = 10) -> list[float]:
     for _ in range(warmup):
         call()
     out = []
@@ -71,6 +79,63 @@ def synthetic_map(channels: list[str], size: int, rng: np.random.Generator) -> n
     return g
 
 
+def _p50(samples: list[float]) -> float:
+    return round(statistics.median(samples), 3)
+
+
+def measure_in_process(
+    model: LocalizerNet, encoder: TextEncoder, request: LocalizeRequest, n: int = 200
+) -> dict[str, Any]:
+    """The in-process figures for ``request`` (its map decoded once, as the service does)."""
+    grid = decode_map(request.map)
+    loc = NetworkLocalizer(model, encoder, max_batch=16)
+    try:
+        text_, mapped, target_ = loc.prepare(request, grid)
+        x1 = torch.from_numpy(mapped)[None]  # (1, C_model, H, W)
+        text, mask = pad_text(encoder.encode([text_]))  # cached features (1, L, 384)
+        target = torch.tensor([target_])
+        # Sixteen different maps: the batch's union of classes is what the stem sees.
+        rng = np.random.default_rng(0)
+        x16 = torch.from_numpy(
+            np.stack([synthetic_map(model.config.channels, x1.shape[-1], rng) for _ in range(16)])
+        )
+        t16, m16, g16 = text.repeat(16, 1, 1), mask.repeat(16, 1), target.repeat(16)
+        with torch.inference_mode():
+            with FlopCounterMode(display=False) as counter:
+                model(x1, text, mask, target)
+            flops = counter.get_total_flops()
+            module_1 = times_ms(lambda: model(x1, text, mask, target), n)
+            fused_1 = times_ms(lambda: fused_forward(model, x1, text, mask, target), n)
+            reps = max(n // 8, 10)
+            module_16 = times_ms(lambda: model(x16, t16, m16, g16), reps, warmup=3)
+            fused_16 = times_ms(lambda: fused_forward(model, x16, t16, m16, g16), reps, warmup=3)
+        call = times_ms(lambda: loc.localize(request, grid), max(n // 2, 20))
+    finally:
+        loc.close()
+    gemm = matmul_gflops()
+    gf = flops / 1e9
+
+    def efficiency(ms_per_batch: float, batch: int) -> float:
+        return round(gf * batch / (ms_per_batch / 1000.0) / gemm, 3)
+
+    fused_16_ms = statistics.median(fused_16)
+    return {
+        "threads": torch.get_num_threads(),
+        "matmul_gflops": round(gemm, 1),
+        "gflop_per_forward": round(gf, 4),
+        "forward_module_1_p50_ms": _p50(module_1),
+        "forward_fused_1_p50_ms": _p50(fused_1),
+        "batch16_module_maps_per_s": round(16 / (statistics.median(module_16) / 1000.0), 1),
+        "batch16_fused_maps_per_s": round(16 / (fused_16_ms / 1000.0), 1),
+        "efficiency_module_1": efficiency(statistics.median(module_1), 1),
+        "efficiency_fused_1": efficiency(statistics.median(fused_1), 1),
+        "efficiency_module_16": efficiency(statistics.median(module_16), 16),
+        "efficiency_fused_16": efficiency(fused_16_ms, 16),
+        "localize_call_p50_ms": _p50(call),
+        "localize_minus_forward_ms": round(_p50(call) - _p50(fused_1), 3),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--weights", type=Path, default=SHIPPED_WEIGHTS / "full")
@@ -83,52 +148,20 @@ def main() -> None:
 
     model = load_model(args.weights)
     channels = model.config.channels
-    encoder = TextEncoder()
-    rng = np.random.default_rng(0)
-    grid = synthetic_map(channels, 64, rng)
-    x1 = torch.from_numpy(grid)[None]  # (1, C, 64, 64)
-    text, mask = pad_text(encoder.encode(["Pick up the mug"]))  # cached features (1, L, 384)
-    x16 = x1.repeat(16, 1, 1, 1)
-    t16, m16 = text.repeat(16, 1, 1), mask.repeat(16, 1)
-
-    with torch.inference_mode():
-        with FlopCounterMode(display=False) as counter:
-            model(x1, text, mask)
-        flops = counter.get_total_flops()
-        lat = _times_ms(lambda: model(x1, text, mask), args.n)
-        batch = _times_ms(lambda: model(x16, t16, m16), max(args.n // 8, 10), warmup=3)
-    gemm = matmul_gflops()
-
-    loc = NetworkLocalizer(model, encoder, max_batch=16, batch_wait_ms=0.0)
-    request = LocalizeRequest(
-        map=encode_map(grid, channels), text="Pick up the mug", target=ObjectClass.Mug
-    )
-    try:
-        e2e = _times_ms(lambda: loc.localize(request, grid), max(args.n // 2, 20))
-    finally:
-        loc.close()
-
-    p50 = statistics.median(lat)
+    grid = synthetic_map(channels, 64, np.random.default_rng(0))
+    request = LocalizeRequest(map=encode_map(grid, channels), text=TEXT, target=ObjectClass.Mug)
+    figures = measure_in_process(model, TextEncoder(), request, args.n)
     report = {
         "weights": str(args.weights),
         "model": model.config.name,
         "channels": len(channels),
-        "threads": torch.get_num_threads(),
         "cpu_count": os.cpu_count(),
-        "load_average_1m": round(os.getloadavg()[0], 2),  # a busy shared CPU inflates p50
-        "forward_1x64x64_ms": {
-            "p50": round(p50, 2),
-            "p90": round(float(np.percentile(lat, 90)), 2),
-            "min": round(min(lat), 2),
+        "load_average_1m": round(os.getloadavg()[0], 2),  # a busy shared CPU inflates times
+        **figures,
+        "targets": {
+            "efficiency_fused_16 >= 0.40": figures["efficiency_fused_16"] >= 0.40,
+            "localize_minus_forward_ms <= 2": figures["localize_minus_forward_ms"] <= 2.0,
         },
-        "localize_call_p50_ms": round(statistics.median(e2e), 2),
-        "batch16_maps_per_s": round(16 / (statistics.median(batch) / 1000.0), 1),
-        "gflop_per_forward": round(flops / 1e9, 4),
-        "achieved_gflops": round(flops / 1e9 / (p50 / 1000.0), 2),
-        "matmul_gflops": round(gemm, 1),
-        "efficiency_vs_matmul": round(flops / 1e9 / (p50 / 1000.0) / gemm, 3),
-        "target_p50_ms": 10.0,
-        "meets_target": p50 <= 10.0,
     }
     text_out = json.dumps(report, indent=2)
     print(text_out)

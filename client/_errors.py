@@ -17,6 +17,7 @@ __all__ = [
     "InvalidResponseError",
     "NotFoundError",
     "NotReadyError",
+    "OverloadedError",
     "PayloadTooLargeError",
     "RateLimitError",
     "ThinkBotError",
@@ -84,6 +85,15 @@ class NotReadyError(InternalServerError):
     """503: the service is up but its models are not loaded yet."""
 
 
+class OverloadedError(NotReadyError):
+    """503 ``overloaded``: the model's queue is full. The client already waited the answer's
+    ``Retry-After`` between its retries; raised when they ran out. A subclass of
+    ``NotReadyError``, so code that treats every 503 alike keeps working."""
+
+
+# A 503's problem type says which kind of "not now" it is.
+_PROBLEM_ERRORS: dict[str, type[APIStatusError]] = {"overloaded": OverloadedError}
+
 _STATUS_ERRORS: dict[int, type[APIStatusError]] = {
     401: AuthenticationError,
     404: NotFoundError,
@@ -96,7 +106,9 @@ _STATUS_ERRORS: dict[int, type[APIStatusError]] = {
 
 def error_for_status(status_code: int, problem: Problem | None, body: str) -> APIStatusError:
     """The exception for a non-2xx answer (the one place statuses map to types)."""
-    cls = _STATUS_ERRORS.get(status_code)
+    cls = _PROBLEM_ERRORS.get(problem.type) if problem is not None else None
+    if cls is None:
+        cls = _STATUS_ERRORS.get(status_code)
     if cls is None:
         cls = InternalServerError if status_code >= 500 else APIStatusError
     return cls(status_code, problem, body)

@@ -21,7 +21,8 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator
+from pydantic.json_schema import JsonDict
 
 
 class Action(StrEnum):
@@ -223,8 +224,42 @@ class _Response(BaseModel):
     model_config = ConfigDict(extra="ignore")
 
 
+def _items_schema(
+    schema: JsonDict,
+    *,
+    enum: list[str] | None = None,
+    pattern: str | None = None,
+    unique: bool = False,
+) -> None:
+    """States in a list-of-strings field's JSON Schema what its validator checks per item."""
+    items: JsonDict = {"type": "string"}
+    if enum is not None:
+        items["enum"] = list(enum)
+    if pattern is not None:
+        items["pattern"] = pattern
+    schema["items"] = items
+    if unique:
+        schema["uniqueItems"] = True
+
+
+def _json_integer(value: object) -> object:
+    # JSON Schema's "integer" is any integral number (7 and 7.0 alike) and never a string or
+    # a boolean; pydantic's lax int would take "7" and true, its strict int would refuse 7.0.
+    if isinstance(value, bool | str):
+        raise ValueError("must be a JSON integer, not a string or a boolean")
+    return value
+
+
+JsonInt = Annotated[int, BeforeValidator(_json_integer)]
+"""An integer field of a request: an integral JSON number (7.0 is read as 7)."""
+JsonBool = Annotated[bool, Field(strict=True)]
+"""A boolean field of a request: ``true`` or ``false`` only (not 0, 1 or "yes")."""
+JsonFloat = Annotated[float, Field(strict=True)]
+"""A number field of a request: a JSON number, never a string."""
+
 Text = Annotated[str, Field(min_length=1)]
-Coord = Annotated[int, Field(ge=0)]
+# The bound before the validator, so the document states it as JSON Schema's "minimum".
+Coord = Annotated[int, Field(ge=0), BeforeValidator(_json_integer)]
 
 
 class Point(_Request):
@@ -254,7 +289,7 @@ class SubGoal(_Request):
     object: ObjectClass
     receptacle: ObjectClass | None = None
     text: str = ""
-    recovered: bool = False
+    recovered: JsonBool = False
     position: Point | None = None
 
 
@@ -262,8 +297,8 @@ class CompleteOptions(_Request):
     backend: CompleterBackend | None = Field(
         default=None, description="Completer backend; the server's default when omitted."
     )
-    max_subgoals: int = Field(default=16, ge=1, le=64)
-    guard: bool = Field(
+    max_subgoals: JsonInt = Field(default=16, ge=1, le=64)
+    guard: JsonBool = Field(
         default=True,
         description="Check LLM output against the vocabulary, preconditions and observed objects.",
     )
@@ -272,9 +307,12 @@ class CompleteOptions(_Request):
 class CompleteRequest(_Request):
     task: Text = Field(description="The goal text, e.g. 'Put a chilled mug on the table.'")
     instructions: list[str] = Field(
-        default_factory=list, description="Step-by-step human instructions (may be empty)."
+        default_factory=list,
+        description="Step-by-step human instructions (may be empty), none blank.",
+        # Python regex \S, the same test as the validator's str.strip(): not blank.
+        json_schema_extra=lambda schema: _items_schema(schema, pattern=r"\S"),
     )
-    current_step: int = Field(default=0, ge=0, description="Index of the step being executed.")
+    current_step: JsonInt = Field(default=0, ge=0, description="Index of the step being executed.")
     completed: list[SubGoal] = Field(
         default_factory=list, description="Sub-goals already done: the task progress."
     )
@@ -317,11 +355,16 @@ class SemanticMap(_Request):
     map is decoded (``thinkbot.client.maps.decode_map``).
     """
 
-    categories: list[str] = Field(min_length=1)
-    height: int = Field(gt=0)
-    width: int = Field(gt=0)
+    categories: list[str] = Field(
+        min_length=1,
+        # The accepted names are part of the schema, so a schema-valid map is a valid map.
+        json_schema_extra=lambda schema: _items_schema(schema, enum=category_names(), unique=True),
+        description="One name per channel: a MapChannel or an ObjectClass value, each once.",
+    )
+    height: JsonInt = Field(gt=0)
+    width: JsonInt = Field(gt=0)
     encoding: MapEncoding = MapEncoding.BITS_B64
-    data: str | list[list[list[float]]]
+    data: str | list[list[list[JsonFloat]]]
 
     @field_validator("categories")
     @classmethod
@@ -339,7 +382,12 @@ class SemanticMap(_Request):
         return categories
 
 
-_CATEGORY_NAMES = frozenset(c.value for c in MapChannel) | frozenset(c.value for c in ObjectClass)
+def category_names() -> list[str]:
+    """Every name a map channel may have: the MapChannel values, then the ObjectClass ones."""
+    return [c.value for c in MapChannel] + [c.value for c in ObjectClass]
+
+
+_CATEGORY_NAMES = frozenset(category_names())
 
 
 class AgentPose(_Request):
@@ -361,7 +409,7 @@ class LocalizeRequest(_Request):
     target: ObjectClass | None = Field(default=None, description="The target class, if known.")
     instruction: str | None = Field(default=None, description="The human step, for context.")
     agent: AgentPose | None = None
-    top_k: int = Field(default=5, ge=1, le=100)
+    top_k: JsonInt = Field(default=5, ge=1, le=100)
     options: LocalizeOptions = Field(default_factory=LocalizeOptions)
 
 
@@ -427,4 +475,5 @@ ProblemType = Literal[
     "bad-request",
     "timeout",
     "model-unavailable",
+    "overloaded",
 ]

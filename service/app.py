@@ -11,8 +11,11 @@ from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 
 from thinkbot import __version__
+from thinkbot.client.schema import CompleteRequest, LocalizeRequest
 from thinkbot.models.completer import Completer
 from thinkbot.models.localizer import Localizer
+from thinkbot.service.backpressure import AdmissionGate
+from thinkbot.service.deps import Gates
 from thinkbot.service.errors import PROBLEM_MEDIA_TYPE, install_error_handlers
 from thinkbot.service.metrics import Metrics
 from thinkbot.service.middleware import (
@@ -21,7 +24,7 @@ from thinkbot.service.middleware import (
     RequestContextMiddleware,
 )
 from thinkbot.service.routes import router
-from thinkbot.service.settings import Settings
+from thinkbot.service.settings import Limits, Settings
 from thinkbot.service.state import ModelHolder
 
 __all__ = ["create_app"]
@@ -43,6 +46,45 @@ def _problem_media_type(operation: dict[str, Any]) -> None:
         content = response.get("content", {})
         if int(status) >= 400 and "application/json" in content:
             response["content"] = {PROBLEM_MEDIA_TYPE: content["application/json"]}
+
+
+def _add_body_schemas(schemas: dict[str, Any], limits: Limits) -> None:
+    """The request models the routes read themselves (service/body.py), with the models
+    they refer to, as FastAPI would have listed them, and this server's limits stated
+    in them (so a schema-valid request is within the limits; past one is a 413)."""
+    for model in (CompleteRequest, LocalizeRequest):
+        doc = model.model_json_schema(ref_template="#/components/schemas/{model}")
+        for name, sub in doc.pop("$defs", {}).items():
+            schemas.setdefault(name, sub)
+        schemas[model.__name__] = doc
+    for (schema, field), bound in _limit_bounds(limits).items():
+        prop = schemas[schema]["properties"][field]
+        for part in prop.get("anyOf", [prop]):  # an optional field: bound its non-null arm
+            if part.get("type") == "string":
+                part["maxLength"] = bound
+            elif part.get("type") == "integer":
+                part["maximum"] = bound
+            elif part.get("type") == "array":
+                part["maxItems"] = bound
+                if part.get("items", {}).get("type") == "string":
+                    part["items"]["maxLength"] = limits.max_text_chars
+
+
+def _limit_bounds(limits: Limits) -> dict[tuple[str, str], int]:
+    """Which schema property each limit bounds (a string's length, a number, a list's size)."""
+    text, items = limits.max_text_chars, limits.max_list_items
+    return {
+        ("SemanticMap", "height"): limits.max_map_height,
+        ("SemanticMap", "width"): limits.max_map_width,
+        ("SemanticMap", "categories"): limits.max_map_channels,
+        ("LocalizeRequest", "text"): text,
+        ("LocalizeRequest", "instruction"): text,
+        ("CompleteRequest", "task"): text,
+        ("CompleteRequest", "instructions"): items,
+        ("CompleteRequest", "completed"): items,
+        ("CompleteRequest", "observed"): items,
+        ("SubGoal", "text"): text,
+    }
 
 
 def create_app(
@@ -76,6 +118,17 @@ def create_app(
     app.state.settings = settings
     app.state.metrics = Metrics()
     app.state.models = holder
+    bp, shed = settings.backpressure, app.state.metrics.shed
+    app.state.gates = Gates(
+        localize=AdmissionGate(
+            "localizer", bp.localize_max_wait_ms, bp.localize_max_queue,
+            on_shed=shed.labels(gate="localizer").inc,
+        ),
+        complete=AdmissionGate(
+            "completer", bp.complete_max_wait_ms, bp.complete_max_queue,
+            on_shed=shed.labels(gate="completer").inc,
+        ),
+    )  # fmt: skip
     app.include_router(router)
     install_error_handlers(app)
 
@@ -95,7 +148,9 @@ def create_app(
                 description=app.description,
                 routes=app.routes,
             )
-            schema.setdefault("components", {})["securitySchemes"] = {
+            components = schema.setdefault("components", {})
+            _add_body_schemas(components.setdefault("schemas", {}), settings.limits)
+            components["securitySchemes"] = {
                 "bearer": {
                     "type": "http",
                     "scheme": "bearer",

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, Request
 
 from thinkbot.models.completer import Completer
 from thinkbot.models.localizer import Localizer
+from thinkbot.service.backpressure import AdmissionGate
 from thinkbot.service.errors import NotReady
 from thinkbot.service.metrics import Metrics
 from thinkbot.service.settings import Limits, Settings
@@ -15,6 +17,8 @@ from thinkbot.service.state import LoadedModels, ModelHolder
 
 __all__ = [
     "CompleterDep",
+    "Gates",
+    "GatesDep",
     "HolderDep",
     "LimitsDep",
     "LocalizerDep",
@@ -39,6 +43,19 @@ def get_limits(request: Request) -> Limits:
 def get_metrics(request: Request) -> Metrics:
     metrics: Metrics = request.app.state.metrics
     return metrics
+
+
+@dataclass(frozen=True)
+class Gates:
+    """The admission gates in front of the two models (service/backpressure.py)."""
+
+    localize: AdmissionGate
+    complete: AdmissionGate
+
+
+def get_gates(request: Request) -> Gates:
+    gates: Gates = request.app.state.gates
+    return gates
 
 
 def get_holder(request: Request) -> ModelHolder:
@@ -66,6 +83,7 @@ def get_localizer(models: Annotated[LoadedModels, Depends(get_models)]) -> Local
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 LimitsDep = Annotated[Limits, Depends(get_limits)]
 MetricsDep = Annotated[Metrics, Depends(get_metrics)]
+GatesDep = Annotated[Gates, Depends(get_gates)]
 HolderDep = Annotated[ModelHolder, Depends(get_holder)]
 ModelsDep = Annotated[LoadedModels, Depends(get_models)]
 CompleterDep = Annotated[Completer, Depends(get_completer)]

@@ -21,6 +21,7 @@ __all__ = [
     "ModelTimeout",
     "ModelUnavailable",
     "NotReady",
+    "Overloaded",
     "PayloadTooLarge",
     "ProblemError",
     "Unauthorized",
@@ -47,6 +48,7 @@ _TITLES: dict[str, str] = {
     "bad-request": "The request could not be read",
     "timeout": "A model did not answer in time",
     "model-unavailable": "The requested model is not installed on this server",
+    "overloaded": "The service is at capacity; retry after the Retry-After delay",
 }
 
 
@@ -102,6 +104,13 @@ class InternalError(ProblemError):
 class ModelUnavailable(ProblemError):
     status = 503
     slug = "model-unavailable"
+
+
+class Overloaded(ProblemError):
+    """The model's queue is full (service/backpressure.py); sent with ``Retry-After``."""
+
+    status = 503
+    slug = "overloaded"
 
 
 class ModelTimeout(ProblemError):
@@ -234,6 +243,7 @@ _SLUG_STATUS: dict[str, int] = {
     "bad-request": 400,
     "timeout": 504,
     "model-unavailable": 503,
+    "overloaded": 503,
 }
 
 

@@ -47,6 +47,13 @@ class Metrics:
             registry=self.registry,
         )
 
+        self.shed = Counter(
+            "thinkbot_shed_requests",
+            "Requests refused with 503 overloaded by a model's admission gate.",
+            ["gate"],
+            registry=self.registry,
+        )
+
     def observe_request(self, route: str, method: str, status: int, seconds: float) -> None:
         self.requests.labels(route=route, method=method, status=str(status)).inc()
         self.latency.labels(route=route).observe(seconds)

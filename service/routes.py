@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Response
+from fastapi import APIRouter, Request, Response
+from pydantic import BaseModel
 from starlette.concurrency import run_in_threadpool
 
 from thinkbot import __version__
@@ -13,10 +14,12 @@ from thinkbot.client.schema import (
     LocalizeRequest,
     LocalizeResponse,
 )
+from thinkbot.service.body import json_body_doc, read_body
 from thinkbot.service.complete import run_complete
 from thinkbot.service.deps import (
     RETRY_AFTER_S,
     CompleterDep,
+    GatesDep,
     HolderDep,
     LimitsDep,
     LocalizerDep,
@@ -32,24 +35,35 @@ __all__ = ["router"]
 router = APIRouter()
 
 
+def _json(model: BaseModel) -> Response:
+    # pydantic-core writes the JSON bytes in one step; a returned Response also skips
+    # FastAPI's re-validation and dict round trip of the response model.
+    return Response(content=model.model_dump_json(), media_type="application/json")
+
+
 @router.post(
     "/complete",
     response_model=CompleteResponse,
     summary="Complete a sparse instruction",
     description="A thought chain and the ordered sub-goals for the current step, including "
-    "the ones the instruction leaves out (`recovered: true`). Side-effect free: safe to retry.",
-    responses=problem_responses(401, 413, 422, 500, 503, 504),
+    "the ones the instruction leaves out (`recovered: true`). Side-effect free: safe to retry. "
+    "503 `overloaded` (with `Retry-After`) when the completer's queue is full.",
+    responses=problem_responses(400, 401, 413, 422, 500, 503, 504),
+    openapi_extra=json_body_doc(CompleteRequest),
 )
 async def complete(
-    request: CompleteRequest, completer: CompleterDep, settings: SettingsDep, metrics: MetricsDep
-) -> CompleteResponse:
-    response = await run_complete(
-        completer, request, settings.limits, settings.completer.deadline_s
-    )
+    raw: Request, completer: CompleterDep, settings: SettingsDep, metrics: MetricsDep,
+    gates: GatesDep,
+) -> Response:  # fmt: skip
+    with gates.complete.admitted():  # before parsing: a shed request costs next to nothing
+        request = await read_body(raw, CompleteRequest)
+        response = await run_complete(
+            completer, request, settings.limits, settings.completer.deadline_s
+        )
     metrics.completer_responses.labels(backend=response.backend).inc()
     if response.fallback.used:
         metrics.completer_fallbacks.labels(backend=response.backend).inc()
-    return response
+    return _json(response)
 
 
 @router.post(
@@ -58,16 +72,20 @@ async def complete(
     summary="Localize a sub-goal's object on a semantic map",
     description="A heatmap over the map's cells of where the object probably is, the best "
     "cell and the top-k cells (x = column, y = row, origin top-left). Side-effect free: "
-    "safe to retry.",
-    responses=problem_responses(401, 413, 422, 500, 503),
+    "safe to retry. 503 `overloaded` (with `Retry-After`) when the localizer's queue is full.",
+    responses=problem_responses(400, 401, 413, 422, 500, 503),
+    openapi_extra=json_body_doc(LocalizeRequest),
 )
 async def localize(
-    request: LocalizeRequest, localizer: LocalizerDep, limits: LimitsDep, metrics: MetricsDep
-) -> LocalizeResponse:
-    # CPU-bound (map decoding and the network): off the event loop.
-    response = await run_in_threadpool(run_localize, localizer, request, limits)
+    raw: Request, localizer: LocalizerDep, limits: LimitsDep, metrics: MetricsDep,
+    gates: GatesDep,
+) -> Response:  # fmt: skip
+    with gates.localize.admitted():  # before parsing: a shed request costs next to nothing
+        request = await read_body(raw, LocalizeRequest)
+        # CPU-bound (map decoding and the network): off the event loop.
+        response = await run_in_threadpool(run_localize, localizer, request, limits)
     metrics.localizer_responses.labels(model=response.model).inc()
-    return response
+    return _json(response)
 
 
 @router.get(

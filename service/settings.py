@@ -15,7 +15,14 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 from thinkbot.models.completer import CompleterConfig, LLMConfig
 from thinkbot.models.localizer import LocalizerConfig
 
-__all__ = ["Limits", "Settings", "settings_rows", "settings_table", "unknown_variables"]
+__all__ = [
+    "Backpressure",
+    "Limits",
+    "Settings",
+    "settings_rows",
+    "settings_table",
+    "unknown_variables",
+]
 
 
 class Limits(BaseModel):
@@ -40,6 +47,31 @@ class Limits(BaseModel):
     )
 
 
+class Backpressure(BaseModel):
+    """Bounded queues in front of the models: past these, 503 ``overloaded`` at once."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    localize_max_wait_ms: float = Field(
+        default=150.0,
+        ge=0,
+        description="Most predicted queue wait a /localize request is admitted with, in ms "
+        "(0 = never shed by wait).",
+    )
+    localize_max_queue: int = Field(
+        default=64, ge=1, description="Most /localize requests in flight at once."
+    )
+    complete_max_wait_ms: float = Field(
+        default=10000.0,
+        ge=0,
+        description="Most predicted queue wait a /complete request is admitted with, in ms "
+        "(an LLM answer takes seconds; 0 = never shed by wait).",
+    )
+    complete_max_queue: int = Field(
+        default=32, ge=1, description="Most /complete requests in flight at once."
+    )
+
+
 class Settings(BaseSettings):
     """Everything the service reads from the environment (prefix ``THINKBOT_``)."""
 
@@ -56,6 +88,7 @@ class Settings(BaseSettings):
     llm: LLMConfig = Field(default_factory=LLMConfig)
     localizer: LocalizerConfig = Field(default_factory=LocalizerConfig)
     limits: Limits = Field(default_factory=Limits)
+    backpressure: Backpressure = Field(default_factory=Backpressure)
 
     @field_validator("api_key")
     @classmethod

@@ -138,16 +138,18 @@ def free_port() -> int:
 
 
 @contextmanager
-def serve_process(args: list[str]) -> Iterator[str]:
+def serve_process(args: list[str], settings: dict[str, str] | None = None) -> Iterator[str]:
     """Runs ``args``, a ``thinkbot serve`` command line with ``{port}`` where its port goes
-    (a free one on 127.0.0.1), as its own process without the caller's THINKBOT_* settings;
-    yields the base URL once ``/readyz`` is 200, and stops the process after."""
+    (a free one on 127.0.0.1), as its own process without the caller's THINKBOT_* settings
+    (``settings``, THINKBOT_* variables, replace them); yields the base URL once ``/readyz``
+    is 200, and stops the process after."""
     import httpx
 
     port = free_port()
     args = [a.replace("{port}", str(port)) for a in args]
 
     env = {k: v for k, v in os.environ.items() if not k.startswith("THINKBOT_")}
+    env.update(settings or {})
     # A file, not a pipe: a full pipe would block the server once its log grows.
     log = tempfile.TemporaryFile()  # noqa: SIM115 (closed in the finally below)
     proc = subprocess.Popen(args, cwd=REPO_ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
@@ -183,20 +185,23 @@ def start_server() -> Callable[[list[str]], AbstractContextManager[str]]:
     return serve_process
 
 
+# ``thinkbot serve`` on 127.0.0.1 at the free port ``serve_process`` fills in.
+SERVE_ARGS = [
+    sys.executable,
+    "-c",
+    "from thinkbot.agent.cli import main; main()",
+    "serve",
+    "--host",
+    "127.0.0.1",
+    "--port",
+    "{port}",
+    "--log-level",
+    "warning",
+]
+
+
 @pytest.fixture(scope="session")
 def live_server() -> Iterator[str]:
     """``thinkbot serve`` as its own process on 127.0.0.1; yields the base URL."""
-    cmd = [
-        sys.executable,
-        "-c",
-        "from thinkbot.agent.cli import main; main()",
-        "serve",
-        "--host",
-        "127.0.0.1",
-        "--port",
-        "{port}",
-        "--log-level",
-        "warning",
-    ]
-    with serve_process(cmd) as base_url:
+    with serve_process(SERVE_ARGS) as base_url:
         yield base_url

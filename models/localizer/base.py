@@ -35,7 +35,13 @@ class LocalizerConfig(BaseModel):
             "near-tied cells then swap). False stacks concurrent maps: faster, not reproducible."
         ),
     )
-    batch_wait_ms: float = Field(default=2.0, ge=0, le=1000)
+    batch_wait_ms: float = Field(
+        default=0.0,
+        ge=0,
+        le=1000,
+        description="Extra wait for more jobs once a batch has started; 0 batches what "
+        "queued while the previous forward ran, so a lone request never waits.",
+    )
     threads: int = Field(default=0, ge=0, description="torch threads; 0 leaves torch's default.")
 
 

@@ -1,22 +1,25 @@
 """Serving the trained network: channel mapping, cached text, and a micro-batcher.
 
-The service calls ``localize`` from several worker threads at once. Each call hands its job
-to one batcher thread, which waits up to ``batch_wait_ms`` for up to ``max_batch`` jobs,
-groups them by map shape and runs each group as one forward pass under
-``torch.inference_mode``. Batching amortises the per-call overhead of the small network.
+The service calls ``localize`` from several worker threads at once. Each call queues its
+job; whichever caller holds the leader lock runs every queued job (up to ``max_batch``;
+waiting ``batch_wait_ms`` more only when that is configured) grouped by map shape, one
+forward pass per group (``fused_forward``: the network's own function in fewer, larger
+matrix products) under ``torch.inference_mode``. A lone request so never waits for company,
+and under load the batches grow by themselves: jobs pile up while the previous forward runs.
 
 A stacked pass is not bit-identical to a single one (the kernels block the work differently
-by batch size), and the agent ranks near-tied heatmap cells, so a batched answer would
-depend on which other requests happened to be in flight. ``batch_invariant`` (the default)
-therefore still collects jobs in the one batcher thread but runs each map on its own.
+by batch size, and ``fused_forward`` runs the union of the batch's non-zero channels), and
+the agent ranks near-tied heatmap cells, so a batched answer would depend on which other
+requests happened to be in flight. ``batch_invariant`` (the default) therefore still takes
+the queued jobs in one leader but runs each map on its own; set it off for the throughput
+of stacked passes.
 """
 
 from __future__ import annotations
 
-import queue
 import threading
 import time
-from collections import defaultdict
+from collections import defaultdict, deque
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 
@@ -25,6 +28,7 @@ import torch
 
 from thinkbot.client.schema import LocalizeRequest, LocalizeResponse
 from thinkbot.models.localizer.common import make_response, map_channels
+from thinkbot.models.localizer.fused_forward import fused_forward
 from thinkbot.models.localizer.network import LocalizerNet
 from thinkbot.models.localizer.text import TextEncoder, pad_text
 
@@ -70,7 +74,8 @@ def forward_heatmaps(
             batch = torch.from_numpy(np.stack([grids[i] for i in idx])).float()  # (B, C, H, W)
             text, mask = pad_text([features[i] for i in idx])  # (B, L, 384), (B, L)
             target = torch.tensor([targets[i] for i in idx], dtype=torch.long)  # (B,)
-            heat = torch.sigmoid(model(batch, text, mask, target)).numpy()  # (B, H, W)
+            logits = fused_forward(model, batch, text, mask, target)  # (B, H, W)
+            heat = torch.sigmoid(logits).numpy()
             for j, i in enumerate(idx):
                 out[i] = heat[j]
     return [h for h in out if h is not None]
@@ -85,14 +90,22 @@ class _Job:
 
 
 class NetworkLocalizer:
-    """The trained network behind ``Localizer``; answers name it (``model.config.name``)."""
+    """The trained network behind ``Localizer``; answers name it (``model.config.name``).
+
+    Batching without a batcher thread (leader/follower): a caller queues its job and takes
+    the leader lock; the leader runs the queued jobs (its own among them, oldest first, up
+    to ``max_batch``) as one batch and answers each job's future. Callers whose job a leader
+    answered while they waited for the lock just return. A lone request so runs its forward
+    in its own thread, with no hand-off to wake another (on a busy shared CPU each wake-up
+    costs a scheduling delay), and under load one forward serves everyone queued.
+    """
 
     def __init__(
         self,
         model: LocalizerNet,
         encoder: TextEncoder,
         max_batch: int = 16,
-        batch_wait_ms: float = 2.0,
+        batch_wait_ms: float = 0.0,
         *,
         batch_invariant: bool = True,
     ) -> None:
@@ -105,11 +118,10 @@ class NetworkLocalizer:
         self.batch_wait_s = batch_wait_ms / 1000.0
         self.batch_invariant = batch_invariant
         self.batches_run = 0  # forward passes so far (tests check that batching happens)
-        self._jobs: queue.Queue[_Job | None] = queue.Queue()
+        self._pending: deque[_Job] = deque()
+        self._arrived = threading.Condition()  # guards _pending; notified on each new job
+        self._leader = threading.Lock()
         self._closed = False
-        self._thread = threading.Thread(target=self._serve, name=f"localizer-{self.name}")
-        self._thread.daemon = True  # never keeps the interpreter alive on exit
-        self._thread.start()
 
     def prepare(self, request: LocalizeRequest, grid: np.ndarray) -> tuple[str, np.ndarray, int]:
         """The model's text, its (C_model, H, W) map and the target index for ``request``."""
@@ -120,62 +132,59 @@ class NetworkLocalizer:
         return text, mapped, target
 
     def heatmap(self, request: LocalizeRequest, grid: np.ndarray) -> np.ndarray:
-        """The (H, W) heatmap, computed in the batcher together with concurrent calls."""
+        """The (H, W) heatmap, computed in one batch with the calls queued beside it."""
         if self._closed:
             raise RuntimeError(f"localizer {self.name!r} is closed")
         job = _Job(*self.prepare(request, grid))
-        self._jobs.put(job)
+        with self._arrived:
+            self._pending.append(job)
+            self._arrived.notify()
+        while not job.future.done():
+            with self._leader:
+                if not job.future.done():
+                    self._run(self._take())
         return job.future.result()
 
     def localize(self, request: LocalizeRequest, grid: np.ndarray) -> LocalizeResponse:
         start = time.perf_counter()
         return make_response(self.heatmap(request, grid), request, self.name, start)
 
-    def _collect(self, first: _Job) -> list[_Job]:
-        jobs = [first]
+    def _take(self) -> list[_Job]:
+        """The oldest queued jobs, up to ``max_batch``; with ``batch_wait_ms`` > 0 it also
+        waits that long for more (a fixed wait is pure latency for a lone request)."""
         deadline = time.monotonic() + self.batch_wait_s
-        while len(jobs) < self.max_batch:
-            remaining = deadline - time.monotonic()
-            try:
-                if remaining > 0:
-                    job = self._jobs.get(timeout=remaining)
-                else:
-                    job = self._jobs.get_nowait()
-            except queue.Empty:
-                break
-            if job is None:  # close() while collecting: finish this batch, then stop
-                self._jobs.put(None)
-                break
-            jobs.append(job)
-        return jobs
+        jobs: list[_Job] = []
+        with self._arrived:
+            while True:
+                while self._pending and len(jobs) < self.max_batch:
+                    jobs.append(self._pending.popleft())
+                remaining = deadline - time.monotonic()
+                if len(jobs) >= self.max_batch or remaining <= 0:
+                    return jobs
+                self._arrived.wait(remaining)
 
-    def _serve(self) -> None:
-        while True:
-            first = self._jobs.get()
-            if first is None:
-                return
-            jobs = self._collect(first)
-            groups = [[j] for j in jobs] if self.batch_invariant else [jobs]
-            try:
-                heats = []
-                for group in groups:
-                    heats += forward_heatmaps(
-                        self.model,
-                        self.encoder,
-                        [j.text for j in group],
-                        [j.grid for j in group],
-                        [j.target for j in group],
-                    )
-                    self.batches_run += len({j.grid.shape for j in group})
-            except Exception as exc:  # every waiting caller gets the error, the thread lives on
-                for j in jobs:
-                    j.future.set_exception(exc)
-                continue
-            for j, h in zip(jobs, heats, strict=True):
-                j.future.set_result(h)
+    def _run(self, jobs: list[_Job]) -> None:
+        """One forward per map shape (per map when ``batch_invariant``); every job gets its
+        heatmap or the error."""
+        groups = [[j] for j in jobs] if self.batch_invariant else [jobs]
+        try:
+            heats: list[np.ndarray] = []
+            for group in groups:
+                heats += forward_heatmaps(
+                    self.model,
+                    self.encoder,
+                    [j.text for j in group],
+                    [j.grid for j in group],
+                    [j.target for j in group],
+                )
+                self.batches_run += len({j.grid.shape for j in group})
+        except Exception as exc:  # every waiting caller gets the error
+            for j in jobs:
+                j.future.set_exception(exc)
+            return
+        for j, h in zip(jobs, heats, strict=True):
+            j.future.set_result(h)
 
     def close(self) -> None:
-        if not self._closed:
-            self._closed = True
-            self._jobs.put(None)
-            self._thread.join(timeout=5)
+        """Refuses new calls; nothing runs in the background, so nothing to stop."""
+        self._closed = True

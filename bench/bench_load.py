@@ -1,0 +1,234 @@
+"""Load and soak: a real ``thinkbot serve`` driven by ``hey`` (Debian's package) on 127.0.0.1.
+
+    .venv/bin/python bench/bench_load.py [--threads N] [--scale F] [--soak N] [--json OUT]
+
+In one run, so every figure shares the machine's state:
+1. the in-process figures (bench_localizer.measure_in_process) for the same request: the
+   forward, the batched throughput, the ``localize`` call and the matmul rate;
+2. ``thinkbot serve`` on a free port with the same torch thread count, a warm-up, then
+   ``hey`` POSTing a 64-channel 64 x 64 ``bits-b64`` map (a 44 KB body) to ``/localize`` at
+   concurrency 1, 8, 32 and 64: requests/s of answered (200) requests, p50/p99 of the
+   answered ones, how many were shed (503 ``overloaded``) and how fast the shed answers came;
+3. a soak of ``--soak`` more requests at concurrency 32, with the server's RSS before the
+   load, after the table and after the soak, and the error count (anything but 200 or 503
+   overloaded, and every transport error hey saw);
+4. the ratios the issue asks for: HTTP at concurrency 64 over the in-process batched rate
+   (target >= 0.8), HTTP p50 at concurrency 1 over the in-process ``localize`` call
+   (target <= 1.3), the batched forward's efficiency (target >= 0.40 of matmul), the
+   ``localize`` call above its forward (target <= 2 ms), and accepted p99 at concurrency 64
+   (target <= 250 ms).
+The CPU is shared: compare ratios between runs, and report the load average printed with them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import torch
+from bench_localizer import TEXT, measure_in_process, synthetic_map
+
+from thinkbot.client.maps import encode_map
+from thinkbot.client.schema import LocalizeRequest, ObjectClass
+from thinkbot.models.localizer.factory import SHIPPED_WEIGHTS
+from thinkbot.models.localizer.network import load_model
+from thinkbot.models.localizer.text import TextEncoder
+
+ROOT = Path(__file__).resolve().parent.parent
+CONCURRENCY = (1, 8, 32, 64)
+BASE_REQUESTS = {1: 300, 8: 800, 32: 1600, 64: 2000}
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port: int = sock.getsockname()[1]
+        return port
+
+
+def rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return round(int(line.split()[1]) / 1024.0, 1)
+    raise RuntimeError(f"no VmRSS for pid {pid}")
+
+
+def _pct(values: list[float], q: float) -> float:
+    if not values:
+        return float("nan")
+    return float(np.percentile(np.asarray(values), q))
+
+
+def run_hey(url: str, body: Path, concurrency: int, requests: int) -> dict[str, Any]:
+    """One hey run; latencies per status from its CSV (hey's summary mixes 200s and 503s)."""
+    cmd = ["hey", "-n", str(requests), "-c", str(concurrency), "-m", "POST", "-t", "30",
+           "-T", "application/json", "-D", str(body), "-o", "csv", url]  # fmt: skip
+    sent = (requests // concurrency) * concurrency  # hey gives each worker n // c requests
+    start = time.perf_counter()
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True, timeout=900)
+    wall = time.perf_counter() - start
+    ok: list[float] = []
+    shed: list[float] = []
+    other = 0
+    rows = list(csv.DictReader(io.StringIO(out.stdout)))
+    for row in rows:
+        seconds, status = float(row["response-time"]), int(row["status-code"])
+        if status == 200:
+            ok.append(seconds * 1000.0)
+        elif status == 503:
+            shed.append(seconds * 1000.0)
+        else:
+            other += 1
+    transport_errors = sent - len(rows)  # hey writes no CSV row for a failed request
+    return {
+        "concurrency": concurrency,
+        "requests": sent,
+        "ok": len(ok),
+        "ok_per_s": round(len(ok) / wall, 1),
+        "p50_ms": round(_pct(ok, 50), 1),
+        "p99_ms": round(_pct(ok, 99), 1),
+        "shed": len(shed),
+        "shed_p50_ms": round(_pct(shed, 50), 1) if shed else None,
+        "errors": other + transport_errors,
+    }
+
+
+def start_server(port: int, env: dict[str, str]) -> subprocess.Popen[bytes]:
+    cmd = [sys.executable, "-c", "from thinkbot.agent.cli import main; main()", "serve",
+           "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning"]  # fmt: skip
+    server = subprocess.Popen(cmd, cwd=ROOT, env=env)
+    deadline = time.monotonic() + 240
+    while True:
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/readyz", timeout=2).status_code == 200:
+                return server
+        except httpx.TransportError:
+            pass
+        if time.monotonic() > deadline or server.poll() is not None:
+            server.kill()
+            raise RuntimeError("thinkbot serve did not become ready")
+        time.sleep(0.3)
+
+
+def _check_ok(url: str, body: bytes) -> None:
+    answer = httpx.post(url, content=body, headers={"content-type": "application/json"})
+    if answer.status_code != 200:
+        raise RuntimeError(f"the bench request is refused: {answer.status_code} {answer.text}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=1, help="torch threads, both sides")
+    parser.add_argument("--scale", type=float, default=1.0, help="x the requests per level")
+    parser.add_argument("--soak", type=int, default=5000, help="soak requests at c=32")
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+    if shutil.which("hey") is None:
+        sys.exit("bench_load needs hey: apt-get install hey (scripts/system_deps.sh)")
+    torch.set_num_threads(args.threads)
+
+    model = load_model(SHIPPED_WEIGHTS / "full")
+    categories = model.config.channels[:64]  # 4 base channels + 60 classes the model knows
+    grid = synthetic_map(categories, 64, np.random.default_rng(0))
+    request = LocalizeRequest(map=encode_map(grid, categories), text=TEXT, target=ObjectClass.Mug)
+    body_bytes = request.model_dump_json(exclude_unset=True).encode()
+    load_1m_start = os.getloadavg()[0]
+    in_process = measure_in_process(model, TextEncoder(), request)
+    del model
+
+    env = {**os.environ, "THINKBOT_LOCALIZER__THREADS": str(args.threads)}
+    port = _free_port()
+    url = f"http://127.0.0.1:{port}/localize"
+    server = start_server(port, env)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            body = Path(tmp) / "localize.json"
+            body.write_bytes(body_bytes)
+            _check_ok(url, body_bytes)
+            rss_start = rss_mb(server.pid)
+            run_hey(url, body, 8, 100)  # warm-up: thread pool, allocator, text cache
+            table = [
+                run_hey(url, body, c, max(c, int(BASE_REQUESTS[c] * args.scale)))
+                for c in CONCURRENCY
+            ]
+            rss_after_table = rss_mb(server.pid)
+            soak = run_hey(url, body, 32, args.soak) if args.soak else None
+            rss_after_soak = rss_mb(server.pid)
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+
+    by_c = {row["concurrency"]: row for row in table}
+    batched = in_process["batch16_fused_maps_per_s"]
+    ratios = {
+        "http_c64_over_in_process_batched": round(by_c[64]["ok_per_s"] / batched, 3),
+        "http_c1_p50_over_localize_call": round(
+            by_c[1]["p50_ms"] / in_process["localize_call_p50_ms"], 3
+        ),
+        "forward_batched_efficiency_vs_matmul": in_process["efficiency_fused_16"],
+        "localize_call_minus_forward_ms": in_process["localize_minus_forward_ms"],
+        "c64_accepted_p99_ms": by_c[64]["p99_ms"],
+    }
+    targets = {
+        "http_c64_over_in_process_batched >= 0.8": ratios["http_c64_over_in_process_batched"]
+        >= 0.8,
+        "http_c1_p50_over_localize_call <= 1.3": ratios["http_c1_p50_over_localize_call"] <= 1.3,
+        "forward_batched_efficiency_vs_matmul >= 0.40": ratios[
+            "forward_batched_efficiency_vs_matmul"
+        ]
+        >= 0.40,
+        "localize_call_minus_forward_ms <= 2": ratios["localize_call_minus_forward_ms"] <= 2.0,
+        "c64_accepted_p99_ms <= 250": ratios["c64_accepted_p99_ms"] <= 250.0,
+    }
+    errors = sum(row["errors"] for row in table) + (soak["errors"] if soak else 0)
+    report = {
+        "body_bytes": len(body_bytes),
+        "map": f"{len(categories)}x64x64 bits-b64",
+        "threads": args.threads,
+        "load_average_1m": {"start": round(load_1m_start, 2), "end": round(os.getloadavg()[0], 2)},
+        "in_process": in_process,
+        "http": table,
+        "soak": soak,
+        "rss_mb": {
+            "start": rss_start,
+            "after_table": rss_after_table,
+            "after_soak": rss_after_soak,
+        },
+        "errors": errors,
+        "ratios": ratios,
+        "targets": targets,
+    }
+    print(f"map {report['map']}, body {len(body_bytes)} B, torch threads {args.threads}, "
+          f"load average {report['load_average_1m']}")  # fmt: skip
+    print("| concurrency | answered/s | p50 ms | p99 ms | shed (503) | shed p50 ms | errors |")
+    print("|---|---|---|---|---|---|---|")
+    for row in [*table, *([{**soak, "concurrency": "32 (soak)"}] if soak else [])]:
+        shed = f"{row['shed']} of {row['requests']}"
+        cells = [row["concurrency"], row["ok_per_s"], row["p50_ms"], row["p99_ms"], shed]
+        cells += [row["shed_p50_ms"], row["errors"]]
+        print("| " + " | ".join(str(c) for c in cells) + " |")
+    print(f"in process: {json.dumps(in_process)}")
+    print(f"RSS MB: {report['rss_mb']}; errors: {errors}")
+    for name, value in ratios.items():
+        print(f"{name}: {value}")
+    for name, met in targets.items():
+        print(f"target {name}: {'met' if met else 'NOT met'}")
+    if args.json is not None:
+        args.json.write_text(json.dumps(report, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

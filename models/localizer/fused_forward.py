@@ -1,0 +1,216 @@
+"""The localizer's forward pass for serving: the same function as ``LocalizerNet.forward``,
+computed with the network's own parameters in fewer, larger matrix products.
+
+Profiling the module forward (py-spy and torch.profiler, batch 16, 64x64 maps, 85 channels)
+showed half the time in four places that do little arithmetic: the full-resolution 1x1 stem
+over ``[grid, mix, own]`` (90 mostly-zero channels, concatenated first), the 2x2 average
+pooling of the 81 class channels, the full-resolution 1x1 of ``up0`` over an upsampled,
+concatenated tensor, and the 3x3 head with one output channel (oneDNN runs that at a few
+GFLOP/s). Each has an exact rewrite:
+
+* **Stem.** The early-fusion mixes and the target channel are linear in the map, so
+  ``W [grid; S grid; o grid] = (W_g + W_m S + w_o o^T) grid``: one per-map (stem, C) weight,
+  then a batched matmul over only the channels that are non-zero somewhere in the batch
+  (a zero channel adds nothing). A map names a dozen classes, not 81.
+* **Graph masks.** Pooled over the non-zero class channels only; the others are zeros.
+* **up0.** Nearest upsampling commutes with a 1x1 convolution, so the upsampled half of the
+  input is mixed at half resolution and added by broadcasting: no cat, no 4x tensor.
+* **Head.** A 3x3 convolution to one channel is a (9, stem) matmul followed by nine shifted
+  adds of single planes.
+
+No parameter, state-dict key or trained value changes: the module stays the source of truth,
+and ``tests/test_localizer_fused.py`` holds the two forwards equal on random networks of
+every configuration (graph on/off, early fusion on/off, with and without a target).
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F  # noqa: N812 (torch convention)
+from torch import nn
+
+from thinkbot.models.localizer.network import BASE_CHANNELS, MAX_SIDE, STRIDE, LocalizerNet
+
+__all__ = ["fused_forward"]
+
+
+def _conv(module: nn.Module) -> nn.Conv2d:
+    """The convolution the rewrite reads weights from; a changed layout fails loudly here."""
+    if not isinstance(module, nn.Conv2d):
+        raise TypeError(f"fused_forward expects a Conv2d here, got {module!r}")
+    return module
+
+
+def _bias(conv: nn.Conv2d) -> torch.Tensor:
+    bias = conv.bias
+    if bias is None:
+        raise TypeError(f"fused_forward expects a Conv2d with bias, got {conv!r}")
+    return bias
+
+
+def _active_channels(grid: torch.Tensor) -> torch.Tensor:
+    """Indices of the channels that are non-zero anywhere in the batch: (A,) long, sorted."""
+    b, c = grid.shape[:2]
+    # Reduce the contiguous inner axis first: an (H*W)-long reduction per (map, channel) is
+    # several times faster than one over the batch and cell axes at once.
+    per_map = grid.reshape(b * c, -1).abs().amax(dim=1).view(b, c)
+    return torch.nonzero(per_map.amax(dim=0) != 0).flatten()
+
+
+def _stem_input_weight(
+    net: LocalizerNet, pooled_text: torch.Tensor, target: torch.Tensor | None, c: int
+) -> torch.Tensor:
+    """The stem's first 1x1 weight folded over the early-fusion inputs: (B, stem, C)."""
+    cfg = net.config
+    weight = _conv(net.stem[0]).weight[:, :, 0, 0]  # (S, C + extra)
+    b = pooled_text.shape[0]
+    w_grid = weight[:, :c].unsqueeze(0)  # (1, S, C)
+    if not cfg.early_fusion:
+        return w_grid.expand(b, -1, -1)
+    m = cfg.mixes
+    logits = net.channel_select(pooled_text).view(b, m, c)  # (B, M, C)
+    onehot: torch.Tensor | None = None
+    if target is not None and cfg.use_target:
+        known = (target >= 0).to(pooled_text.dtype)  # (B,)
+        t = target.clamp_min(0)
+        prior = net.target_select(t).view(b, m, c)  # (B, M, C)
+        logits = logits + prior * known[:, None, None]
+        onehot = F.one_hot(t, c).to(pooled_text.dtype) * known[:, None]  # (B, C)
+    select = torch.softmax(logits, dim=-1)  # (B, M, C)
+    w_mix = weight[:, c : c + m]  # (S, M)
+    folded = w_grid + torch.matmul(w_mix, select)  # (B, S, C)
+    if onehot is not None:
+        w_own = weight[:, c + m]  # (S,)
+        folded = folded + w_own[None, :, None] * onehot[:, None, :]
+    return folded
+
+
+def _stem(
+    net: LocalizerNet,
+    dense: torch.Tensor,
+    active: torch.Tensor,
+    pooled_text: torch.Tensor,
+    target: torch.Tensor | None,
+) -> torch.Tensor:
+    """``net.stem`` on the (fused) stem input, from the map's non-zero channels ``dense``
+    (B, A, H, W) at model channels ``active`` (A,): (B, stem, H, W)."""
+    b, _, h, w = dense.shape
+    folded = _stem_input_weight(net, pooled_text, target, len(net.config.channels))  # (B, S, C)
+    bias = _bias(_conv(net.stem[0]))
+    s = folded.shape[1]
+    if active.numel() == 0:
+        first = bias.view(1, s, 1).expand(b, s, h * w).contiguous()
+    else:
+        flat = dense.reshape(b, -1, h * w)  # (B, A, HW)
+        first = torch.baddbmm(bias.view(1, s, 1), folded.index_select(2, active), flat)
+    first = torch.relu_(first.view(b, s, h, w))
+    out: torch.Tensor = net.stem[2](first)  # the 3x3 conv block, as the module runs it
+    return out
+
+
+def _class_masks(
+    dense: torch.Tensor, active: torch.Tensor, classes: int, h: int, w: int
+) -> torch.Tensor:
+    """Per-token class shares, as the module's avg_pool2d of the class channels: (B, K, h, w).
+
+    Only the non-zero class channels are pooled; the others are zero shares."""
+    b = dense.shape[0]
+    masks = dense.new_zeros(b, classes, h, w)
+    base = len(BASE_CHANNELS)
+    first_class = int((active < base).sum())  # ``active`` is sorted: base channels first
+    if first_class < active.numel():
+        pooled = F.avg_pool2d(dense[:, first_class:], STRIDE)  # (B, A_classes, h, w)
+        masks.index_copy_(1, active[first_class:] - base, pooled)
+    return masks
+
+
+def _conv1x1(weight: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+    """A bias-free 1x1 convolution as one matmul: weight (O, I), x (B, I, H, W) -> (B, O, H, W)."""
+    b, _, h, w = x.shape
+    return torch.matmul(weight, x.reshape(b, x.shape[1], h * w)).view(b, -1, h, w)
+
+
+def _up0(net: LocalizerNet, z: torch.Tensor, f0: torch.Tensor) -> torch.Tensor:
+    """``net.up0(cat([upsample2(z), f0]))`` without the upsampled tensor or the cat."""
+    conv = _conv(net.up0[0])
+    weight = conv.weight[:, :, 0, 0]  # (S, mid + stem)
+    mid = z.shape[1]
+    out = _conv1x1(weight[:, mid:], f0)  # (B, S, H, W)
+    out += _bias(conv).view(1, -1, 1, 1)
+    low = _conv1x1(weight[:, :mid], z)  # (B, S, H/2, W/2)
+    b, s, h2, w2 = low.shape
+    # Nearest upsampling by 2 is "each low cell covers a 2x2 block": a broadcast add.
+    out.view(b, s, h2, 2, w2, 2).add_(low.view(b, s, h2, 1, w2, 1))
+    return torch.relu_(out)
+
+
+def _head(net: LocalizerNet, z: torch.Tensor) -> torch.Tensor:
+    """``net.head(z)[:, 0]``, the 3x3 convolution to one channel: (B, H, W) logits."""
+    conv = _conv(net.head)
+    b, s, h, w = z.shape
+    taps = conv.weight[0].permute(1, 2, 0).reshape(9, s)  # (9, S), tap = dy * 3 + dx
+    planes = torch.matmul(taps, z.reshape(b, s, h * w)).view(b, 3, 3, h, w)
+    planes = F.pad(planes, (1, 1, 1, 1))  # zero padding of the convolution
+    out = _bias(conv).view(1, 1, 1).expand(b, h, w).clone()
+    for dy in range(3):
+        for dx in range(3):
+            # Output (y, x) reads input (y + dy - 1, x + dx - 1) through tap (dy, dx), which
+            # sits at (y + dy, x + dx) in the padded planes.
+            out += planes[:, dy, dx, dy : dy + h, dx : dx + w]
+    return out
+
+
+def fused_forward(
+    net: LocalizerNet,
+    grid: torch.Tensor,
+    text: torch.Tensor,
+    text_mask: torch.Tensor | None = None,
+    target: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Logits (B, H, W), equal to ``net(grid, text, text_mask, target)`` up to float rounding.
+
+    Same arguments and checks as ``LocalizerNet.forward``; meant for inference (no training
+    through it is tested).
+    """
+    cfg = net.config
+    if grid.dim() != 4 or grid.shape[1] != len(cfg.channels):
+        raise ValueError(f"grid must be (B, {len(cfg.channels)}, H, W), got {tuple(grid.shape)}")
+    if text.dim() != 3 or text.shape[0] != grid.shape[0]:
+        raise ValueError(f"text must be (B, L, {cfg.text_dim}), got {tuple(text.shape)}")
+    b, _, h0, w0 = grid.shape
+    if max(h0, w0) > MAX_SIDE:
+        raise ValueError(f"map {h0}x{w0} exceeds the {MAX_SIDE} cells per side limit")
+    if text_mask is None:
+        text_mask = torch.ones(text.shape[:2], dtype=torch.bool, device=text.device)
+    pad_h, pad_w = (-h0) % STRIDE, (-w0) % STRIDE
+    if pad_h or pad_w:
+        grid = F.pad(grid, (0, pad_w, 0, pad_h))  # zeros: unexplored, no class
+    weights = text_mask.to(text.dtype).unsqueeze(-1)  # (B, L, 1)
+    pooled_text = (text * weights).sum(1) / weights.sum(1).clamp_min(1.0)  # (B, 384)
+
+    active = _active_channels(grid)  # (A,)
+    dense = grid.index_select(1, active)  # (B, A, H, W): the channels that hold anything
+    f0 = _stem(net, dense, active, pooled_text, target)  # (B, stem, H, W)
+    f1 = net.down1(f0)  # (B, mid, H/2, W/2)
+    x = net.down2(f1)  # X't (B, d, h, w)
+    _, d, h, w = x.shape
+    tokens = x.flatten(2).transpose(1, 2)  # (B, N, d)
+    if net.graph is not None:
+        masks = _class_masks(dense, active, len(cfg.graph_classes), h, w)  # (B, K, h, w)
+        tokens = net.graph(tokens, masks.flatten(2).transpose(1, 2))
+
+    xs = net.text_proj(text)  # (B, L, d)
+    if target is not None and cfg.use_target:
+        token = net.target_token(target.clamp_min(0)).unsqueeze(1)  # (B, 1, d)
+        xs = torch.cat([xs, token], dim=1)
+        text_mask = torch.cat([text_mask, (target >= 0).unsqueeze(1)], dim=1)
+    attended, _ = net.attn(
+        net.norm_q(tokens), xs, xs, key_padding_mask=~text_mask, need_weights=False
+    )  # (B, N, d)
+    xt = tokens.transpose(1, 2).reshape(b, d, h, w)
+    ht = attended.transpose(1, 2).reshape(b, d, h, w)
+    z = net.fuse(torch.cat([xt, ht, xt * ht], dim=1))  # (B, d, h, w)
+    z = F.interpolate(z, scale_factor=2, mode="nearest")
+    z = net.up1(torch.cat([z, f1], dim=1))  # (B, mid, H/2, W/2)
+    z = _up0(net, z, f0)  # (B, stem, H, W)
+    return _head(net, z)[:, :h0, :w0]
