@@ -86,6 +86,7 @@ def test_the_installed_build_loads_and_runs_a_token() -> None:
     assert version[0].isdigit()
 
 
+@pytest.mark.slow
 @needs_llama
 def test_llm_server_serves_the_bundled_model_and_stops_with_its_parent() -> None:
     import httpx

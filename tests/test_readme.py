@@ -141,6 +141,7 @@ def test_the_readme_has_examples_to_run() -> None:
     assert "/complete" in " ".join(b.code for b in CURL_BLOCKS)
 
 
+@pytest.mark.slow  # the first one starts the server (about 10 s)
 @pytest.mark.skipif(shutil.which("curl") is None, reason="needs curl (Debian package curl)")
 @pytest.mark.parametrize(
     "block",
@@ -178,6 +179,7 @@ def _loosely(text: str) -> list[str]:
     return [_FLOAT.sub("<num>", line.rstrip()) for line in text.strip().splitlines()]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("block", PYTHON_BLOCKS)
 def test_python_example_prints_what_the_readme_shows(block: Block, readme_server: str) -> None:
     done = subprocess.run(
