@@ -197,3 +197,18 @@ def test_a_narrower_name_in_the_task_wins_over_the_steps_vaguer_one() -> None:
     assert got == [("PickupObject", "SoapBar", None)]
     got = _ask("Put two soap bottles on the toilet.", steps, 1, done, bath)
     assert got == [("PickupObject", "SoapBottle", None)]
+
+
+def test_the_cabinet_under_the_sink_is_the_place_and_a_missing_desk_is_the_table() -> None:
+    bath = {"SprayBottle": (1, 1), "Cabinet": (4, 5), "SinkBasin": (4, 4), "CounterTop": (4, 3)}
+    got = _ask(
+        "Put a spray bottle into a cabinet under the sink.",
+        ["Carry the bottle to the sink.", "Put the bottle in the cabinet under the sink."],
+        0,
+        [{"action": "PickupObject", "object": "SprayBottle"}],
+        bath,
+    )
+    assert got == [("GotoLocation", "Cabinet", None)]
+    room = {"Mug": (2, 2), "DiningTable": (2, 3), "SideTable": (9, 9)}
+    got = _ask("Put the mug on the desk.", ["Go to the desk."], 0, [], room)
+    assert got == [("GotoLocation", "DiningTable", None)]

@@ -34,6 +34,7 @@ from thinkbot.models.completer.knowledge_base import (
     GOAL_WORDS,
     LAST_RESORT,
     SLICED,
+    STAND_INS,
     Cap,
     has,
     likely_containers,
@@ -203,7 +204,8 @@ class Scene:
         """The observed candidate (nearest to ``anchor`` when several are), else the first."""
         seen = [c for c in candidates if c in self.cells]
         if not seen:
-            return candidates[0]
+            stand = [s for c in candidates for s in STAND_INS.get(c, ()) if s in self.cells]
+            return stand[0] if stand else candidates[0]
         seen = [c for c in seen if c not in LAST_RESORT] or seen
         if anchor is None or anchor not in self.cells or len(seen) == 1:
             return seen[0]
@@ -689,7 +691,8 @@ class KnowledgeReasoner:
                     if box is not None:
                         return box
                 # The step's own name for the place wins when it agrees with the next step.
-                named = {cc for mm, _ in there for cc in mm.candidates}
+                # Landmarks of the next step ("the cabinet under the sink") are not places.
+                named = {cc for mm, _ in there if not mm.landmark for cc in mm.candidates}
                 for c in here_any:
                     if c in named:
                         return c

@@ -171,6 +171,12 @@ counter something is ("walk to the sink" when the apple lies on the counter by t
 APPLIANCES: Final = (C.Microwave, C.Fridge, C.SinkBasin, C.BathtubBasin, C.Sink, C.Bathtub)
 """Where a state is reached, most usual first; the reasoner picks one by capability."""
 
+STAND_INS: Final[dict[C, tuple[C, ...]]] = {
+    C.TVStand: (C.Dresser,),  # a TV often stands on a dresser
+    C.Desk: (C.DiningTable, C.SideTable),  # people call the table they work at a desk
+}
+"""What a name means when the class it names is not observed but these are, in order."""
+
 LAST_RESORT: Final = frozenset({C.CounterTop})
 """Classes a name covers only when nothing else it names is observed: "table" is the
 counter only in a room without a table (the counter may lie nearer the object named)."""
@@ -276,6 +282,8 @@ _EXTRA_NAMES: Final[dict[str, tuple[C, ...]]] = {
     "nightstand": (C.SideTable,),
     "bedside table": (C.SideTable,),
     "stand": (C.SideTable, C.TVStand),
+    "small table": (C.SideTable, C.CoffeeTable, C.DiningTable),
+    "little table": (C.SideTable, C.CoffeeTable, C.DiningTable),
     # Said exactly, it is that table even before it is seen (the room is mapped as the
     # agent walks; a side table in view does not make an unseen coffee table absent).
     "coffee table": (C.CoffeeTable,),
@@ -379,7 +387,7 @@ _EXTRA_NAMES: Final[dict[str, tuple[C, ...]]] = {
     "wash cloth": (C.Cloth,),
     "cloth": (C.Cloth,),
     "brush": (C.ScrubBrush,),
-    "spoon": (C.Spoon, C.Ladle),  # a ladle when no spoon is observed
+    "spoon": (C.Spoon, C.Ladle),  # the one lying where I am, when both are observed
     "toilet brush": (C.ScrubBrush,),
     "salt": (C.SaltShaker,),
     "salt shaker": (C.SaltShaker,),

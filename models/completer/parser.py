@@ -164,6 +164,8 @@ _LANDMARK_WORDS = frozenset(
         "above",
         "below",
         "beneath",
+        "under",
+        "underneath",
         "across",
         "facing",
         "toward",
