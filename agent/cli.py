@@ -16,6 +16,7 @@ from thinkbot.agent import (
     cli_localizer,
     cli_serve,
     cli_sim,
+    cli_view,
 )
 from thinkbot.agent.cli_output import quiet_third_party, widen_when_piped
 
@@ -47,6 +48,7 @@ cli_alfred.register(sim_app)
 cli_completer.register(bench_app)
 cli_localizer.register(app, bench_app)
 cli_eval.register(app)
+cli_view.register(app)
 
 
 def main() -> None:

@@ -88,6 +88,20 @@ def rows_path(json_out: Path, ablation: str) -> Path:
     return json_out.with_name(f"{json_out.stem}.{ablation}.jsonl")
 
 
+def _failures(rows: list[tuple[dict[str, Any], list[Any]]], limit: int = 20) -> list[str]:
+    """One line per failed episode, per row, with its reason (the first ``limit`` of each)."""
+    lines: list[str] = []
+    for summ, records in rows:
+        failed = [r for r in records if not r.success]
+        if not failed:
+            continue
+        lines.append(f"{summ['ablation']}: {len(failed)} of {len(records)} episodes failed")
+        lines += [f"  {r.id} ({r.task_type}): {r.failure}" for r in failed[:limit]]
+        if len(failed) > limit:
+            lines.append(f"  ... and {len(failed) - limit} more (all in the per-episode rows)")
+    return lines
+
+
 def run_rows(
     client: Any,
     names: list[str],
@@ -95,14 +109,17 @@ def run_rows(
     split_name: str,
     console: Any,
     json_out: Path | None = None,
+    record: Path | None = None,
 ) -> list[tuple[dict[str, Any], list[Any]]]:
     """Every ablation row over the same episodes, with one progress bar per row. With
     ``json_out``, each episode's row is appended to its JSON Lines file as it finishes, so
-    a run stopped early keeps the episodes it did."""
+    a run stopped early keeps the episodes it did; with ``record``, each episode's trace
+    goes to ``record/<ablation>/``."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
     from thinkbot.agent.ablations import get_ablation
     from thinkbot.agent.evaluation import evaluate, summary
+    from thinkbot.agent.trace import write_trace
 
     out: list[tuple[dict[str, Any], list[Any]]] = []
     with Progress(
@@ -126,8 +143,14 @@ def run_rows(
                 stream = path.open("w")
 
             def tick(
-                rec: Any, task: Any = task, wins: list[int] = wins, stream: Any = stream
+                rec: Any,
+                task: Any = task,
+                wins: list[int] = wins,
+                stream: Any = stream,
+                name: str = name,
             ) -> None:
+                if record is not None and rec.trace is not None:
+                    write_trace(rec.trace, record / name)
                 wins[0] += int(rec.success)
                 wins[1] += 1
                 progress.update(task, advance=1, sr=100.0 * wins[0] / wins[1])
@@ -200,6 +223,10 @@ def register(app: typer.Typer) -> None:
             ),
         ] = Path("eval.json"),
         instructions: Annotated[str, typer.Option(help=INSTRUCTIONS_HELP)] = "full",
+        record: Annotated[
+            Path | None,
+            typer.Option(help="Write one trace per episode here, for `thinkbot view`."),
+        ] = None,
     ) -> None:
         """Runs episodes through the service and prints SR, GC, PLWSR, PLWGC (ALFRED's)."""
         from rich.console import Console
@@ -226,12 +253,14 @@ def register(app: typer.Typer) -> None:
 
         try:
             with _service(service) as client:
-                rows = run_rows(client, names, eps, split_name, console, json_out)
+                rows = run_rows(client, names, eps, split_name, console, json_out, record)
         except ThinkBotError as exc:
             # e.g. a row whose localizer has no trained weights on this service
             console.print(f"[red]the service refused a request: {exc}[/]")
             raise typer.Exit(2) from exc
         console.print(_table([s for s, _ in rows], f"ThinkBot on {split_name}"))
+        for line in _failures(rows):
+            console.print(line, soft_wrap=True, highlight=False, markup=False)
         command = _command_line(
             {
                 "alfred": alfred,
@@ -256,6 +285,10 @@ def register(app: typer.Typer) -> None:
             bar_chart([s for s, _ in rows], png, f"ThinkBot ablations, {split_name}")
             console.print(f"chart: {png}")
         console.print(f"results: {json_out}")
+        if record is not None:
+            console.print(f"traces: {record}; to see them:")
+            view = f"  thinkbot view {record}"
+            console.print(view, soft_wrap=True, highlight=False, markup=False)
 
     @app.command("summarize")
     def summarize_cmd(
@@ -304,3 +337,8 @@ def register(app: typer.Typer) -> None:
         console.print(f"service: {result.url} (stopped)")
         console.print(f"episode GIF with heatmaps: {result.gif}")
         console.print(f"results: {result.json}")
+        console.print(f"traces: {result.traces}")
+        console.print("open the episodes in the viewer:", highlight=False)
+        console.print(
+            f"  thinkbot view {result.traces}", soft_wrap=True, highlight=False, markup=False
+        )

@@ -13,7 +13,8 @@ SR, GC, PLWSR and PLWGC are percentages from ``thinkbot.sim.metrics.summarize`` 
 episode: one the importer could not build is a failure (0 goal conditions met, its expert
 length in the denominators), as on ALFRED's leaderboard. ``SR_built`` is SR over the built
 episodes only, ``hard_SR`` SR over the hard ones (the expert opens a container before its
-first pickup); both are null when there are none.
+first pickup); both are null when there are none. Each row's ``failure`` is the one-line
+reason its trace gives (``thinkbot.agent.trace``), or why it was not built.
 
 The summary's GC pools the conditions of all episodes (met over total, as ALFRED does), so
 it is not the mean of the per-episode ``gc`` fractions: an episode with five conditions
@@ -32,6 +33,7 @@ from thinkbot.agent.ablations import Ablation
 from thinkbot.agent.episodes import EvalEpisode
 from thinkbot.agent.executor import EpisodeRun, Executor, PlanningService
 from thinkbot.agent.records import EpisodeRow
+from thinkbot.agent.trace import Trace, TraceRecorder
 
 SUMMARY_KEYS = (
     "SR",
@@ -56,6 +58,7 @@ class EpisodeRecord:
 
     row: EpisodeRow
     run: EpisodeRun | None
+    trace: Trace | None = None  # kept only while the caller needs it (to write or show it)
 
     @property
     def id(self) -> str:
@@ -89,11 +92,17 @@ class EpisodeRecord:
     def localize_calls(self) -> int:
         return self.row.localize_calls
 
+    @property
+    def failure(self) -> str | None:
+        return self.row.failure
+
     def as_json(self) -> dict[str, Any]:
         return self.row.as_json()
 
 
-def _row(episode: EvalEpisode, ablation: str, run: EpisodeRun | None) -> EpisodeRow:
+def _row(
+    episode: EvalEpisode, ablation: str, run: EpisodeRun | None, failure: str | None
+) -> EpisodeRow:
     satisfied = run.gc_satisfied if run is not None else 0
     total = run.gc_total if run is not None else episode.gc_total
     return EpisodeRow(
@@ -115,15 +124,36 @@ def _row(episode: EvalEpisode, ablation: str, run: EpisodeRun | None) -> Episode
         complete_calls=run.complete_calls if run is not None else 0,
         localize_calls=run.localize_calls if run is not None else 0,
         failed_actions=run.failed_actions if run is not None else 0,
+        failure=failure,
     )
 
 
 def run_episode(executor: Executor, episode: EvalEpisode) -> EpisodeRecord:
-    """Runs one episode (a failure row, without running, when it was not built)."""
+    """Runs one episode (a failure row, without running, when it was not built). The
+    record carries the episode's trace, whose failure reason goes into the row."""
+    name = executor.ablation.name
     if not episode.built:
-        return EpisodeRecord(_row(episode, executor.ablation.name, None), None)
-    run = executor.run(episode.state, episode.task, episode.goal, list(episode.steps))
-    return EpisodeRecord(_row(episode, executor.ablation.name, run), run)
+        return EpisodeRecord(_row(episode, name, None, f"not built: {episode.skip_reason}"), None)
+    recorder = TraceRecorder(
+        {
+            "id": episode.key,
+            "trajectory": episode.trajectory,
+            "annotation": episode.annotation,
+            "split": episode.split,
+            "ablation": name,
+            "task_type": episode.task_type,
+            "hard": episode.hard,
+            "expert_len": episode.expert_len,
+            "goal": episode.goal,
+        }
+    )
+    run = executor.run(
+        episode.state, episode.task, episode.goal, list(episode.steps), observer=recorder
+    )
+    if recorder.trace is None:
+        raise RuntimeError(f"episode {episode.key} ended without a trace")
+    row = _row(episode, name, run, recorder.trace["end"]["failure"])
+    return EpisodeRecord(row, run, recorder.trace)
 
 
 def evaluate(
@@ -134,7 +164,8 @@ def evaluate(
     on_episode: Callable[[EpisodeRecord], None] | None = None,
     record: bool = False,
 ) -> list[EpisodeRecord]:
-    """Every episode under one ablation row, in order."""
+    """Every episode under one ablation row, in order. ``on_episode`` sees each record with
+    its trace (to write it); only ``record`` keeps traces and frames past that call."""
     executor = Executor(service, ablation, record=record)
     records: list[EpisodeRecord] = []
     for episode in episodes:
@@ -144,6 +175,8 @@ def evaluate(
         records.append(rec)
         if on_episode is not None:
             on_episode(rec)
+        if not record:
+            rec.trace = None  # hundreds of episodes need not stay in memory
     return records
 
 

@@ -44,6 +44,7 @@ from thinkbot.agent.navigation import (
     path_distances,
     plan_path,
 )
+from thinkbot.agent.trace import NO_OBSERVER, EpisodeObserver
 from thinkbot.client.maps import decode_heatmap
 from thinkbot.client.schema import (
     Action,
@@ -155,9 +156,17 @@ class Executor:
         self.record = record
         self.max_steps = min(max_steps, MAX_STEPS)
 
-    def execute(self, state: State, goal: str, steps: list[str]) -> tuple[State, EpisodeRun]:
-        """Executes the human ``steps`` of ``goal`` from ``state``: the final state and run."""
-        ep = _Episode(self, state, goal, steps)
+    def execute(
+        self,
+        state: State,
+        goal: str,
+        steps: list[str],
+        *,
+        observer: EpisodeObserver = NO_OBSERVER,
+    ) -> tuple[State, EpisodeRun]:
+        """Executes the human ``steps`` of ``goal`` from ``state``: the final state and run.
+        ``observer`` hears every exchange and action (``thinkbot.agent.trace``)."""
+        ep = _Episode(self, state, goal, steps, observer)
         try:
             ep.execute()
         except EpisodeOver as exc:
@@ -165,14 +174,23 @@ class Executor:
         ep.run.path_len = ep.actions
         return ep.state, ep.run
 
-    def run(self, state: State, task: Any, goal: str, steps: list[str]) -> EpisodeRun:
+    def run(
+        self,
+        state: State,
+        task: Any,
+        goal: str,
+        steps: list[str],
+        *,
+        observer: EpisodeObserver = NO_OBSERVER,
+    ) -> EpisodeRun:
         """``execute`` scored against ``task`` with ALFRED's goal conditions."""
         from thinkbot.sim.tasks import goal_conditions
 
-        final, run = self.execute(state, goal, steps)
+        final, run = self.execute(state, goal, steps, observer=observer)
         satisfied, total = goal_conditions(final, task)
         run.success = total > 0 and satisfied >= total
         run.gc_satisfied, run.gc_total = int(satisfied), int(total)
+        observer.on_end(run)
         return run
 
 
@@ -186,8 +204,16 @@ def sim_class(cls: str) -> tuple[str, bool]:
 class _Episode:
     """The mutable state of one episode; every decision lives here."""
 
-    def __init__(self, owner: Executor, state: State, goal: str, steps: list[str]) -> None:
+    def __init__(
+        self,
+        owner: Executor,
+        state: State,
+        goal: str,
+        steps: list[str],
+        observer: EpisodeObserver = NO_OBSERVER,
+    ) -> None:
         self.owner = owner
+        self.observer = observer
         self.state = state
         self.goal = goal
         self.steps = [s for s in steps if s.strip()] or [goal]
@@ -211,11 +237,13 @@ class _Episode:
         self.scores: dict[tuple[int, int], float] = {}  # the last /localize top-k scores
         self.mapper.update(observe(self.state))
         self._record()
+        observer.on_start(state, goal, self.steps, self.mapper.explored)
 
     # -- bookkeeping ---------------------------------------------------------------------
 
     def note(self, text: str) -> None:
         self.run.log.append(f"[{self.actions}] {text}")
+        self.observer.on_note(text)
 
     def _record(self) -> None:
         if self.owner.record:
@@ -237,6 +265,7 @@ class _Episode:
             self.note(f"{kind} {object_id or ''} failed: {result.message}")
         self.mapper.update(observe(self.state))
         self._record()
+        self.observer.on_action(kind, object_id, result, self.state, self.mapper.explored)
         if self.run.failed_actions >= MAX_FAILURES:
             raise EpisodeOver(f"{MAX_FAILURES} failed actions")
         if self.watch is not None:
@@ -260,6 +289,7 @@ class _Episode:
         )
         self.run.complete_calls += 1
         response = self.owner.service.complete(request)
+        self.observer.on_complete(request, response)
         self.note(
             f"complete step {step_idx}: "
             + (", ".join(f"{s.action.value} {s.object.value}" for s in response.subgoals) or "-")
@@ -282,6 +312,7 @@ class _Episode:
         heat = np.clip(decode_heatmap(response.heatmap).astype(np.float32), 0.0, 1.0)
         peak = float(heat.max())
         self.heatmap = heat / peak if peak > 0 else heat
+        self.observer.on_localize(request, response, self.heatmap)
         self.scores = {(c.x, c.y): float(c.score) for c in response.top_k}
         cells = [(c.x, c.y) for c in response.top_k]
         return cells or [(response.best.x, response.best.y)]
@@ -295,6 +326,7 @@ class _Episode:
                 before = self._containers_ruled_out()
                 subgoals = self.ask(step_idx)
                 if not subgoals or self._run_subgoals(step_idx, subgoals, instruction):
+                    self.observer.on_step(step_idx, done=True)
                     break
                 # A re-ask after ruling out one more container (opened empty, or newly
                 # reported closed) is progress through the likely places, not a retry.
@@ -303,6 +335,8 @@ class _Episode:
                     free += 1
                 else:
                     asks += 1
+            else:
+                self.observer.on_step(step_idx, done=False)  # its asks are spent
 
     def _containers_ruled_out(self) -> int:
         return sum(len(v) for v in self.emptied.values()) + len(self.reported)

@@ -48,6 +48,8 @@ class EpisodeRow:
     complete_calls: int
     localize_calls: int
     failed_actions: int
+    # One line on why it failed, from its trace (``thinkbot.agent.trace``); None on success.
+    failure: str | None = None
 
     def __post_init__(self) -> None:
         if self.key != episode_key(self.split, self.trajectory, self.annotation):
@@ -58,6 +60,8 @@ class EpisodeRow:
             raise ValueError(f"{self.key}: a success meets every goal condition")
         if self.built == bool(self.skip_reason):
             raise ValueError(f"{self.key}: a row has a skip reason exactly when it was not built")
+        if self.success and self.failure is not None:
+            raise ValueError(f"{self.key}: a success has no failure reason")
         if self.expert_len < 1 or self.path_len < 0:
             raise ValueError(f"{self.key}: path lengths {self.path_len} / {self.expert_len}")
 
@@ -79,6 +83,7 @@ class EpisodeRow:
             "bool": bool,
             "float": (int, float),
             "str": str,
+            "str | None": (str, type(None)),
         }
         for f in fields(cls):
             want = kinds[str(f.type)]

@@ -308,6 +308,10 @@ def test_demo_serves_over_http_and_writes_a_gif(tmp_path: Path) -> None:
     with Image.open(gifs[0]) as gif:
         assert gif.n_frames > 5
     validate_document(json.loads((tmp_path / "demo.json").read_text()))
+    # It ends with the command that opens its episodes in the viewer.
+    traces = tmp_path / "traces"
+    assert len(list(traces.rglob("*.json"))) == 2
+    assert result.output.rstrip().splitlines()[-1].strip() == f"thinkbot view {traces}"
 
 
 def test_bar_chart_is_a_png(tmp_path: Path) -> None:
