@@ -37,7 +37,7 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         ] = 2000,
         graph_prior: Annotated[
             bool, typer.Option(help="Start the graph from ALFRED train's co-occurrence.")
-        ] = True,
+        ] = False,
     ) -> None:
         """Train the multimodal object localizer on GridHome's train split (CPU)."""
         from thinkbot.models.localizer.factory import SHIPPED_WEIGHTS
