@@ -4,7 +4,8 @@
 
 In one run, so every figure shares the machine's state:
 1. the in-process figures (bench_localizer.measure_in_process) for the same request: the
-   forward, the batched throughput, the ``localize`` call and the matmul rate;
+   forward, the batched throughput, the ``localize`` call and the matmul rate, before the
+   HTTP runs and again after them (the ratios use the mean of the two);
 2. ``thinkbot serve`` on a free port with the same torch thread count, a warm-up, then
    ``hey`` POSTing a 64-channel 64 x 64 ``bits-b64`` map (a 44 KB body) to ``/localize`` at
    concurrency 1, 8, 32 and 64: requests/s of answered (200) requests, p50/p99 of the
@@ -134,6 +135,12 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch threads, both sides")
     parser.add_argument("--scale", type=float, default=1.0, help="x the requests per level")
     parser.add_argument("--soak", type=int, default=5000, help="soak requests at c=32")
+    parser.add_argument(
+        "--stacked",
+        action="store_true",
+        help="THINKBOT_LOCALIZER__BATCH_INVARIANT=false: stack concurrent maps in one forward "
+        "(the default runs each map alone, so an answer never depends on its neighbours)",
+    )
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     if shutil.which("hey") is None:
@@ -146,10 +153,14 @@ def main() -> None:
     request = LocalizeRequest(map=encode_map(grid, categories), text=TEXT, target=ObjectClass.Mug)
     body_bytes = request.model_dump_json(exclude_unset=True).encode()
     load_1m_start = os.getloadavg()[0]
-    in_process = measure_in_process(model, TextEncoder(), request)
-    del model
+    encoder = TextEncoder()
+    before = measure_in_process(model, encoder, request)
 
-    env = {**os.environ, "THINKBOT_LOCALIZER__THREADS": str(args.threads)}
+    env = {
+        **os.environ,
+        "THINKBOT_LOCALIZER__THREADS": str(args.threads),
+        "THINKBOT_LOCALIZER__BATCH_INVARIANT": "false" if args.stacked else "true",
+    }
     port = _free_port()
     url = f"http://127.0.0.1:{port}/localize"
     server = start_server(port, env)
@@ -170,6 +181,12 @@ def main() -> None:
     finally:
         server.terminate()
         server.wait(timeout=30)
+    after = measure_in_process(model, encoder, request)
+    # The load of a shared CPU drifts over the minutes of the HTTP runs: the ratios use the
+    # mean of the in-process figures taken just before and just after them.
+    in_process = {
+        k: round((before[k] + after[k]) / 2, 3) if k != "threads" else before[k] for k in before
+    }
 
     by_c = {row["concurrency"]: row for row in table}
     batched = in_process["batch16_fused_maps_per_s"]
@@ -198,8 +215,11 @@ def main() -> None:
         "body_bytes": len(body_bytes),
         "map": f"{len(categories)}x64x64 bits-b64",
         "threads": args.threads,
+        "batch_invariant": not args.stacked,
         "load_average_1m": {"start": round(load_1m_start, 2), "end": round(os.getloadavg()[0], 2)},
         "in_process": in_process,
+        "in_process_before": before,
+        "in_process_after": after,
         "http": table,
         "soak": soak,
         "rss_mb": {
@@ -211,8 +231,9 @@ def main() -> None:
         "ratios": ratios,
         "targets": targets,
     }
+    load = report["load_average_1m"]
     print(f"map {report['map']}, body {len(body_bytes)} B, torch threads {args.threads}, "
-          f"load average {report['load_average_1m']}")  # fmt: skip
+          f"batch_invariant {not args.stacked}, load average {load}")  # fmt: skip
     print("| concurrency | answered/s | p50 ms | p99 ms | shed (503) | shed p50 ms | errors |")
     print("|---|---|---|---|---|---|---|")
     for row in [*table, *([{**soak, "concurrency": "32 (soak)"}] if soak else [])]:
@@ -220,7 +241,8 @@ def main() -> None:
         cells = [row["concurrency"], row["ok_per_s"], row["p50_ms"], row["p99_ms"], shed]
         cells += [row["shed_p50_ms"], row["errors"]]
         print("| " + " | ".join(str(c) for c in cells) + " |")
-    print(f"in process: {json.dumps(in_process)}")
+    print(f"in process, before the HTTP runs: {json.dumps(before)}")
+    print(f"in process, after the HTTP runs: {json.dumps(after)}")
     print(f"RSS MB: {report['rss_mb']}; errors: {errors}")
     for name, value in ratios.items():
         print(f"{name}: {value}")

@@ -79,6 +79,24 @@ def synthetic_map(channels: list[str], size: int, rng: np.random.Generator) -> n
     return g
 
 
+def paired_times_ms(
+    first: Callable[[], object], second: Callable[[], object], n: int, warmup: int = 3
+) -> tuple[list[float], list[float]]:
+    """Times ``first`` and ``second`` alternately, so a shared CPU's drifting load falls on
+    both alike (timing one after the other put a 2x load swing between them here)."""
+    for _ in range(warmup):
+        first()
+        second()
+    a: list[float] = []
+    b: list[float] = []
+    for _ in range(n):
+        for call, out in ((first, a), (second, b)):
+            t = time.perf_counter()
+            call()
+            out.append((time.perf_counter() - t) * 1000.0)
+    return a, b
+
+
 def _p50(samples: list[float]) -> float:
     return round(statistics.median(samples), 3)
 
@@ -104,12 +122,22 @@ def measure_in_process(
             with FlopCounterMode(display=False) as counter:
                 model(x1, text, mask, target)
             flops = counter.get_total_flops()
-            module_1 = times_ms(lambda: model(x1, text, mask, target), n)
-            fused_1 = times_ms(lambda: fused_forward(model, x1, text, mask, target), n)
-            reps = max(n // 8, 10)
-            module_16 = times_ms(lambda: model(x16, t16, m16, g16), reps, warmup=3)
-            fused_16 = times_ms(lambda: fused_forward(model, x16, t16, m16, g16), reps, warmup=3)
-        call = times_ms(lambda: loc.localize(request, grid), max(n // 2, 20))
+            module_1, fused_1 = paired_times_ms(
+                lambda: model(x1, text, mask, target),
+                lambda: fused_forward(model, x1, text, mask, target),
+                n,
+            )
+            module_16, fused_16 = paired_times_ms(
+                lambda: model(x16, t16, m16, g16),
+                lambda: fused_forward(model, x16, t16, m16, g16),
+                max(n // 8, 10),
+            )
+            # The whole call against the forward it wraps, alternately too.
+            call, forward_1 = paired_times_ms(
+                lambda: loc.localize(request, grid),
+                lambda: fused_forward(model, x1, text, mask, target),
+                max(n // 2, 20),
+            )
     finally:
         loc.close()
     gemm = matmul_gflops()
@@ -132,7 +160,7 @@ def measure_in_process(
         "efficiency_module_16": efficiency(statistics.median(module_16), 16),
         "efficiency_fused_16": efficiency(fused_16_ms, 16),
         "localize_call_p50_ms": _p50(call),
-        "localize_minus_forward_ms": round(_p50(call) - _p50(fused_1), 3),
+        "localize_minus_forward_ms": round(_p50(call) - _p50(forward_1), 3),
     }
 
 

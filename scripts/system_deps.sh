@@ -8,7 +8,7 @@ set -euo pipefail
 # One row per package: the command it provides, then the Debian package, then who needs it.
 SYSTEM_DEPS=(
     "hey hey bench/ load generator"
-    "chromium chromium tests/test_viewer_browser.py (the episode viewer in a real browser, via Playwright)"
+    "chromium chromium tests/test_viewer_browser.py (the episode viewer) and tests/test_service_docs_browser.py (/docs offline), via Playwright"
 )
 
 missing=()

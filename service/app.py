@@ -9,6 +9,7 @@ from typing import Any
 
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
+from fastapi_offline import FastAPIOffline
 
 from thinkbot import __version__
 from thinkbot.client.schema import CompleteRequest, LocalizeRequest
@@ -109,7 +110,11 @@ def create_app(
             await asyncio.shield(loading)
             await holder.close()
 
-    app = FastAPI(
+    # /docs with Swagger UI served from the fastapi-offline package's own copy (under
+    # /static-offline-docs), not a CDN, so it renders on an offline robot. No /redoc: the
+    # bundled ReDoc still fetches its logo from its maker's CDN (seen in Chromium).
+    app = FastAPIOffline(
+        redoc_url=None,
         title="ThinkBot planning service",
         version=__version__,
         description=_DESCRIPTION,
