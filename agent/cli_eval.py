@@ -84,8 +84,10 @@ def _episode_source(
 
 
 def rows_path(json_out: Path, ablation: str) -> Path:
-    """Where an ablation row's per-episode JSON Lines go: beside ``--json``."""
-    return json_out.with_name(f"{json_out.stem}.{ablation}.jsonl")
+    """Where an ablation row's per-episode JSON Lines go: beside ``--json``, named for the
+    row (``out.json`` -> ``out.full.jsonl``; ``out.full.json`` -> ``out.full.jsonl``)."""
+    stem = json_out.stem.removesuffix(f".{ablation}")
+    return json_out.with_name(f"{stem}.{ablation}.jsonl")
 
 
 def _failures(rows: list[tuple[dict[str, Any], list[Any]]], limit: int = 20) -> list[str]:

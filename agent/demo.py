@@ -123,7 +123,7 @@ def run_demo(*, episodes: int, split: str, out: Path, console: Any | None = None
             if console is not None:
                 mark = "[green]success[/]" if rec.success else f"[red]failed[/] ({rec.failure})"
                 console.print(
-                    f"  {rec.id} {rec.task_type}: {mark}, {rec.path_len} steps "
+                    f"  {rec.row.trajectory} {rec.task_type}: {mark}, {rec.path_len} steps "
                     f"(expert {rec.expert_len}), {rec.complete_calls} /complete, "
                     f"{rec.localize_calls} /localize"
                 )
@@ -136,5 +136,5 @@ def run_demo(*, episodes: int, split: str, out: Path, console: Any | None = None
     json_path = out / "demo.json"
     write_json(json_path, document(records, ablation.name, split))
     shown = max(records, key=lambda r: r.localize_calls)  # the first one on ties
-    gif = episode_gif(shown, out / f"{shown.id.replace('/', '_')}.gif")
+    gif = episode_gif(shown, out / f"{shown.row.trajectory.replace('/', '_')}.gif")
     return DemoResult(url=url, summary=summ, gif=gif, json=json_path, traces=traces)
