@@ -209,6 +209,12 @@ def test_the_cabinet_under_the_sink_is_the_place_and_a_missing_desk_is_the_table
         bath,
     )
     assert got == [("GotoLocation", "Cabinet", None)]
+    # "desk" for a table, when the mug to take lies on it; with nothing tying a table to
+    # the step, the desk is one not seen yet.
     room = {"Mug": (2, 2), "DiningTable": (2, 3), "SideTable": (9, 9)}
-    got = _ask("Put the mug on the desk.", ["Go to the desk."], 0, [], room)
+    got = _ask(
+        "Put the mug on the shelf.", ["Go to the desk.", "Take the mug on the desk."], 0, [], room
+    )
     assert got == [("GotoLocation", "DiningTable", None)]
+    got = _ask("Put the pen on the desk.", ["Go to the desk."], 0, [], {**room, "Pen": (9, 8)})
+    assert got == [("GotoLocation", "Desk", None)]

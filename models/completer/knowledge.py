@@ -204,7 +204,12 @@ class Scene:
         """The observed candidate (nearest to ``anchor`` when several are), else the first."""
         seen = [c for c in candidates if c in self.cells]
         if not seen:
-            stand = [s for c in candidates for s in STAND_INS.get(c, ()) if s in self.cells]
+            stand = [
+                s
+                for c in candidates
+                for s in STAND_INS.get(c, ())
+                if anchor is not None and (self.near(anchor, s) or self.near(s, anchor))
+            ]
             return stand[0] if stand else candidates[0]
         seen = [c for c in seen if c not in LAST_RESORT] or seen
         if anchor is None or anchor not in self.cells or len(seen) == 1:
@@ -417,6 +422,8 @@ class KnowledgeReasoner:
             c for _, c in self._receptacle_mentions(step, held, None) if not has(c, Cap.PICKUP)
         ]
         first = places[0] if places else None
+        if first is C.Shelf and progress.at is not None and has(progress.at, Cap.OPENABLE):
+            first = progress.at  # "put the apple on the top shelf" standing at the fridge
         verbs = step.verbs
         # "put it in the fridge, then take it out": the step spells the chain out itself.
         round_trip = Verb.PUT in verbs and Verb.PICKUP in verbs
@@ -678,6 +685,13 @@ class KnowledgeReasoner:
             return obj
         if nverb is Verb.PUT:
             there = self._receptacle_mentions(nxt, holding, scene)
+            inside = [c for c in here_any if has(c, Cap.OPENABLE)]
+            if there and there[0][1] is C.Shelf and inside and C.Shelf not in here_any:
+                # "Walk to the fridge." then "put the apple on the top shelf": its shelf.
+                # The last one named is where the walk ends ("out of the microwave ... to
+                # the fridge").
+                plan.think(f"The shelf the next step names is the {inside[-1].value}'s.")
+                return inside[-1]
             if there:
                 first = there[0][1]
                 if has(first, Cap.PICKUP) and scene.seen(first):

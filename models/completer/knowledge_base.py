@@ -173,9 +173,13 @@ APPLIANCES: Final = (C.Microwave, C.Fridge, C.SinkBasin, C.BathtubBasin, C.Sink,
 
 STAND_INS: Final[dict[C, tuple[C, ...]]] = {
     C.TVStand: (C.Dresser,),  # a TV often stands on a dresser
-    C.Desk: (C.DiningTable, C.SideTable),  # people call the table they work at a desk
+    C.Desk: (C.DiningTable, C.SideTable, C.Dresser),  # the table people work at
 }
-"""What a name means when the class it names is not observed but these are, in order."""
+"""What a name may mean when the class it names is not observed: a stand-in, only where
+the observations tie it to the step (the object to take lies on it). Without that tie an
+agent that has not yet seen the desk walks to a table (GridHome valid_seen full SR 95.0
+-> 92.5 with stand-ins taken on the name alone). Not "spoon" for a ladle: a spoon still
+unseen in a drawer is not the ladle on the counter."""
 
 LAST_RESORT: Final = frozenset({C.CounterTop})
 """Classes a name covers only when nothing else it names is observed: "table" is the
@@ -387,7 +391,6 @@ _EXTRA_NAMES: Final[dict[str, tuple[C, ...]]] = {
     "wash cloth": (C.Cloth,),
     "cloth": (C.Cloth,),
     "brush": (C.ScrubBrush,),
-    "spoon": (C.Spoon, C.Ladle),  # the one lying where I am, when both are observed
     "toilet brush": (C.ScrubBrush,),
     "salt": (C.SaltShaker,),
     "salt shaker": (C.SaltShaker,),
