@@ -47,8 +47,9 @@ if [[ "$EXTRAS" == *all* || "$EXTRAS" == *llm* ]]; then
             "$PY" "$LLAMA_CHECK" || true
             "$PY" -m pip uninstall -y -q llama-cpp-python
         fi
-        echo "== compiling llama.cpp for llama-cpp-python: about 6 minutes on 2 cores; pip prints"
-        echo "   'still running...' each minute. Flags: $("$PY" "$LLAMA_CHECK" --cmake-args)"
+        echo "== compiling llama.cpp for llama-cpp-python: about 6 minutes on 2 idle cores, longer on"
+        echo "   a busy machine; meanwhile pip prints 'still running...'."
+        echo "   CMAKE_ARGS=$("$PY" "$LLAMA_CHECK" --cmake-args)"
         CMAKE_ARGS="$("$PY" "$LLAMA_CHECK" --cmake-args)" \
             "$PY" -m pip install --no-cache-dir --progress-bar off "$LLAMA_REQUIREMENT" \
             | { grep --line-buffered -v '^Requirement already satisfied' || true; }
