@@ -126,7 +126,7 @@ class CompleteEvent(TypedDict):
     step: int  # the human step asked about
     peek: bool  # a look-ahead at the next step, not the step being executed
     completed: list[str]
-    observed: int
+    observed: list[list[Any]]  # the request's observed objects: [class, x, y]
     thought: str
     subgoals: list[SubGoalRow]
     backend: str
@@ -285,7 +285,7 @@ class TraceRecorder(EpisodeObserver):
                 step=step,
                 peek=peek,
                 completed=[f"{s.action.value} {s.object.value}" for s in request.completed],
-                observed=len(request.observed),
+                observed=[[o.object.value, o.x, o.y] for o in request.observed],
                 thought=response.thought_chain,
                 subgoals=[
                     SubGoalRow(

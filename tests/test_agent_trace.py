@@ -72,6 +72,8 @@ def test_trace_keeps_every_exchange_and_action(full: EpisodeRecord) -> None:
     ]
     assert recovered and recovered[0][1]["object"] == "Fridge"
     assert "fridge" in recovered[0][0]["thought"].lower()
+    # The request as sent: the fridge was among the objects the agent had observed.
+    assert any(o[0] == "Fridge" for o in recovered[0][0]["observed"])
     # The Open action changed the fridge's state, and only the objects it touched are listed.
     scene = trace["scene"]
     opens = [a for a in actions if a["action"] == "OpenObject" and a["ok"]]

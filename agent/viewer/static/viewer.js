@@ -475,7 +475,7 @@
       } else {
         const nth = this.tl.completes.indexOf(ex) + 1;
         exchange.textContent = "\u00b7 /complete #" + nth + " at step " + ex.t + ", human step " +
-          (ex.step + 1) + ", " + ex.backend;
+          (ex.step + 1) + ", " + ex.observed.length + " objects observed, " + ex.backend;
         if (ex.fallback && ex.fallback.used) {
           exchange.appendChild(el("span", "badge fallback", "fallback: " + (ex.fallback.reason || "")));
         }
