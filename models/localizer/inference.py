@@ -71,7 +71,9 @@ def forward_heatmaps(
     out: list[np.ndarray | None] = [None] * len(grids)
     with torch.inference_mode():
         for idx in groups.values():
-            batch = torch.from_numpy(np.stack([grids[i] for i in idx])).float()  # (B, C, H, W)
+            # One map (the batch-invariant default) is a view, not a 1-map copy of the stack.
+            stacked = grids[idx[0]][None] if len(idx) == 1 else np.stack([grids[i] for i in idx])
+            batch = torch.from_numpy(stacked).float()  # (B, C, H, W)
             text, mask = pad_text([features[i] for i in idx])  # (B, L, 384), (B, L)
             target = torch.tensor([targets[i] for i in idx], dtype=torch.long)  # (B,)
             logits = fused_forward(model, batch, text, mask, target)  # (B, H, W)
@@ -138,7 +140,8 @@ class NetworkLocalizer:
         job = _Job(*self.prepare(request, grid))
         with self._arrived:
             self._pending.append(job)
-            self._arrived.notify()
+            if self.batch_wait_s > 0:  # only a leader waiting for company listens
+                self._arrived.notify()
         while not job.future.done():
             with self._leader:
                 if not job.future.done():
