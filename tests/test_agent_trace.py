@@ -106,8 +106,9 @@ def test_traces_stay_small_and_round_trip(
     for rec in (full, literal):
         assert rec.trace is not None
         path = write_trace(rec.trace, tmp_path / rec.trace["episode"]["ablation"])
-        # A 390-action failure with 30 heatmaps stays under 100 kB: hundreds fit in a folder.
-        assert path.stat().st_size < 100_000, path.stat().st_size
+        # A failure of hundreds of actions and dozens of heatmaps stays under 150 kB (10 hard
+        # valid_seen episodes: at most 136 kB): hundreds of traces fit in a folder.
+        assert path.stat().st_size < 150_000, path.stat().st_size
         assert read_trace(path) == json.loads(json.dumps(rec.trace))
     bad = tmp_path / "eval.json"
     bad.write_text('{"summary": {}}')
