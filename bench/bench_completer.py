@@ -15,20 +15,15 @@ import argparse
 import asyncio
 import itertools
 import json
-import socket
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-import httpx
-
 from thinkbot.client.schema import CompleteOptions, CompleterBackend, CompleteRequest
 from thinkbot.models.completer import CompleterConfig, LLMConfig, build_completer
 from thinkbot.models.completer.benchmark import alfred_episodes, gridhome_episodes, requests_of
-from thinkbot.models.completer.llama_cpp_check import explain_exit
 
 ALFRED = Path(__file__).resolve().parents[1].parent / "shared" / "alfred"
 
@@ -79,34 +74,12 @@ async def _time(
     return row
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _start_llama() -> tuple[subprocess.Popen[bytes], str]:
+    from thinkbot.models.completer.llama_server import start
     from thinkbot.models.completer.llm import bundled_gguf
 
-    port = _free_port()
     log = tempfile.NamedTemporaryFile(prefix="llama-", suffix=".log", delete=False)  # noqa: SIM115
-    cmd = [sys.executable, "-m", "llama_cpp.server", "--model", str(bundled_gguf())]
-    cmd += ["--host", "127.0.0.1", "--port", str(port), "--n_ctx", "2048", "--n_threads", "2"]
-    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-    base = f"http://127.0.0.1:{port}/v1"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:  # explain_exit names the fix for a bad build
-            why = explain_exit(proc.returncode, Path(log.name).read_text(errors="replace"))
-            raise RuntimeError(f"{why}\nlog: {log.name}")
-        try:
-            if httpx.get(f"{base}/models", timeout=2).status_code == 200:
-                return proc, base
-        except httpx.HTTPError:
-            pass
-        time.sleep(0.5)
-    proc.kill()
-    raise RuntimeError("llama.cpp server not ready within 120 s")
+    return start(bundled_gguf(), Path(log.name), threads=2, n_ctx=2048, ready_s=120)
 
 
 def main() -> None:

@@ -156,3 +156,18 @@ def test_unchecked_keeps_only_exact_vocabulary() -> None:
         ("OpenObject", "Fridge", None),
         ("PickupObject", "CounterTop", None),
     ]
+
+
+def test_the_short_form_of_a_sub_goal_parses_like_the_long_one() -> None:
+    # The prompt asks for "<Action> <Object>" / "PutObject <Object> in <Receptacle>".
+    short = parse_answer('{"subgoals": ["OpenObject Fridge", "PutObject Mug in Fridge"]}')
+    assert short.items == [
+        {"action": "OpenObject", "object": "Fridge"},
+        {"action": "PutObject", "object": "Mug", "receptacle": "Fridge"},
+    ]
+    assert short.thought_chain == ""
+    held = check(_request([("PickupObject", "Mug")], "Chill the mug."), short)
+    assert [(s.action, s.object, s.receptacle) for s in held.subgoals] == [
+        (A.OPEN, C.Fridge, None),
+        (A.PUT, C.Mug, C.Fridge),
+    ]

@@ -35,22 +35,22 @@ REQUEST = CompleteRequest(
 AGENT_MESSAGE = """\
 Task: Put a chilled mug on the table.
 Instructions:
-   1. Walk to the fridge.
->> 2. Take the mug.
-   3. Go to the table.
-   4. Put the mug on the table.
-Current step: 2. Take the mug.
-Task progress: GotoLocation Fridge
+1. Walk to the fridge.
+2. Take the mug.
+3. Go to the table.
+4. Put the mug on the table.
 Room: kitchen
 Observed objects:
 - Cabinet: (2, 2), (5, 2)
 - DiningTable: (4, 8)
 - Fridge: (12, 3)
+Task progress: GotoLocation Fridge
+Current step: 2. Take the mug. (holding: nothing)
 Recover the sub-goals of the current step. Answer with JSON only."""
 
 # Changing the system prompt changes every LLM answer: update this digest on purpose only,
 # and re-run the openai benchmark.
-SYSTEM_SHA256 = "eca83fa2bcad81cf9c1858adf564cc129dc6c1f46b323f0b95040af7b3773f6b"
+SYSTEM_SHA256 = "fc863f9743587493efbf6791ebfba973acc630e16e73ed4f8502b9149a4fe16c"
 
 
 def test_agent_message_snapshot() -> None:
@@ -72,9 +72,10 @@ def test_messages_and_schema() -> None:
     assert [m["role"] for m in messages] == ["system", "user"]
     assert messages[1]["content"] == AGENT_MESSAGE
     schema = response_schema()
-    assert schema["required"] == ["thought_chain", "subgoals"]
-    item = schema["properties"]["subgoals"]["items"]
-    assert item["properties"]["action"]["enum"] == [a.value for a in Action]
+    assert schema["required"] == ["subgoals"]
+    pattern = schema["properties"]["subgoals"]["items"]["pattern"]
+    for action in Action:
+        assert action.value in pattern
     json.dumps(schema)  # serialisable for response_format
 
 
@@ -82,4 +83,4 @@ def test_no_progress_and_no_observations_are_said() -> None:
     text = agent_message(CompleteRequest(task="Get a mug."))
     assert "Task progress: nothing yet" in text
     assert "Observed objects: none" in text
-    assert ">> 1. Get a mug." in text
+    assert "Current step: 1. Get a mug. (holding: nothing)" in text

@@ -21,6 +21,7 @@ from thinkbot.models.completer.cache import ResponseCache
 from thinkbot.models.completer.knowledge import KnowledgeCompleter
 from thinkbot.models.completer.literal import LiteralCompleter
 from thinkbot.models.completer.llm import LocalCompleter, OpenAICompleter, Usage
+from thinkbot.models.completer.retrieval import ExampleIndex, shared_index
 from thinkbot.models.completer.template import TemplateCompleter
 
 __all__ = ["LiteralCompleter", "ThinkBotCompleter", "build_completer"]
@@ -38,6 +39,16 @@ class ThinkBotCompleter:
         self._openai: OpenAICompleter | None = None
         self._local: LocalCompleter | None = None
         self.cache = ResponseCache(config.cache_size)
+        if config.default_backend in (CompleterBackend.OPENAI, CompleterBackend.LOCAL):
+            # The service builds this while loading: the example encoder loads now, so the
+            # first LLM request does not spend its deadline on it.
+            index = self._examples()
+            if index is not None:
+                index.warm()
+
+    def _examples(self) -> ExampleIndex | None:
+        """The ALFRED train example index for the LLM backends' prompts (one per process)."""
+        return shared_index()
 
     def _backend(self, which: CompleterBackend) -> Completer:
         if which is CompleterBackend.KNOWLEDGE:
@@ -48,11 +59,15 @@ class ThinkBotCompleter:
             return self.template
         if which is CompleterBackend.OPENAI:
             if self._openai is None:
-                self._openai = OpenAICompleter(self.config, self.llm, self.knowledge)
+                self._openai = OpenAICompleter(
+                    self.config, self.llm, self.knowledge, examples=self._examples()
+                )
             return self._openai
         if which is CompleterBackend.LOCAL:
             if self._local is None:
-                self._local = LocalCompleter(self.config, self.llm, self.knowledge)
+                self._local = LocalCompleter(
+                    self.config, self.llm, self.knowledge, examples=self._examples()
+                )
             return self._local
         raise ValueError(f"unknown completer backend {which!r}")
 

@@ -79,8 +79,18 @@ def parse_answer(text: str) -> RawAnswer:
     chain = data.get("thought_chain", "")
     return RawAnswer(
         thought_chain=chain if isinstance(chain, str) else json.dumps(chain),
-        items=[i for i in items if isinstance(i, dict)],
+        items=[i if isinstance(i, dict) else _item(i) for i in items if isinstance(i, dict | str)],
     )
+
+
+def _item(text: str) -> dict[str, Any]:
+    """ "PutObject Mug in Fridge" -> the dict form (the short form the prompt asks for)."""
+    head, _, receptacle = text.strip().partition(" in ")
+    action, _, obj = head.strip().partition(" ")
+    out: dict[str, Any] = {"action": action, "object": obj.strip()}
+    if receptacle.strip():
+        out["receptacle"] = receptacle.strip()
+    return out
 
 
 def _norm(name: Any) -> str:
