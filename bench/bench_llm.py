@@ -274,6 +274,19 @@ def _write(args: Any, steps: list[Step], index: ExampleIndex, rows: list[dict[st
     args.out.write_text(json.dumps(doc, indent=2) + "\n")
 
 
+def _unguarded(r: dict[str, Any]) -> dict[str, Any]:
+    from thinkbot.models.completer.guard import AnswerError, parse_answer, unchecked
+
+    try:
+        pred = [_as_gold(sg) for sg in unchecked(parse_answer(r["llm_text"] or ""))]
+    except AnswerError:
+        pred = []
+    gold = [tuple(g) for g in r["gold"]]
+    served = r["llm_text"] is not None  # only a transport failure or timeout falls back
+    exact = pred == gold if served else r["exact"]  # a timeout: the same knowledge fallback
+    return {**r, "pred": pred if served else r["pred"], "exact": exact, "own_served": served}
+
+
 def summarize(records: list[Path]) -> list[dict[str, Any]]:
     """Rows recomputed from per-step records alone (a run cut short is tabled as far as it got)."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
@@ -281,6 +294,10 @@ def summarize(records: list[Path]) -> list[dict[str, Any]]:
         for line in path.read_text().splitlines():
             r = json.loads(line)
             groups.setdefault((r["model"], r["row"]), []).append(r)
+    for (model, row), rs in list(groups.items()):
+        if row == "guarded" and (model, "unguarded") not in groups:
+            # The unguarded row serves the same generation unchecked: re-score it from the text.
+            groups[(model, "unguarded (re-scored)")] = [_unguarded(r) for r in rs]
     rows = []
     for (model, row), rs in groups.items():
         n = len(rs)
