@@ -3,8 +3,9 @@
 The service calls ``localize`` from several worker threads at once. Each call queues its
 job; whichever caller holds the leader lock runs every queued job (up to ``max_batch``;
 waiting ``batch_wait_ms`` more only when that is configured) grouped by map shape, one
-forward pass per group (``fused_forward``: the network's own function in fewer, larger
-matrix products) under ``torch.inference_mode``. A lone request so never waits for company,
+forward pass per group under ``torch.inference_mode`` (``serving_forward``: for batches of
+40x40 cells or more ``fused_forward``, the network's own function in fewer, larger matrix
+products; the module's forward below that). A lone request so never waits for company,
 and under load the batches grow by themselves: jobs pile up while the previous forward runs.
 
 A stacked pass is not bit-identical to a single one (the kernels block the work differently
@@ -46,6 +47,28 @@ def target_index(model: LocalizerNet, target: str | None) -> int:
     return channels.index(target) if target is not None and target in channels else -1
 
 
+# Below this many map cells in a batch the module forward is the faster of the two: the
+# fused one's extra small ops (the non-zero channel scan, gathers, nine shifted adds) cost
+# more than they save. Measured here (one torch thread, interleaved): 1x21x14 module 15.6 ms
+# vs fused 19.7, 1x32x32 4.7 vs 6.0; 1x48x48 17.9 vs 11.1, 16x21x14 53.1 vs 40.7.
+FUSED_MIN_CELLS = 40 * 40
+
+
+def serving_forward(
+    model: LocalizerNet,
+    grid: torch.Tensor,
+    text: torch.Tensor,
+    text_mask: torch.Tensor,
+    target: torch.Tensor,
+) -> torch.Tensor:
+    """Logits (B, H, W) by whichever of the two equal forwards is faster for this batch."""
+    b, _, h, w = grid.shape
+    if b * h * w >= FUSED_MIN_CELLS:
+        return fused_forward(model, grid, text, text_mask, target)
+    out: torch.Tensor = model(grid, text, text_mask, target)
+    return out
+
+
 def forward_heatmaps(
     model: LocalizerNet,
     encoder: TextEncoder,
@@ -76,7 +99,7 @@ def forward_heatmaps(
             batch = torch.from_numpy(stacked).float()  # (B, C, H, W)
             text, mask = pad_text([features[i] for i in idx])  # (B, L, 384), (B, L)
             target = torch.tensor([targets[i] for i in idx], dtype=torch.long)  # (B,)
-            logits = fused_forward(model, batch, text, mask, target)  # (B, H, W)
+            logits = serving_forward(model, batch, text, mask, target)  # (B, H, W)
             heat = torch.sigmoid(logits).numpy()
             for j, i in enumerate(idx):
                 out[i] = heat[j]
