@@ -42,7 +42,8 @@ def register(app: typer.Typer) -> None:
         except (FileNotFoundError, LlamaCppUnavailable) as exc:
             typer.echo(f"cannot start llama.cpp: {exc}", err=True)
             raise typer.Exit(2) from exc
-        cmd = [sys.executable, "-m", "llama_cpp.server", "--model", str(path)]
+        # h13b's wrapper of llama_cpp.server: same arguments, grammar consulted lazily
+        cmd = [sys.executable, "-m", "thinkbot.models.completer.llama_server", "--model", str(path)]
         cmd += ["--host", host, "--port", str(port), "--n_ctx", str(n_ctx)]
         cmd += ["--n_threads", str(threads)] if threads else []
         typer.echo(f"llama.cpp on {path.name}: THINKBOT_LLM__BASE_URL=http://{host}:{port}/v1")
