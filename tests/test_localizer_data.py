@@ -103,9 +103,6 @@ def test_scores_hit_within_one_metre() -> None:
     assert summarize([near, far]) == {"top1": 0.5, "top3": 0.5, "mean_dist_m": 1.125, "n": 2}
 
 
-ALFRED = Path(__file__).resolve().parents[2] / "shared" / "alfred"
-
-
 def test_cooccurrence_starts_the_graph_where_alfred_keeps_things() -> None:
     classes = ["Egg", "Fridge", "CounterTop", "Toilet", "Apple"]
     table = cooccurrence_init(classes)
@@ -130,9 +127,8 @@ def test_merge_keeps_each_example_on_its_own_map() -> None:
         assert text == text0 and np.array_equal(grid, grid0) and np.array_equal(truth, truth0)
 
 
-@pytest.mark.skipif(not ALFRED.exists(), reason=f"ALFRED data not at {ALFRED}")
-def test_alfred_train_scenes_give_examples_on_their_own_maps() -> None:
-    data = alfred_train_dataset(str(ALFRED), 3, seed=0)
+def test_alfred_train_scenes_give_examples_on_their_own_maps(alfred_dir: Path) -> None:
+    data = alfred_train_dataset(str(alfred_dir), 3, seed=0)
     assert len(data.snapshots) == 6  # the start turn and one point of the walk, per scene
     assert data.examples and all(e.source == "alfred" for e in data.examples)
     for i in range(len(data)):
