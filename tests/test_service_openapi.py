@@ -23,6 +23,7 @@ from schemathesis.config import SchemathesisConfig
 
 from tests.conftest import SERVE_ARGS, serve_process
 from thinkbot.client.maps import encode_map
+from thinkbot.models.localizer.factory import default_priors_path
 from thinkbot.service import Settings, create_app
 
 SNAPSHOT = Path(__file__).parent / "snapshots" / "openapi.json"
@@ -128,6 +129,9 @@ def make_consistent(body: dict[str, Any]) -> None:
         body["current_step"] = min(int(body.get("current_step", 0)), last)
 
 
+HAS_PRIORS = default_priors_path().is_file()
+
+
 @pytest.fixture(scope="module")
 def contract_server() -> Iterator[str]:
     """``thinkbot serve`` with one torch thread: the cases come one at a time, and on a
@@ -154,6 +158,11 @@ def test_the_contract_holds_under_all_checks(case: Any, contract_server: str) ->
             # The in-process LLM takes up to its 30 s deadline per call on a CI core; its own
             # tests cover it. Here it would only make the run slow, not find a fault.
             options["backend"] = "knowledge"
+        if isinstance(options, dict) and options.get("model") == "colocation" and not HAS_PRIORS:
+            # Without Prompter's priors (a clone with nothing beside it) the colocation
+            # baseline is a documented 503 model-unavailable, which not_a_server_error counts
+            # as a fault; ask the shipped model instead. With the priors, colocation is tested.
+            options["model"] = "full"
         if case.meta is not None and case.meta.generation.mode.is_positive:
             make_consistent(body)
     _cases.append(case.operation.label)
