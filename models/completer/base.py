@@ -39,3 +39,17 @@ class Completer(Protocol):
     async def complete(self, request: CompleteRequest) -> CompleteResponse: ...
 
     async def aclose(self) -> None: ...
+
+
+class InProcessCompleter:
+    """A completer that answers synchronously in process and holds nothing to close: the
+    knowledge reasoner and the ablations. Subclasses give ``answer``; ``complete`` is it."""
+
+    def answer(self, request: CompleteRequest) -> CompleteResponse:
+        raise NotImplementedError
+
+    async def complete(self, request: CompleteRequest) -> CompleteResponse:
+        return self.answer(request)
+
+    async def aclose(self) -> None:
+        return None

@@ -27,6 +27,7 @@ from thinkbot.client.schema import (
     Point,
     SubGoal,
 )
+from thinkbot.models.completer.base import InProcessCompleter
 from thinkbot.models.completer.goal import APPLIANCE_FOR, Goal, GoalState
 from thinkbot.models.completer.knowledge_base import (
     APPLIANCES,
@@ -1181,7 +1182,7 @@ class KnowledgeReasoner:
             return
 
 
-class KnowledgeCompleter:
+class KnowledgeCompleter(InProcessCompleter):
     """The default completer; also the guard's fallback for LLM answers."""
 
     name = "knowledge"
@@ -1198,9 +1199,3 @@ class KnowledgeCompleter:
             backend=self.name,
             latency_ms=(time.perf_counter() - start) * 1000,
         )
-
-    async def complete(self, request: CompleteRequest) -> CompleteResponse:
-        return self.answer(request)
-
-    async def aclose(self) -> None:
-        return None

@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 
 from thinkbot.client.schema import Action, CompleteRequest, CompleteResponse, SubGoal
+from thinkbot.models.completer.base import InProcessCompleter
 from thinkbot.models.completer.knowledge_base import Cap, has
 from thinkbot.models.completer.parser import Verb, parse_step
 
@@ -31,7 +32,7 @@ _PRIMITIVE: dict[Verb, Action] = {
 _ORDER = tuple(_PRIMITIVE)
 
 
-class LiteralCompleter:
+class LiteralCompleter(InProcessCompleter):
     """Answers with at most one sub-goal, never marked recovered."""
 
     name = "literal"
@@ -60,9 +61,3 @@ class LiteralCompleter:
             backend=self.name,
             latency_ms=(time.perf_counter() - start) * 1000,
         )
-
-    async def complete(self, request: CompleteRequest) -> CompleteResponse:
-        return self.answer(request)
-
-    async def aclose(self) -> None:
-        return None

@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from thinkbot.client.schema import Action, CompleteRequest, CompleteResponse, ObjectClass, SubGoal
+from thinkbot.models.completer.base import InProcessCompleter
 from thinkbot.models.completer.knowledge_base import GOAL_WORDS, SLICED, Cap, has
 from thinkbot.models.completer.parser import Mention, ParsedStep, Verb, parse_step, words_of
 
@@ -250,7 +251,7 @@ def _clause(plan: _Plan, text: str, kind: TaskKind) -> None:
         plan.add(Action.GOTO, places[-1].candidates[0])
 
 
-class TemplateCompleter:
+class TemplateCompleter(InProcessCompleter):
     """Answers with the step's stated sub-goals and the task type's chains; recovers nothing."""
 
     name = "template"
@@ -274,9 +275,3 @@ class TemplateCompleter:
             backend=self.name,
             latency_ms=(time.perf_counter() - start) * 1000,
         )
-
-    async def complete(self, request: CompleteRequest) -> CompleteResponse:
-        return self.answer(request)
-
-    async def aclose(self) -> None:
-        return None
