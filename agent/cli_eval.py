@@ -112,11 +112,13 @@ def run_rows(
     console: Any,
     json_out: Path | None = None,
     record: Path | None = None,
+    runner: Any = None,
 ) -> list[tuple[dict[str, Any], list[Any]]]:
     """Every ablation row over the same episodes, with one progress bar per row. With
     ``json_out``, each episode's row is appended to its JSON Lines file as it finishes, so
     a run stopped early keeps the episodes it did; with ``record``, each episode's trace
-    goes to ``record/<ablation>/``."""
+    goes to ``record/<ablation>/``. A ``runner`` (``distributed_eval.RowRunner``: Ray,
+    ``--resume``) runs and streams the episodes instead."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
     from thinkbot.agent.ablations import get_ablation
@@ -139,7 +141,7 @@ def run_rows(
             wins = [0, 0]
 
             stream = None
-            if json_out is not None:
+            if json_out is not None and runner is None:
                 path = rows_path(json_out, name)
                 path.parent.mkdir(parents=True, exist_ok=True)
                 stream = path.open("w")
@@ -161,7 +163,10 @@ def run_rows(
                     stream.flush()
 
             try:
-                records = evaluate(client, ablation, episodes, on_episode=tick)
+                if runner is None:
+                    records = evaluate(client, ablation, episodes, on_episode=tick)
+                else:
+                    records = runner.run(client, ablation, episodes, tick)
             finally:
                 if stream is not None:
                     stream.close()
@@ -225,6 +230,20 @@ def register(app: typer.Typer) -> None:
             ),
         ] = Path("eval.json"),
         instructions: Annotated[str, typer.Option(help=INSTRUCTIONS_HELP)] = "full",
+        ray: Annotated[
+            str | None,
+            typer.Option(
+                help="Spread episodes over Ray: 'local' (a Ray of this machine), 'auto' or "
+                "HOST:PORT (a running cluster). Needs the ray extra.",
+            ),
+        ] = None,
+        ray_workers: Annotated[
+            int, typer.Option(min=1, help="Ray actors, each with its own service.")
+        ] = 2,
+        resume: Annotated[
+            bool,
+            typer.Option(help="Keep the episodes already in the .jsonl files; run the rest."),
+        ] = False,
         record: Annotated[
             Path | None,
             typer.Option(help="Write one trace per episode here, for `thinkbot view`."),
@@ -251,15 +270,38 @@ def register(app: typer.Typer) -> None:
             raise typer.BadParameter(str(exc)) from None
         if not eps:
             raise typer.BadParameter(f"no episodes could be built for {split_name}")
+        from contextlib import nullcontext
+
+        from thinkbot.agent.distributed_eval import RayPool, RowRunner
         from thinkbot.client import ThinkBotError
 
+        pool = None
+        if ray is not None:
+            import importlib.util
+
+            if importlib.util.find_spec("ray") is None:
+                raise typer.BadParameter(
+                    "--ray needs the ray extra: pip install 'thinkbot[ray]'", param_hint="--ray"
+                )
+            if record is not None:
+                raise typer.BadParameter("--record runs in this process; drop --ray for it")
+            pool = RayPool(ray, ray_workers, service)
+        runner = None
+        if pool is not None or resume:
+            runner = RowRunner(lambda name: rows_path(json_out, name), resume=resume, pool=pool)
         try:
-            with _service(service) as client:
-                rows = run_rows(client, names, eps, split_name, console, json_out, record)
+            # Under Ray every actor makes its own service; the driver needs none.
+            with _service(service) if pool is None else nullcontext() as client:
+                rows = run_rows(client, names, eps, split_name, console, json_out, record, runner)
         except ThinkBotError as exc:
             # e.g. a row whose localizer has no trained weights on this service
             console.print(f"[red]the service refused a request: {exc}[/]")
             raise typer.Exit(2) from exc
+        finally:
+            if pool is not None:
+                pool.close()
+        for note in runner.notes if runner is not None else []:
+            console.print(note)
         console.print(_table([s for s, _ in rows], f"ThinkBot on {split_name}"))
         for line in _failures(rows):
             console.print(line, soft_wrap=True, highlight=False, markup=False)

@@ -12,6 +12,7 @@ message, which says where the data comes from (README "ALFRED data").
 from __future__ import annotations
 
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -135,6 +136,18 @@ def free_port() -> int:
         sock.bind(("127.0.0.1", 0))
         port: int = sock.getsockname()[1]
         return port
+
+
+def stop_process_group(proc: subprocess.Popen[bytes]) -> None:
+    """Stops a process started with ``start_new_session=True`` and everything it started
+    (uvicorn's workers, a Ray node's daemons): SIGTERM to its group, SIGKILL after 30 s."""
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
 
 
 @contextmanager

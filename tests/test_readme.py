@@ -204,10 +204,13 @@ def test_the_llama_flags_in_the_readme_are_the_checks() -> None:
     assert flags is not None and flags.group(1).split() == list(CMAKE_ARGS)
     assert REQUIREMENT in install
     setup = (ROOT / "scripts" / "setup.sh").read_text()
-    # setup.sh builds with the module's flags; the image's build stage states them again
+    # setup.sh builds with the module's flags; an image that builds llama.cpp states them
+    # again (the image serves the `service` extra, without llama.cpp, since issue 15)
     assert 'CMAKE_ARGS="$("$PY" "$LLAMA_CHECK" --cmake-args)"' in setup
-    docker = re.search(r'^ENV CMAKE_ARGS="([^"]*)"', (ROOT / "Dockerfile").read_text(), re.M)
-    assert docker is not None and docker.group(1).split() == list(CMAKE_ARGS)
+    dockerfile = (ROOT / "Dockerfile").read_text()
+    docker = re.search(r'^ENV CMAKE_ARGS="([^"]*)"', dockerfile, re.M)
+    if docker is not None or "llama" in dockerfile.lower():
+        assert docker is not None and docker.group(1).split() == list(CMAKE_ARGS)
 
 
 def test_the_alfred_skip_message_is_the_one_the_readme_quotes(

@@ -94,6 +94,7 @@ def test_quick_start_and_ci_run_the_same_command() -> None:
         "scripts/demo.sh",
         "scripts/sample_request.sh",
         "scripts/setup.sh",
+        "scripts/container.sh",
         ".ci/run",
     ):
         check = subprocess.run(["bash", "-n", str(ROOT / script)], capture_output=True, text=True)
@@ -107,7 +108,7 @@ def test_dockerfile_is_hadolint_clean_and_complete() -> None:
     out = subprocess.run([str(hadolint), "Dockerfile"], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stdout + out.stderr
     dockerfile = (ROOT / "Dockerfile").read_text()
-    assert re.search(r"^ARG PYTHON_IMAGE=python:3\.11-slim$", dockerfile, re.M)
+    assert re.search(r"^ARG BASE_IMAGE=python:3\.11-slim$", dockerfile, re.M)
     assert re.search(r"^USER (?!0$|root$)\S+$", dockerfile, re.M), "the image must not run as root"
     assert "HEALTHCHECK" in dockerfile and "/healthz" in dockerfile
     assert 'CMD ["thinkbot", "serve", "--host", "0.0.0.0", "--port", "8000"]' in dockerfile
