@@ -113,9 +113,15 @@ class RayPool:
         import ray
 
         if not ray.is_initialized():
-            # The workers import thinkbot from the interpreter's site-packages; set their
-            # torch threads to the one CPU each actor asks for.
-            env = {"OMP_NUM_THREADS": "1", "THINKBOT_LOCALIZER__THREADS": "1"}
+            # The actors build their services from the driver's THINKBOT_* settings and
+            # thread count: the localizer's torch threads change its scores in the last
+            # digits, and so can an episode's path (measured: THINKBOT_LOCALIZER__THREADS=1
+            # vs unset differ on 1 of 6 valid_seen episodes).
+            env = {
+                k: v
+                for k, v in os.environ.items()
+                if k.startswith("THINKBOT_") or k == "OMP_NUM_THREADS"
+            }
             if self.address == LOCAL:
                 ray.init(
                     num_cpus=self.workers,
