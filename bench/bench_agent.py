@@ -19,7 +19,7 @@ from typing import Any
 from thinkbot.agent.ablations import get_ablation
 from thinkbot.agent.episodes import gridhome_episodes
 from thinkbot.agent.evaluation import evaluate, summary
-from thinkbot.agent.service_runner import in_process, local_server
+from thinkbot.cli.service_runner import in_process, local_server
 
 
 def _timed(client: Any, name: str, episodes: list[Any], split: str) -> dict[str, Any]:

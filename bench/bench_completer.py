@@ -22,8 +22,8 @@ import time
 from pathlib import Path
 
 from thinkbot.client.schema import CompleteOptions, CompleterBackend, CompleteRequest
+from thinkbot.lab.completer_benchmark import alfred_episodes, gridhome_episodes, requests_of
 from thinkbot.models.completer import CompleterConfig, LLMConfig, build_completer
-from thinkbot.models.completer.benchmark import alfred_episodes, gridhome_episodes, requests_of
 
 ALFRED = Path(__file__).resolve().parents[1].parent / "shared" / "alfred"
 

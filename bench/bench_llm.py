@@ -36,9 +36,9 @@ from pathlib import Path
 from typing import Any
 
 from thinkbot.client.schema import Action, CompleterBackend, CompleteRequest, SubGoal
+from thinkbot.lab.completer_benchmark import Episode, alfred_episodes, requests_of
 from thinkbot.models.completer import llama_server
 from thinkbot.models.completer.base import CompleterConfig, LLMConfig
-from thinkbot.models.completer.benchmark import Episode, alfred_episodes, requests_of
 from thinkbot.models.completer.knowledge import KnowledgeCompleter
 from thinkbot.models.completer.llm import OpenAICompleter, bundled_gemma_gguf, bundled_gguf
 from thinkbot.models.completer.retrieval import ExampleIndex

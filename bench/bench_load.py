@@ -108,7 +108,7 @@ def run_hey(url: str, body: Path, concurrency: int, requests: int) -> dict[str, 
 
 
 def start_server(port: int, env: dict[str, str]) -> subprocess.Popen[bytes]:
-    cmd = [sys.executable, "-c", "from thinkbot.agent.cli import main; main()", "serve",
+    cmd = [sys.executable, "-c", "from thinkbot.cli.app import main; main()", "serve",
            "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning"]  # fmt: skip
     server = subprocess.Popen(cmd, cwd=ROOT, env=env)
     deadline = time.monotonic() + 240

@@ -45,7 +45,7 @@ ROOT = Path(__file__).resolve().parent.parent
 CATEGORIES = ["obstacle", "explored", "agent", "visited", "Fridge", "Mug", "CounterTop",
               "Cabinet", "Sink", "Microwave", "Toaster", "Apple", "Bread", "Knife", "Cup",
               "Pan"]  # fmt: skip
-THINKBOT = [sys.executable, "-c", "from thinkbot.agent.cli import main; main()"]
+THINKBOT = [sys.executable, "-c", "from thinkbot.cli.app import main; main()"]
 
 
 def _free_port() -> int:
@@ -140,7 +140,7 @@ def replicas(args: argparse.Namespace) -> list[dict[str, Any]]:
 def _ray_row(workers: int, episodes: int, out: Path) -> dict[str, Any]:
     """One `thinkbot eval --ray local` run; episodes per minute from when each row streamed
     to the .jsonl (first to last row, so the actors' model loading is left out)."""
-    from thinkbot.agent.cli_eval import rows_path
+    from thinkbot.cli.evaluate import rows_path
 
     stream = rows_path(out, "full")
     cmd = [*THINKBOT, "eval", "--episodes", str(episodes), "--ray", "local",

@@ -81,7 +81,7 @@ def main() -> None:
     cmd = [
         sys.executable,
         "-c",
-        "from thinkbot.agent.cli import main; main()",
+        "from thinkbot.cli.app import main; main()",
         "serve",
         "--host",
         "127.0.0.1",

@@ -26,6 +26,11 @@ cp thinkbot/__init__.py "$TREE/thinkbot/__init__.py"
 for pkg in client service models sim agent; do
     ln -s "$ROOT/$pkg" "$TREE/thinkbot/$pkg"
 done
+# The packages that live inside thinkbot/ itself (cli, lab, ...).
+for init in thinkbot/*/__init__.py; do
+    pkg="$(dirname "$init")"
+    ln -s "$ROOT/$pkg" "$TREE/$pkg"
+done
 (cd "$TREE" && "$PY" -m mypy --config-file "$ROOT/pyproject.toml" -p thinkbot)
 
 echo "== pytest"

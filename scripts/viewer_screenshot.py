@@ -17,9 +17,9 @@ from thinkbot.agent.ablations import get_ablation
 from thinkbot.agent.episodes import gridhome_episodes
 from thinkbot.agent.evaluation import run_episode
 from thinkbot.agent.executor import Executor
-from thinkbot.agent.service_runner import in_process
 from thinkbot.agent.trace import write_trace
 from thinkbot.agent.viewer import write_html
+from thinkbot.cli.service_runner import in_process
 
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run"]
 

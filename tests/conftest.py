@@ -202,7 +202,7 @@ def start_server() -> Callable[[list[str]], AbstractContextManager[str]]:
 SERVE_ARGS = [
     sys.executable,
     "-c",
-    "from thinkbot.agent.cli import main; main()",
+    "from thinkbot.cli.app import main; main()",
     "serve",
     "--host",
     "127.0.0.1",

@@ -11,7 +11,7 @@ import pytest
 from thinkbot.agent.ablations import get_ablation
 from thinkbot.agent.episodes import EvalEpisode, gridhome_episodes
 from thinkbot.agent.evaluation import evaluate
-from thinkbot.agent.service_runner import in_process, local_server
+from thinkbot.cli.service_runner import in_process, local_server
 from thinkbot.client import ThinkBotClient
 
 # GridHome valid_seen episodes that ask /localize several times each.

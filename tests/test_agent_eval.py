@@ -14,7 +14,7 @@ from thinkbot.agent.ablations import ABLATIONS, LocationSource, get_ablation
 from thinkbot.agent.episodes import EvalEpisode, alfred_episodes
 from thinkbot.agent.evaluation import document, evaluate, summary, validate_document
 from thinkbot.agent.records import EpisodeRow, read_jsonl
-from thinkbot.agent.service_runner import in_process
+from thinkbot.cli.service_runner import in_process
 from thinkbot.client import ThinkBotClient, ThinkBotError
 from thinkbot.client.schema import LocalizeRequest
 
@@ -73,7 +73,7 @@ def test_each_ablation_runs(
 
 
 def test_eval_command_writes_the_documented_json(tmp_path: Path, alfred_dir: Path) -> None:
-    from thinkbot.agent.cli import app
+    from thinkbot.cli.app import app
 
     out = tmp_path / "eval.json"
     result = CliRunner().invoke(
@@ -298,7 +298,7 @@ def test_demo_serves_over_http_and_writes_a_gif(tmp_path: Path) -> None:
     pytest.importorskip("thinkbot.sim.render", reason="GridHome renderer not installed yet")
     from PIL import Image
 
-    from thinkbot.agent.cli import app
+    from thinkbot.cli.app import app
 
     result = CliRunner().invoke(app, ["demo", "--episodes", "2", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output

@@ -16,7 +16,7 @@ import pytest
 from thinkbot.agent.ablations import Ablation, LocationSource, get_ablation
 from thinkbot.agent.executor import Executor
 from thinkbot.agent.mapper import Mapper
-from thinkbot.agent.service_runner import in_process
+from thinkbot.cli.service_runner import in_process
 from thinkbot.client import ThinkBotClient, ThinkBotError
 from thinkbot.client.schema import (
     CompleteOptions,

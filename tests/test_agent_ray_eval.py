@@ -17,12 +17,12 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import free_port, stop_process_group
-from thinkbot.agent.cli_eval import rows_path
-from thinkbot.agent.distributed_eval import finished_rows
 from thinkbot.agent.records import EpisodeRow, read_jsonl
+from thinkbot.cli.distributed_eval import finished_rows
+from thinkbot.cli.evaluate import rows_path
 
 EPISODES = 6
-THINKBOT = [sys.executable, "-c", "from thinkbot.agent.cli import main; main()"]
+THINKBOT = [sys.executable, "-c", "from thinkbot.cli.app import main; main()"]
 RAY = Path(sys.executable).parent / "ray"
 
 

@@ -17,7 +17,6 @@ from thinkbot.agent.episodes import EvalEpisode, gridhome_episodes
 from thinkbot.agent.evaluation import EpisodeRecord, run_episode
 from thinkbot.agent.executor import Executor
 from thinkbot.agent.records import read_jsonl
-from thinkbot.agent.service_runner import in_process
 from thinkbot.agent.trace import (
     NAV_ACTIONS,
     decode_heat,
@@ -25,6 +24,7 @@ from thinkbot.agent.trace import (
     read_trace,
     write_trace,
 )
+from thinkbot.cli.service_runner import in_process
 from thinkbot.client import ThinkBotClient
 
 HARD_EPISODE = 2  # valid_seen hard: the tomato is in the closed fridge
@@ -156,7 +156,7 @@ def test_plan_at_each_step_follows_the_sub_goals(full: EpisodeRecord) -> None:
 
 
 def test_eval_lists_failures_and_records_traces(tmp_path: Path) -> None:
-    from thinkbot.agent.cli import app
+    from thinkbot.cli.app import app
 
     traces = tmp_path / "traces"
     result = CliRunner().invoke(

@@ -213,7 +213,7 @@ def test_unknown_class_is_a_clear_error(source: AlfredSource) -> None:
 
 
 def test_cli_alfred_replay(alfred_dir: Path, tmp_path: Path) -> None:
-    from thinkbot.agent.cli import app
+    from thinkbot.cli.app import app
 
     out = tmp_path / "r.json"
     res = CliRunner().invoke(

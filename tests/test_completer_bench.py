@@ -8,10 +8,10 @@ from pathlib import Path
 
 from typer.testing import CliRunner
 
-from thinkbot.agent.cli import app
+from thinkbot.cli.app import app
 from thinkbot.client.schema import CompleterBackend
+from thinkbot.lab.completer_benchmark import alfred_episodes, gridhome_episodes, run_sync
 from thinkbot.models.completer import CompleterConfig, LLMConfig, build_completer
-from thinkbot.models.completer.benchmark import alfred_episodes, gridhome_episodes, run_sync
 
 KEYS = {
     "annotations",

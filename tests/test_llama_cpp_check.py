@@ -120,7 +120,7 @@ def test_llm_server_serves_the_bundled_model_and_stops_with_its_parent() -> None
 def test_llm_server_refuses_a_missing_model_with_a_message(tmp_path: Path) -> None:
     from typer.testing import CliRunner
 
-    from thinkbot.agent.cli import app
+    from thinkbot.cli.app import app
 
     result = CliRunner().invoke(app, ["llm-server", "--model", str(tmp_path / "none.gguf")])
     assert result.exit_code == 2

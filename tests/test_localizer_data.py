@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from thinkbot.models.localizer.common import target_from_text
-from thinkbot.models.localizer.data import (
+from thinkbot.lab.localizer_data import (
     NATURAL_NAMES,
     alfred_train_dataset,
     explore_actions,
@@ -21,8 +20,9 @@ from thinkbot.models.localizer.data import (
     subgoal_text,
     truth_mask,
 )
+from thinkbot.lab.localizer_train import cooccurrence_init
+from thinkbot.models.localizer.common import target_from_text
 from thinkbot.models.localizer.evaluate import distance_to_truth_m, score_heatmap, summarize
-from thinkbot.models.localizer.train import cooccurrence_init
 from thinkbot.sim.mapping import CATEGORIES
 from thinkbot.sim.scenes import Placement, build_state, from_ascii
 from thinkbot.sim.world import Pose, State

@@ -76,7 +76,7 @@ def test_bench_localizer_command_writes_every_row(tmp_path: Any) -> None:
 
     from typer.testing import CliRunner
 
-    from thinkbot.agent.cli import app
+    from thinkbot.cli.app import app
 
     out = tmp_path / "bench.json"
     result = CliRunner().invoke(

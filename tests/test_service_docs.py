@@ -118,7 +118,7 @@ def test_dockerfile_is_hadolint_clean_and_complete() -> None:
 
 def test_serve_is_a_thinkbot_command() -> None:
     out = subprocess.run(
-        [sys.executable, "-c", "from thinkbot.agent.cli import main; main()", "serve", "--help"],
+        [sys.executable, "-c", "from thinkbot.cli.app import main; main()", "serve", "--help"],
         capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert out.returncode == 0, out.stderr

@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 from tests.conftest import free_port, stop_process_group
-from thinkbot.agent.cli_serve import worker_threads
-from thinkbot.agent.service_runner import wait_ready
+from thinkbot.cli.serve import worker_threads
+from thinkbot.cli.service_runner import wait_ready
 from thinkbot.client import (
     CompleteRequest,
     LocalizeRequest,
@@ -125,7 +125,7 @@ def replicas(tmp_path: Path) -> Iterator[tuple[str, int, subprocess.Popen[bytes]
     port = free_port()
     log = (tmp_path / "serve.log").open("wb")
     server = subprocess.Popen(
-        [sys.executable, "-c", "from thinkbot.agent.cli import main; main()", "serve",
+        [sys.executable, "-c", "from thinkbot.cli.app import main; main()", "serve",
          "--workers", "2", "--port", str(port), "--log-level", "warning"],
         stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
     )  # fmt: skip

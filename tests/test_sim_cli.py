@@ -8,7 +8,7 @@ from pathlib import Path
 from PIL import Image
 from typer.testing import CliRunner
 
-from thinkbot.agent.cli import app
+from thinkbot.cli.app import app
 
 runner = CliRunner()
 

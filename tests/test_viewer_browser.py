@@ -20,8 +20,8 @@ from thinkbot.agent.ablations import get_ablation
 from thinkbot.agent.episodes import gridhome_episodes
 from thinkbot.agent.evaluation import run_episode
 from thinkbot.agent.executor import Executor
-from thinkbot.agent.service_runner import in_process
 from thinkbot.agent.trace import Trace, write_trace
+from thinkbot.cli.service_runner import in_process
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 sync_api = pytest.importorskip("playwright.sync_api", reason="pip install playwright (dev extra)")
@@ -152,7 +152,7 @@ def test_offline_file_plays_the_hard_episode(
 ) -> None:
     from typer.testing import CliRunner
 
-    from thinkbot.agent.cli import app
+    from thinkbot.cli.app import app
 
     root, recorded = traces
     html = tmp_path / "viewer.html"

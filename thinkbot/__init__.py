@@ -2,7 +2,8 @@
 
 Subpackages: ``client`` (wire contract + HTTP client), ``service`` (FastAPI app),
 ``models`` (instruction completer, object localizer), ``sim`` (GridHome), ``agent``
-(episode loop, evaluation, CLI).
+(episode loop, evaluation), ``lab`` (training and benchmarks), ``cli`` (the ``thinkbot``
+command, which wires them together).
 """
 
 __version__ = "0.1.0"

@@ -13,8 +13,8 @@ from typing import Any
 from thinkbot.agent.ablations import get_ablation
 from thinkbot.agent.episodes import gridhome_episodes
 from thinkbot.agent.evaluation import EpisodeRecord, document, evaluate, summary, write_json
-from thinkbot.agent.service_runner import local_server, localizer_available
 from thinkbot.agent.trace import plan_at_each_step, write_trace
+from thinkbot.cli.service_runner import local_server, localizer_available
 from thinkbot.client.schema import LocalizerModel
 
 GIF_CELL_PX = 28  # a 24-cell room is ~670 px wide: names read at 100 %

@@ -9,7 +9,7 @@ right receptacle class in the right step.
 
 The same scorer runs on GridHome's generated instructions when no ALFRED path is given.
 This module reads the simulator's data (an evaluation harness, like training-data
-generation); the completer itself never imports ``thinkbot.sim``.
+generation), so it lives in ``thinkbot.lab``; the completer itself never imports ``thinkbot.sim``.
 """
 
 from __future__ import annotations

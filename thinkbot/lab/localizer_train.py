@@ -23,7 +23,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812 (torch convention)
 
-from thinkbot.models.localizer.data import Dataset
+from thinkbot.lab.localizer_data import Dataset
 from thinkbot.models.localizer.evaluate import score_heatmap, summarize
 from thinkbot.models.localizer.network import LocalizerNet, LocalizerNetConfig, save_model
 from thinkbot.models.localizer.text import TextEncoder, pad_text
@@ -90,7 +90,7 @@ def cached_dataset(
     split: str, n_episodes: int, seed: int, cache_dir: str, progress: Callable[[int], None] | None
 ) -> Dataset:
     """``make_dataset`` through the on-disk cache."""
-    from thinkbot.models.localizer.data import make_dataset
+    from thinkbot.lab.localizer_data import make_dataset
 
     return _cached(
         f"{split}-{n_episodes}-{seed}",
@@ -101,7 +101,7 @@ def cached_dataset(
 
 def cached_alfred(path: str, n: int, seed: int, cache_dir: str) -> Dataset:
     """``alfred_train_dataset`` (ALFRED train scenes) through the same cache."""
-    from thinkbot.models.localizer.data import alfred_train_dataset
+    from thinkbot.lab.localizer_data import alfred_train_dataset
 
     return _cached(
         f"alfred-train-{n}-{seed}", cache_dir, lambda: alfred_train_dataset(path, n, seed)
@@ -317,7 +317,7 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         )  # fmt: skip
         bar.update(task, completed=cfg.train_episodes)
         if cfg.alfred and cfg.alfred_trajectories > 0:
-            from thinkbot.models.localizer.data import merge
+            from thinkbot.lab.localizer_data import merge
 
             task_a = bar.add_task("data alfred train", total=None, info="")
             alfred_data = cached_alfred(
@@ -332,8 +332,8 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         )  # fmt: skip
         bar.update(task_v, completed=cfg.valid_episodes)
         if cfg.alfred and cfg.alfred_valid > 0:
-            from thinkbot.models.localizer.benchmark import alfred_dataset
-            from thinkbot.models.localizer.data import merge
+            from thinkbot.lab.localizer_benchmark import alfred_dataset
+            from thinkbot.lab.localizer_data import merge
 
             # Checkpoints are chosen on valid_seen of both sources (seed 1: not the
             # benchmark's own sample of seed 0).

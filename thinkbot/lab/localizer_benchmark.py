@@ -1,6 +1,6 @@
 """`thinkbot bench localizer`: full, no-graph and the baselines on GridHome or ALFRED maps.
 
-GridHome: maps and targets exactly as in training (``data.make_dataset``) on the split asked
+GridHome: maps and targets exactly as in training (``make_dataset``) on the split asked
 for. ALFRED: each trajectory's scene imported into GridHome (``sim.alfred_import``), the map
 revealed by a full turn in place at the start pose, the target = ``object_target``, the
 truth = the cells of the receptacle it sits in (and its own cell).
@@ -20,7 +20,7 @@ import numpy as np
 
 from thinkbot.client.maps import decode_map, encode_map
 from thinkbot.client.schema import AgentPose, LocalizeOptions, LocalizeRequest, ObjectClass
-from thinkbot.models.localizer.data import (
+from thinkbot.lab.localizer_data import (
     Dataset,
     Example,
     Snapshot,

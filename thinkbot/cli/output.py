@@ -1,6 +1,6 @@
 """How the ``thinkbot`` commands print: whole lines when piped, no third-party progress bars.
 
-Set through environment variables before any command runs (agent/cli.py), so it holds for
+Set through environment variables before any command runs (thinkbot/cli/app.py), so it holds for
 every ``rich`` console the commands create and for transformers, which reads its setting
 when it is imported. The width is set only by the real entry point (``main``), not for a
 command invoked in process (a test's CliRunner), whose process keeps its own width.

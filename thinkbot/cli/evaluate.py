@@ -14,12 +14,12 @@ import typer
 
 from thinkbot.agent.episodes import INSTRUCTION_MODES, INSTRUCTIONS_HELP
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]  # thinkbot/cli/evaluate.py -> the checkout
 GRIDHOME_EPISODES = 200  # GridHome episodes per row when --episodes is not given
 
 
 def _service(url: str | None) -> AbstractContextManager[Any]:
-    from thinkbot.agent import service_runner
+    from thinkbot.cli import service_runner
 
     if url:
         return service_runner.remote(url)
@@ -272,7 +272,7 @@ def register(app: typer.Typer) -> None:
             raise typer.BadParameter(f"no episodes could be built for {split_name}")
         from contextlib import nullcontext
 
-        from thinkbot.agent.distributed_eval import RayPool, RowRunner
+        from thinkbot.cli.distributed_eval import RayPool, RowRunner
         from thinkbot.client import ThinkBotError
 
         pool = None
@@ -373,7 +373,7 @@ def register(app: typer.Typer) -> None:
         """Starts the service on 127.0.0.1, runs a few episodes over HTTP, writes a GIF."""
         from rich.console import Console
 
-        from thinkbot.agent.demo import run_demo
+        from thinkbot.cli.demo import run_demo
 
         console = Console()
         result = run_demo(episodes=episodes, split=split, out=out, console=console)

@@ -1,4 +1,4 @@
-"""`thinkbot serve`: the planning service under uvicorn (see agent/cli.py).
+"""`thinkbot serve`: the planning service under uvicorn (see thinkbot/cli/app.py).
 
 Replicas: ``--workers N`` runs N uvicorn worker processes on one listening socket, which the
 kernel spreads connections over; uvicorn's supervisor restarts a worker that dies. We chose

@@ -8,17 +8,17 @@ from __future__ import annotations
 
 import typer
 
-from thinkbot.agent import (
-    cli_alfred,
-    cli_completer,
-    cli_eval,
-    cli_llm,
-    cli_localizer,
-    cli_serve,
-    cli_sim,
-    cli_view,
+from thinkbot.cli import (
+    alfred,
+    completer,
+    evaluate,
+    llm,
+    localizer,
+    serve,
+    sim,
+    view,
 )
-from thinkbot.agent.cli_output import quiet_third_party, widen_when_piped
+from thinkbot.cli.output import quiet_third_party, widen_when_piped
 
 app = typer.Typer(
     help="ThinkBot planning service, GridHome simulator and evaluation.", no_args_is_help=True
@@ -41,14 +41,14 @@ def _global_options(
 
 app.add_typer(bench_app, name="bench")
 
-cli_serve.register(app)
-cli_llm.register(app)
-cli_sim.register(sim_app)
-cli_alfred.register(sim_app)
-cli_completer.register(bench_app)
-cli_localizer.register(app, bench_app)
-cli_eval.register(app)
-cli_view.register(app)
+serve.register(app)
+llm.register(app)
+sim.register(sim_app)
+alfred.register(sim_app)
+completer.register(bench_app)
+localizer.register(app, bench_app)
+evaluate.register(app)
+view.register(app)
 
 
 def main() -> None:

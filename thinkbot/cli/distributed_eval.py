@@ -82,7 +82,7 @@ class _EpisodeWorker:
     """Inside a Ray actor: one planning service, one executor per ablation row."""
 
     def __init__(self, service_url: str | None) -> None:
-        from thinkbot.agent import service_runner
+        from thinkbot.cli import service_runner
 
         self._stack = ExitStack()
         context = service_runner.remote(service_url) if service_url else service_runner.in_process()

@@ -1,4 +1,4 @@
-"""`thinkbot` commands for the localizer (see agent/cli.py): training and its benchmark."""
+"""`thinkbot` commands for the localizer (see thinkbot/cli/app.py): training and its benchmark."""
 
 from __future__ import annotations
 
@@ -40,8 +40,8 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         ] = False,
     ) -> None:
         """Train the multimodal object localizer on GridHome's train split (CPU)."""
+        from thinkbot.lab.localizer_train import TrainConfig, train
         from thinkbot.models.localizer.factory import SHIPPED_WEIGHTS
-        from thinkbot.models.localizer.train import TrainConfig, train
 
         name = "no-graph" if no_graph else "full"
         target = out if out is not None else SHIPPED_WEIGHTS / name
@@ -85,8 +85,8 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         from rich.console import Console
         from rich.table import Table
 
-        from thinkbot.models.localizer.benchmark import alfred_dataset, run_benchmark
-        from thinkbot.models.localizer.data import make_dataset
+        from thinkbot.lab.localizer_benchmark import alfred_dataset, run_benchmark
+        from thinkbot.lab.localizer_data import make_dataset
 
         console = Console()
         with console.status(f"building {split} examples"):

@@ -1,6 +1,6 @@
 """`thinkbot llm-server`: llama.cpp's OpenAI-compatible server on the bundled SmolLM2, started
 only after the llama.cpp check, so a missing or crashing build is reported with its fix
-(see agent/cli.py and models/completer/llama_cpp_check.py)."""
+(see thinkbot/cli/app.py and models/completer/llama_cpp_check.py)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
-"""`thinkbot bench completer` (see agent/cli.py): the instruction completer's benchmark.
+"""`thinkbot bench completer` (see thinkbot/cli/app.py): the instruction completer's benchmark.
 
 On ALFRED's real human instructions with ``--alfred``, else on GridHome's generated ones.
-The protocol and the scores live in ``thinkbot.models.completer.benchmark``.
+The protocol and the scores live in ``thinkbot.lab.completer_benchmark``.
 """
 
 from __future__ import annotations
@@ -61,12 +61,12 @@ def register(app: typer.Typer) -> None:
         from rich.table import Table
 
         from thinkbot.client.schema import CompleterBackend
-        from thinkbot.models.completer import CompleterConfig, LLMConfig, build_completer
-        from thinkbot.models.completer.benchmark import (
+        from thinkbot.lab.completer_benchmark import (
             alfred_episodes,
             gridhome_episodes,
             run_sync,
         )
+        from thinkbot.models.completer import CompleterConfig, LLMConfig, build_completer
 
         if instructions not in INSTRUCTION_MODES:
             raise typer.BadParameter(
