@@ -23,6 +23,7 @@ TREE="$ROOT/build/mypy"
 rm -rf "$TREE"
 mkdir -p "$TREE/thinkbot"
 cp thinkbot/__init__.py "$TREE/thinkbot/__init__.py"
+ln -s "$ROOT/thinkbot/vocabulary.py" "$TREE/thinkbot/vocabulary.py"
 for pkg in client service models sim agent; do
     ln -s "$ROOT/$pkg" "$TREE/thinkbot/$pkg"
 done

@@ -23,10 +23,12 @@ them (``tasks.TaskSpec`` refuses the variant). That is 22 of ALFRED's 6,574 trai
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cache
 from importlib import resources
 from typing import Any
+
+from thinkbot.vocabulary import Cap, ObjectClass, gridhome_caps
 
 ROOM_TYPES: tuple[str, ...] = ("kitchen", "living_room", "bedroom", "bathroom")
 
@@ -56,73 +58,74 @@ class ClassInfo:
     accepts: frozenset[str] = field(default_factory=frozenset)
 
 
-# Pickupable objects: (name, flags). Flags: p=pickupable s=small l=sliceable h=heatable
-# c=coolable w=cleanable (washable) k=slicer m=movable receptacle o=openable t=toggleable
+# Pickupable objects: (name, GridHome's own flags). Flags: s=small h=heatable c=coolable
+# w=cleanable (washable). What a class affords (pickup, open, toggle, slice, ...) is the
+# vocabulary's (``thinkbot.vocabulary.gridhome_caps``), not repeated here.
 _OBJECTS: dict[str, str] = {
-    "AlarmClock": "p",
-    "Apple": "plhcw",
-    "Book": "p",
-    "Bowl": "pcwm",
-    "Box": "pmo",
-    "Bread": "plhc",
-    "ButterKnife": "pswk",
-    "CD": "ps",
-    "Candle": "p",
-    "CellPhone": "ps",
-    "Cloth": "pw",
-    "CreditCard": "ps",
-    "Cup": "phcwm",
-    "DishSponge": "psw",
-    "Egg": "pshcw",
-    "Fork": "psw",
-    "Glassbottle": "p",
-    "HandTowel": "p",
-    "Kettle": "pw",
-    "KeyChain": "ps",
-    "Knife": "pswk",
-    "Ladle": "pw",
-    "Laptop": "pot",
-    "Lettuce": "plcw",
-    "Mug": "phcwm",
-    "Newspaper": "p",
-    "Pan": "pcwm",
-    "Pen": "ps",
-    "Pencil": "ps",
-    "PepperShaker": "ps",
-    "Pillow": "p",
-    "Plate": "phcwm",
-    "Plunger": "p",
-    "Pot": "pcwm",
-    "Potato": "plhcw",
-    "RemoteControl": "ps",
-    "SaltShaker": "ps",
-    "SoapBar": "psw",
-    "SoapBottle": "p",
-    "Spatula": "pw",
-    "Spoon": "psw",
-    "SprayBottle": "p",
-    "Statue": "p",
-    "TissueBox": "p",
-    "ToiletPaper": "p",
-    "Tomato": "plhcw",
-    "Towel": "p",
-    "Vase": "p",
-    "Watch": "ps",
-    "WateringCan": "p",
-    "WineBottle": "pc",
+    "AlarmClock": "",
+    "Apple": "hcw",
+    "Book": "",
+    "Bowl": "cw",
+    "Box": "",
+    "Bread": "hc",
+    "ButterKnife": "sw",
+    "CD": "s",
+    "Candle": "",
+    "CellPhone": "s",
+    "Cloth": "w",
+    "CreditCard": "s",
+    "Cup": "hcw",
+    "DishSponge": "sw",
+    "Egg": "shcw",
+    "Fork": "sw",
+    "Glassbottle": "",
+    "HandTowel": "",
+    "Kettle": "w",
+    "KeyChain": "s",
+    "Knife": "sw",
+    "Ladle": "w",
+    "Laptop": "",
+    "Lettuce": "cw",
+    "Mug": "hcw",
+    "Newspaper": "",
+    "Pan": "cw",
+    "Pen": "s",
+    "Pencil": "s",
+    "PepperShaker": "s",
+    "Pillow": "",
+    "Plate": "hcw",
+    "Plunger": "",
+    "Pot": "cw",
+    "Potato": "hcw",
+    "RemoteControl": "s",
+    "SaltShaker": "s",
+    "SoapBar": "sw",
+    "SoapBottle": "",
+    "Spatula": "w",
+    "Spoon": "sw",
+    "SprayBottle": "",
+    "Statue": "",
+    "TissueBox": "",
+    "ToiletPaper": "",
+    "Tomato": "hcw",
+    "Towel": "",
+    "Vase": "",
+    "Watch": "s",
+    "WateringCan": "",
+    "WineBottle": "c",
 }
 
 # Classes added after the first semantic-map layout: they get the *last* map channels (see
 # MAP_CLASSES), so a localizer trained before them keeps its channel order. Sports gear and toys
 # stand on furniture and floors in ALFRED; none of them fits a drawer.
 _LATER_OBJECTS: dict[str, str] = {
-    "BaseballBat": "p",
-    "BasketBall": "p",
-    "TennisRacket": "p",
-    "TeddyBear": "p",
-    "Boots": "p",
-    "PaperTowelRoll": "p",
-    "ScrubBrush": "p",
+    "BaseballBat": "",
+    "BasketBall": "",
+    "TennisRacket": "",
+    "TeddyBear": "",
+    "Boots": "",
+    "PaperTowelRoll": "",
+    "ScrubBrush": "",
 }
 _ALL_OBJECTS: dict[str, str] = {**_OBJECTS, **_LATER_OBJECTS}
 
@@ -143,8 +146,8 @@ _NOT_IN_DRAWER = frozenset(
 )
 _SURFACE = _ALL_PICKUPABLE
 
-# Fixtures: name -> (flags, accepted classes). Flags: o=openable t=toggleable H=heat source
-# C=cold source T=tall (occludes).
+# Fixtures: name -> (GridHome's own flags, accepted classes). Flags: T=tall (occludes). What a
+# fixture affords (open, toggle, heat, cool) is the vocabulary's.
 _FIXTURES: dict[str, tuple[str, frozenset[str]]] = {
     "CounterTop": ("", _SURFACE),
     "DiningTable": ("", _SURFACE),
@@ -156,11 +159,11 @@ _FIXTURES: dict[str, tuple[str, frozenset[str]]] = {
     "Cart": ("", _SURFACE),
     "Ottoman": ("", _SOFT_SEAT),
     "Shelf": ("T", _SURFACE - {"Pillow"}),
-    "Fridge": ("oCT", _FOOD | _DISHES - {"Kettle"} | {"WineBottle", "Glassbottle"}),
-    "Microwave": ("otH", _FOOD - {"Lettuce"} | {"Mug", "Cup", "Bowl", "Plate"}),
-    "Cabinet": ("o", _ALL_PICKUPABLE - {"Pillow", "Laptop"}),
-    "Drawer": ("o", _ALL_PICKUPABLE - _NOT_IN_DRAWER - _FOOD),
-    "Safe": ("o", _SMALL_THINGS | {"Statue", "Vase", "Watch"}),
+    "Fridge": ("T", _FOOD | _DISHES - {"Kettle"} | {"WineBottle", "Glassbottle"}),
+    "Microwave": ("", _FOOD - {"Lettuce"} | {"Mug", "Cup", "Bowl", "Plate"}),
+    "Cabinet": ("", _ALL_PICKUPABLE - {"Pillow", "Laptop"}),
+    "Drawer": ("", _ALL_PICKUPABLE - _NOT_IN_DRAWER - _FOOD),
+    "Safe": ("", _SMALL_THINGS | {"Statue", "Vase", "Watch"}),
     "SinkBasin": ("", _FOOD | _DISHES | _UTENSILS | {"Cloth", "DishSponge", "SoapBar"}),
     "StoveBurner": ("", frozenset({"Pan", "Pot", "Kettle"})),
     "CoffeeMachine": ("", frozenset({"Mug", "Cup"})),
@@ -178,14 +181,11 @@ _FIXTURES: dict[str, tuple[str, frozenset[str]]] = {
     "TowelHolder": ("", frozenset({"Towel"})),
     "HandTowelHolder": ("", frozenset({"HandTowel"})),
     "ToiletPaperHanger": ("", frozenset({"ToiletPaper"})),
-    "FloorLamp": ("t", frozenset()),
+    "FloorLamp": ("", frozenset()),
 }
 
 # Non-pickupable things that sit on a fixture: lamps on furniture, the faucet at a sink basin.
-_ATTACHED: dict[str, ClassInfo] = {
-    "DeskLamp": ClassInfo("DeskLamp", toggleable=True, light_source=True),
-    "Faucet": ClassInfo("Faucet", toggleable=True, water_source=True),
-}
+_ATTACHED: tuple[str, ...] = ("DeskLamp", "Faucet")
 
 # What a movable receptacle holds.
 _MRECEP_ACCEPTS: dict[str, frozenset[str]] = {
@@ -212,42 +212,45 @@ def _alfred_accepts(receptacle: str) -> frozenset[str]:
     return frozenset(o for o in seen if o in _ALL_OBJECTS)
 
 
+def _afforded(name: str) -> ClassInfo:
+    """A class with what it affords in GridHome, from the vocabulary; nothing of its own yet."""
+    cap = gridhome_caps(ObjectClass(name))
+    return ClassInfo(
+        name,
+        pickupable=bool(cap & Cap.PICKUP),
+        receptacle=bool(cap & Cap.RECEPTACLE),
+        openable=bool(cap & Cap.OPENABLE),
+        toggleable=bool(cap & Cap.TOGGLE),
+        sliceable=bool(cap & Cap.SLICEABLE),
+        heat_source=bool(cap & Cap.HEATER),
+        cold_source=bool(cap & Cap.COOLER),
+        water_source=bool(cap & Cap.WATER),
+        light_source=bool(cap & Cap.LIGHT),
+        slicer=bool(cap & Cap.KNIFE),
+        movable_receptacle=bool(cap & Cap.PICKUP) and bool(cap & Cap.RECEPTACLE),
+    )
+
+
 def _build() -> dict[str, ClassInfo]:
     table: dict[str, ClassInfo] = {}
     for name, flags in _ALL_OBJECTS.items():
+        base = _afforded(name)
         accepts = _MRECEP_ACCEPTS.get(name, frozenset())
-        if "m" in flags:
+        if base.movable_receptacle:
             accepts |= _alfred_accepts(name)
-        table[name] = ClassInfo(
-            name,
-            pickupable="p" in flags,
+        table[name] = replace(
+            base,
             small="s" in flags,
-            sliceable="l" in flags,
             heatable="h" in flags,
             coolable="c" in flags,
             cleanable="w" in flags,
-            slicer="k" in flags,
-            movable_receptacle="m" in flags,
-            receptacle="m" in flags,
-            openable="o" in flags,
-            toggleable="t" in flags,
             accepts=accepts,
         )
     for name, (flags, hand) in _FIXTURES.items():
         accepts = hand | _alfred_accepts(name) if hand else hand
-        table[name] = ClassInfo(
-            name,
-            receptacle=bool(accepts),
-            openable="o" in flags,
-            toggleable="t" in flags,
-            heat_source="H" in flags,
-            cold_source="C" in flags,
-            light_source=name == "FloorLamp",
-            tall="T" in flags,
-            fixture=True,
-            accepts=accepts,
-        )
-    table.update(_ATTACHED)
+        table[name] = replace(_afforded(name), tall="T" in flags, fixture=True, accepts=accepts)
+    for name in _ATTACHED:
+        table[name] = _afforded(name)
     return table
 
 

@@ -16,70 +16,7 @@ from enum import StrEnum
 from thinkbot.sim.expert import ExpertPlan, HighAction
 from thinkbot.sim.tasks import TaskSpec
 from thinkbot.sim.world import HEADING_DELTA, State
-
-_NAMES: dict[str, tuple[str, ...]] = {
-    "Fridge": ("fridge", "refrigerator"),
-    "CounterTop": ("counter", "countertop", "kitchen counter"),
-    "Microwave": ("microwave", "microwave oven"),
-    "GarbageCan": ("garbage can", "trash can", "bin", "trash bin"),
-    "SinkBasin": ("sink", "sink basin"),
-    "DiningTable": ("dining table", "table", "kitchen table"),
-    "CoffeeTable": ("coffee table", "low table"),
-    "SideTable": ("side table", "night stand", "end table"),
-    "StoveBurner": ("stove", "burner", "stove top"),
-    "Cabinet": ("cabinet", "cupboard"),
-    "Drawer": ("drawer",),
-    "Desk": ("desk",),
-    "Dresser": ("dresser", "chest of drawers"),
-    "Bed": ("bed",),
-    "Sofa": ("sofa", "couch"),
-    "ArmChair": ("armchair", "chair"),
-    "Shelf": ("shelf", "shelves"),
-    "Toilet": ("toilet",),
-    "BathtubBasin": ("bathtub", "tub"),
-    "TowelHolder": ("towel rack", "towel holder"),
-    "HandTowelHolder": ("hand towel holder", "towel ring"),
-    "ToiletPaperHanger": ("toilet paper holder",),
-    "TVStand": ("TV stand", "television stand"),
-    "CoffeeMachine": ("coffee maker", "coffee machine"),
-    "Safe": ("safe",),
-    "Ottoman": ("ottoman", "footstool"),
-    "Cart": ("cart",),
-    "FloorLamp": ("floor lamp", "lamp", "standing lamp"),
-    "DeskLamp": ("desk lamp", "lamp", "table lamp"),
-    "Faucet": ("faucet", "tap"),
-    "Mug": ("mug", "coffee mug"),
-    "Cup": ("cup", "glass"),
-    "RemoteControl": ("remote", "remote control", "TV remote"),
-    "CellPhone": ("phone", "cell phone", "cellphone"),
-    "KeyChain": ("keys", "key chain", "set of keys"),
-    "CreditCard": ("credit card", "card"),
-    "AlarmClock": ("alarm clock", "clock"),
-    "Laptop": ("laptop", "computer"),
-    "SoapBottle": ("soap bottle", "bottle of soap", "soap dispenser"),
-    "SoapBar": ("bar of soap", "soap"),
-    "SprayBottle": ("spray bottle", "spray"),
-    "TissueBox": ("tissue box", "box of tissues"),
-    "ToiletPaper": ("toilet paper", "roll of toilet paper"),
-    "DishSponge": ("sponge", "dish sponge"),
-    "ButterKnife": ("butter knife", "knife"),
-    "Knife": ("knife", "kitchen knife"),
-    "WineBottle": ("wine bottle", "bottle of wine"),
-    "Glassbottle": ("glass bottle", "bottle"),
-    "Pillow": ("pillow", "cushion"),
-    "Newspaper": ("newspaper", "paper"),
-    "PepperShaker": ("pepper shaker", "pepper"),
-    "SaltShaker": ("salt shaker", "salt"),
-    "Pan": ("pan", "frying pan", "skillet"),
-    "Pot": ("pot", "cooking pot"),
-    "HandTowel": ("hand towel", "towel"),
-    "Statue": ("statue", "figurine"),
-    "CD": ("CD", "disc"),
-    "Watch": ("watch", "wristwatch"),
-    "Bread": ("bread", "loaf of bread"),
-    "Lettuce": ("lettuce", "head of lettuce"),
-    "WateringCan": ("watering can",),
-}
+from thinkbot.vocabulary import written_names
 
 _INSIDE = frozenset(
     {"Fridge", "Microwave", "Cabinet", "Drawer", "SinkBasin", "GarbageCan", "Safe", "Box"}
@@ -110,13 +47,9 @@ class Annotation:
     steps: list[str]
 
 
-def _words(cls: str) -> str:
-    return re.sub(r"(?<!^)(?=[A-Z])", " ", cls).lower()
-
-
 def name(cls: str, rng: random.Random) -> str:
     """An everyday name for a class, drawn from its synonyms."""
-    options = _NAMES.get(cls, (_words(cls),))
+    options = written_names(cls)
     return options[rng.randrange(len(options))]
 
 
@@ -127,7 +60,7 @@ def _prep(cls: str) -> str:
 def _obj(cls: str, sliced: bool, rng: random.Random) -> str:
     if not sliced:
         return name(cls, rng)
-    n = _NAMES.get(cls, (_words(cls),))[0]  # "slice of bread", not "slice of loaf of bread"
+    n = written_names(cls)[0]  # "slice of bread", not "slice of loaf of bread"
     return rng.choice((f"slice of {n}", f"{n} slice", f"sliced {n}"))
 
 

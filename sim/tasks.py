@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from thinkbot.sim.perception import visibility
 from thinkbot.sim.world import ObjectState, State
+from thinkbot.vocabulary import piece_of
 
 TASK_TYPES: tuple[str, ...] = (
     "pick_and_place_simple",
@@ -56,7 +57,7 @@ class TaskSpec:
     @property
     def name(self) -> str:
         """ALFRED's task folder name: type-object-mrecep-parent (toggle for look_at)."""
-        obj = self.object_target + ("Sliced" if self.object_sliced else "")
+        obj = piece_of(self.object_target) if self.object_sliced else self.object_target
         parent = (
             self.toggle_target if self.task_type == "look_at_obj_in_light" else self.parent_target
         )

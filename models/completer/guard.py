@@ -22,6 +22,7 @@ from typing import Any
 from thinkbot.client.schema import Action, CompleteRequest, ObjectClass, SubGoal
 from thinkbot.models.completer.knowledge_base import NAMES, SLICED, Cap, has, likely_containers
 from thinkbot.models.completer.parser import Verb, parse_step
+from thinkbot.vocabulary import camel_words
 
 _ACTION_NAMES: dict[str, Action] = {a.value.lower(): a for a in Action}
 _ACTION_NAMES.update(
@@ -110,7 +111,7 @@ def _object(name: Any) -> tuple[ObjectClass | None, bool]:
     """(class, repaired) for an LLM's object name, through the synonym table."""
     if isinstance(name, str) and name in ObjectClass._value2member_map_:
         return ObjectClass(name), False
-    spaced = _norm(re.sub(r"(?<=[a-z])(?=[A-Z])", " ", str(name)))
+    spaced = _norm(camel_words(str(name)))
     found = _CLASS_NAMES.get(spaced.replace(" ", ""))
     if found is None and spaced in NAMES:
         found = NAMES[spaced][0]

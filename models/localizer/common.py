@@ -11,9 +11,9 @@ from thinkbot.client.maps import encode_heatmap
 from thinkbot.client.schema import (
     LocalizeRequest,
     LocalizeResponse,
-    ObjectClass,
     ScoredCell,
 )
+from thinkbot.vocabulary import PHRASES
 
 
 class LocalizerError(Exception):
@@ -51,49 +51,14 @@ def map_channels(grid: np.ndarray, categories: list[str], channels: list[str]) -
     return out
 
 
-def _split_camel(name: str) -> str:
-    return re.sub(r"(?<=[a-z])(?=[A-Z])", " ", name).lower()
+def _phrases_longest_first() -> list[tuple[str, tuple[str, ...]]]:
+    # The vocabulary's phrases with their candidate classes, preferred first. Longest phrase
+    # first, so "butter knife" wins over "knife".
+    vocab = [(phrase, tuple(c.value for c in classes)) for phrase, classes in PHRASES.items()]
+    return sorted(vocab, key=lambda kv: -len(kv[0]))
 
 
-# Everyday words people use for ALFRED classes; CamelCase names are also split ("butter knife").
-_ALIASES: dict[str, str] = {
-    "counter": "CounterTop",
-    "countertop": "CounterTop",
-    "refrigerator": "Fridge",
-    "stove": "StoveBurner",
-    "burner": "StoveBurner",
-    "trash can": "GarbageCan",
-    "trash": "GarbageCan",
-    "bin": "GarbageCan",
-    "table": "DiningTable",
-    "couch": "Sofa",
-    "tv": "Television",
-    "phone": "CellPhone",
-    "remote": "RemoteControl",
-    "sink": "SinkBasin",
-    "tub": "BathtubBasin",
-    "bathtub": "BathtubBasin",
-    "lamp": "FloorLamp",
-    "coffee maker": "CoffeeMachine",
-    "keys": "KeyChain",
-    "nightstand": "SideTable",
-    "night stand": "SideTable",
-    "laptop computer": "Laptop",
-}
-
-
-def _build_vocab() -> list[tuple[str, str]]:
-    vocab: dict[str, str] = {}
-    for cls in ObjectClass:
-        vocab[_split_camel(cls.value)] = cls.value
-        vocab[cls.value.lower()] = cls.value
-    for word, cls_name in _ALIASES.items():
-        vocab.setdefault(word, cls_name)
-    # Longest phrase first, so "butter knife" wins over "knife".
-    return sorted(vocab.items(), key=lambda kv: -len(kv[0]))
-
-
-_VOCAB = _build_vocab()
+_VOCAB = _phrases_longest_first()
 
 
 def target_from_text(text: str, known: set[str] | None = None) -> str | None:
@@ -106,17 +71,17 @@ def target_from_text(text: str, known: set[str] | None = None) -> str | None:
     lowered = " " + re.sub(r"[^a-z ]+", " ", text.lower()) + " "
     best: tuple[int, str] | None = None
     taken = [False] * len(lowered)
-    for phrase, cls_name in _VOCAB:
-        if known is not None and cls_name not in known:
+    for phrase, candidates in _VOCAB:
+        cls_name = next((c for c in candidates if known is None or c in known), None)
+        if cls_name is None:
             continue
-        for variant in (phrase, phrase + "s", phrase + "es"):
-            for m in re.finditer(rf"(?<= ){re.escape(variant)}(?= )", lowered):
-                if any(taken[m.start() : m.end()]):
-                    continue
-                for k in range(m.start(), m.end()):
-                    taken[k] = True
-                if best is None or m.start() > best[0]:
-                    best = (m.start(), cls_name)
+        for m in re.finditer(rf"(?<= ){re.escape(phrase)}(?= )", lowered):
+            if any(taken[m.start() : m.end()]):
+                continue
+            for k in range(m.start(), m.end()):
+                taken[k] = True
+            if best is None or m.start() > best[0]:
+                best = (m.start(), cls_name)
     return None if best is None else best[1]
 
 

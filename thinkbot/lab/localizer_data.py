@@ -20,12 +20,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from thinkbot.models.localizer.common import _split_camel
 from thinkbot.sim.capabilities import CLASSES, MAP_CLASSES
 from thinkbot.sim.dynamics import LowAction, step
 from thinkbot.sim.mapping import CATEGORIES, MapAccumulator
 from thinkbot.sim.perception import observe
 from thinkbot.sim.world import State
+from thinkbot.vocabulary import camel_words
 
 if TYPE_CHECKING:
     from thinkbot.sim.splits import Episode
@@ -51,7 +51,7 @@ NATURAL_NAMES: dict[str, tuple[str, ...]] = {
 
 def class_phrase(cls: str, rng: random.Random) -> str:
     """A natural noun phrase for ``cls`` ("CounterTop" -> "counter" or "countertop" ...)."""
-    options = NATURAL_NAMES.get(cls, (_split_camel(cls),))
+    options = NATURAL_NAMES.get(cls, (camel_words(cls),))
     return rng.choice(options)
 
 
