@@ -11,7 +11,6 @@ import pytest
 import torch
 
 from thinkbot.lab.localizer_data import (
-    NATURAL_NAMES,
     alfred_train_dataset,
     explore_actions,
     make_dataset,
@@ -26,6 +25,7 @@ from thinkbot.models.localizer.evaluate import distance_to_truth_m, score_heatma
 from thinkbot.sim.mapping import CATEGORIES
 from thinkbot.sim.scenes import Placement, build_state, from_ascii
 from thinkbot.sim.world import Pose, State
+from thinkbot.vocabulary import LOCALIZER_TRAINING_NAMES
 
 KITCHEN = [
     "##########",
@@ -134,4 +134,4 @@ def test_alfred_train_scenes_give_examples_on_their_own_maps(alfred_dir: Path) -
     for i in range(len(data)):
         grid, text, truth, ex = data.item(i)
         assert truth.any() and grid.shape[1:] == truth.shape
-        assert target_from_text(text) == ex.target or ex.target in NATURAL_NAMES
+        assert target_from_text(text) == ex.target or ex.target in LOCALIZER_TRAINING_NAMES

@@ -15,6 +15,7 @@ from thinkbot.vocabulary import (
     CAPABILITIES,
     GRIDHOME_CLASSES,
     GRIDHOME_DIFFERS,
+    LOCALIZER_TRAINING_NAMES,
     PHRASES,
     SLICED,
     WRITTEN_NAMES,
@@ -120,9 +121,7 @@ def test_every_phrase_resolves_to_wire_classes_and_every_written_name_reads_back
         assert all(isinstance(c, ObjectClass) for c in candidates), phrase
     assert PHRASES["lamp"] == (ObjectClass.DeskLamp, ObjectClass.FloorLamp)
     assert PHRASES["butter knives"] == (ObjectClass.ButterKnife,)
-    from thinkbot.lab.localizer_data import NATURAL_NAMES
-
-    for table in (WRITTEN_NAMES, NATURAL_NAMES):
+    for table in (WRITTEN_NAMES, LOCALIZER_TRAINING_NAMES):
         for cls, names in table.items():
             assert cls in GRIDHOME_CLASSES, cls
             for name in names:

@@ -25,6 +25,7 @@ every phrase and written name resolves to the class it names.
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import Flag, StrEnum, auto
 from typing import Final
@@ -690,6 +691,29 @@ WRITTEN_NAMES: Final[dict[str, tuple[str, ...]]] = {
 }
 
 
-def written_names(cls: str) -> tuple[str, ...]:
-    """The names GridHome's instruction writer uses for ``cls``, the plain name first."""
-    return WRITTEN_NAMES.get(cls) or (camel_words(cls),)
+# How the localizer's training texts name a class (``thinkbot.lab.localizer_data``), the same way.
+# Kept apart from WRITTEN_NAMES: the committed localizer weights were trained on texts drawn from
+# these rows, so changing one changes the training data (retrain to change it).
+LOCALIZER_TRAINING_NAMES: Final[dict[str, tuple[str, ...]]] = {
+    C.CounterTop: ("counter", "countertop", "kitchen counter"),
+    C.StoveBurner: ("stove", "stove burner", "burner"),
+    C.SinkBasin: ("sink", "sink basin"),
+    C.BathtubBasin: ("bathtub", "tub"),
+    C.GarbageCan: ("garbage can", "trash can", "bin"),
+    C.DiningTable: ("dining table", "table"),
+    C.CoffeeMachine: ("coffee machine", "coffee maker"),
+    C.Fridge: ("fridge", "refrigerator"),
+    C.TVStand: ("tv stand", "television stand"),
+    C.RemoteControl: ("remote control", "remote"),
+    C.CellPhone: ("cell phone", "phone"),
+    C.SideTable: ("side table", "nightstand"),
+    C.KeyChain: ("keychain", "keys"),
+    C.CD: ("cd",),
+}
+
+
+def written_names(
+    cls: str, table: Mapping[str, tuple[str, ...]] = WRITTEN_NAMES
+) -> tuple[str, ...]:
+    """The names ``table`` writes for ``cls``, the plain name first; its CamelCase words if none."""
+    return table.get(cls) or (camel_words(cls),)

@@ -36,6 +36,7 @@ from thinkbot.client.schema import (
     SubGoal,
 )
 from thinkbot.models.completer.base import Completer
+from thinkbot.vocabulary import SLICED, piece_of, whole_of
 
 Gold = tuple[str, str, str | None]  # (action, object class, receptacle class or None)
 
@@ -219,7 +220,7 @@ def _alfred_observed(traj: Any, layout: Any, frame: Any, parse: Any) -> list[Obs
             if a.receptacle_object_id:
                 touched.append(parse(a.receptacle_object_id))
     for ref in touched:
-        if (ref.x, ref.y, ref.z) in hidden or "Sliced" in ref.cls:
+        if (ref.x, ref.y, ref.z) in hidden or whole_of(ref.cls)[1]:  # a piece, made by slicing
             continue
         add(ref.cls, ref.x, ref.z)
     for pose in traj.object_poses:
@@ -249,8 +250,6 @@ def _d3(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
 
 # ------------------------------------------------------------------------------ GridHome
 
-_SLICED_NAME = {"Apple", "Bread", "Lettuce", "Potato", "Tomato"}
-
 
 def gridhome_episodes(
     split: str, n: int, start: int = 0, instructions: str = "full"
@@ -278,8 +277,8 @@ def gridhome_episodes(
                 continue
             obj = sg.object_cls
             if obj in sliced and sg.action != "SliceObject":
-                obj += "Sliced"
-            if sg.action == "SliceObject" and obj in _SLICED_NAME:
+                obj = piece_of(obj)
+            if sg.action == "SliceObject" and obj in SLICED:
                 sliced.add(obj)
             rec = sg.receptacle_cls if sg.action == Action.PUT.value else None
             gold[sg.high_idx].append((sg.action, obj, rec))

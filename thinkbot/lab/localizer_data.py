@@ -25,33 +25,15 @@ from thinkbot.sim.dynamics import LowAction, step
 from thinkbot.sim.mapping import CATEGORIES, MapAccumulator
 from thinkbot.sim.perception import observe
 from thinkbot.sim.world import State
-from thinkbot.vocabulary import camel_words
+from thinkbot.vocabulary import LOCALIZER_TRAINING_NAMES, written_names
 
 if TYPE_CHECKING:
     from thinkbot.sim.splits import Episode
 
-# Everyday names for some classes, so texts read like people write them.
-NATURAL_NAMES: dict[str, tuple[str, ...]] = {
-    "CounterTop": ("counter", "countertop", "kitchen counter"),
-    "StoveBurner": ("stove", "stove burner", "burner"),
-    "SinkBasin": ("sink", "sink basin"),
-    "BathtubBasin": ("bathtub", "tub"),
-    "GarbageCan": ("garbage can", "trash can", "bin"),
-    "DiningTable": ("dining table", "table"),
-    "CoffeeMachine": ("coffee machine", "coffee maker"),
-    "Fridge": ("fridge", "refrigerator"),
-    "TVStand": ("tv stand", "television stand"),
-    "RemoteControl": ("remote control", "remote"),
-    "CellPhone": ("cell phone", "phone"),
-    "SideTable": ("side table", "nightstand"),
-    "KeyChain": ("keychain", "keys"),
-    "CD": ("cd",),
-}
-
 
 def class_phrase(cls: str, rng: random.Random) -> str:
     """A natural noun phrase for ``cls`` ("CounterTop" -> "counter" or "countertop" ...)."""
-    options = NATURAL_NAMES.get(cls, (camel_words(cls),))
+    options = written_names(cls, LOCALIZER_TRAINING_NAMES)
     return rng.choice(options)
 
 
