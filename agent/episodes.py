@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from thinkbot.agent.records import episode_key
+from thinkbot.vocabulary import whole_of
 
 ALFRED_ORDER_SEED = 0
 INSTRUCTION_MODES = ("full", "goal-only")  # thinkbot.sim.instructions.InstructionMode's values
@@ -121,6 +122,12 @@ def _type_of(traj_id: str) -> str:
     return traj_id.split("-", 1)[0]
 
 
+def _sliced_in(traj_id: str) -> bool:
+    """Whether ALFRED's folder name names a piece as its object (``...-AppleSliced-...``)."""
+    fields = traj_id.split("-")
+    return len(fields) > 1 and whole_of(fields[1])[1]
+
+
 def _trajectory_episodes(source: Any, split: str, traj_id: str) -> list[EvalEpisode]:
     """Every annotation of one trajectory: built episodes, or failures with the reason."""
     from thinkbot.sim.alfred_import import import_trajectory, replay_expert
@@ -132,7 +139,7 @@ def _trajectory_episodes(source: Any, split: str, traj_id: str) -> list[EvalEpis
         traj = source.trajectory(split, traj_id)
     except (ValueError, KeyError) as exc:  # an unreadable traj_data.json: one failed episode
         task_type = _type_of(traj_id)
-        total = condition_total(task_type, "Sliced" in traj_id) if task_type in TASK_TYPES else 1
+        total = condition_total(task_type, _sliced_in(traj_id)) if task_type in TASK_TYPES else 1
         unread = EvalEpisode(
             split=label,
             trajectory=traj_id,
