@@ -101,8 +101,10 @@ def compare(before: Path, after: Path) -> int:
         sr_old = 100 * sum(r["success"] for r in old.values()) / max(len(old), 1)
         sr_new = 100 * sum(r["success"] for r in new.values()) / max(len(new), 1)
         print(f"{old_file.name}: SR {sr_old:.1f} -> {sr_new:.1f}, {len(diffs)}/{len(old)} differ")
+        if missing:
+            print(f"  {len(missing)} episodes missing after (an unfinished or shorter run)")
         for key, fields in diffs.items():
-            o, n = old[key], new.get(key, {})
+            o, n = old[key], new[key]
             print(f"  {key}: " + ", ".join(f"{f} {o.get(f)!r} -> {n.get(f)!r}" for f in fields))
         changed_rows += bool(diffs) or set(new) != set(old)
     old_bench, new_bench = (
