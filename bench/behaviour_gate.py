@@ -89,14 +89,8 @@ def compare(before: Path, after: Path) -> int:
             changed_rows += 1
             continue
         old, new = rows(old_file), rows(new_file)
-        diffs = {
-            key: sorted(
-                f
-                for f in set(old[key]) | set(new.get(key, {}))
-                if old[key].get(f) != new.get(key, {}).get(f)
-            )
-            for key in old
-        }
+        missing = [key for key in old if key not in new]
+        diffs = {key: changed_fields(row, new[key]) for key, row in old.items() if key in new}
         diffs = {k: v for k, v in diffs.items() if v}
         sr_old = 100 * sum(r["success"] for r in old.values()) / max(len(old), 1)
         sr_new = 100 * sum(r["success"] for r in new.values()) / max(len(new), 1)
