@@ -32,6 +32,7 @@ from typing import Any
 from thinkbot.agent.ablations import Ablation
 from thinkbot.agent.episodes import EvalEpisode
 from thinkbot.agent.executor import EpisodeRun, Executor, PlanningService
+from thinkbot.agent.gridhome import run_in_gridhome
 from thinkbot.agent.records import EpisodeRow
 from thinkbot.agent.trace import Trace, TraceRecorder
 
@@ -147,8 +148,8 @@ def run_episode(executor: Executor, episode: EvalEpisode) -> EpisodeRecord:
             "goal": episode.goal,
         }
     )
-    run = executor.run(
-        episode.state, episode.task, episode.goal, list(episode.steps), observer=recorder
+    run = run_in_gridhome(
+        executor, episode.state, episode.task, episode.goal, list(episode.steps), observer=recorder
     )
     if recorder.trace is None:
         raise RuntimeError(f"episode {episode.key} ended without a trace")

@@ -5,12 +5,13 @@ steps, current step, completed sub-goals, observed objects, room). Each sub-goal
 an instance of its object in reach: a seen instance is walked to directly; an unseen
 one is searched for where the row's location source points (for the localizer rows,
 the cell to stand at with the most heatmap mass around it per step of walking, over the
-whole map; the nearest frontier; or the simulator's truth for the oracle row), looking
-around there and asking again, with the grown map, for the next search. In reach, the executor
-acts with a GridHome ``LowAction``. A failed action or an object that cannot be found
-sends it back to the completer with the true progress and the new observations (closed
-loop), a bounded number of times per step; a re-ask that ruled out one more container
-(opened empty, or newly found closed) does not count against that bound.
+whole map; the nearest frontier; or the ground truth for the oracle row), looking
+around there and asking again, with the grown map, for the next search. In reach, the
+executor acts through the body's embodiment protocol (``thinkbot.agent.embodiment``). A
+failed action or an object that cannot be found sends it back to the completer with the
+progress and the new observations (closed loop), a bounded number of times per step; a
+re-ask that ruled out one more container (opened empty, or newly found closed) does not
+count against that bound.
 
 A search that ends at a closed container (the localizer, or the oracle, put the object
 in the fridge) does not open it: opening is a sub-goal nobody stated, so recovering it
@@ -20,9 +21,13 @@ per reported cell, then plans the open. The no-completer row never opens it. The
 exception is a box's lid, lifted when putting into the box (ALFRED leaves boxes open,
 so no completer plans that open).
 
-The agent knows only what it observed (the mapper), plus its own sensor geometry: it
-uses the simulator's visibility test to pick standing poses from which a known object
-is in reach, as a robot knows its camera's field of view.
+Three parts: the beliefs (``thinkbot.agent.beliefs``: what the agent knows), the
+per-action sub-goal handlers (``thinkbot.agent.subgoal_handlers``: one per action, in a
+table) and the loop here, with reaching and searching. The agent knows what it observed
+and what its own actions returned, plus its body's sensor model (``view_from``: which
+cells a pose would see) to pick standing poses from which a known object is in reach,
+as a robot knows its camera's field of view. Until issue 11's second step lands, a few
+questions still go to the simulator's hidden state (``WorldTruth``).
 """
 
 from __future__ import annotations
@@ -35,7 +40,14 @@ from typing import Any, Protocol
 import numpy as np
 
 from thinkbot.agent.ablations import Ablation, LocationSource
-from thinkbot.agent.mapper import Mapper
+from thinkbot.agent.beliefs import Beliefs
+from thinkbot.agent.embodiment import (
+    ALFRED_MAX_ACTIONS,
+    ALFRED_MAX_FAILURES,
+    Cell,
+    Embodiment,
+    GroundTruth,
+)
 from thinkbot.agent.navigation import (
     DELTAS,
     GridPose,
@@ -43,6 +55,15 @@ from thinkbot.agent.navigation import (
     likeliest_per_step,
     path_distances,
     plan_path,
+)
+from thinkbot.agent.subgoal_handlers import (
+    HANDLERS,
+    AtClosedContainer,
+    NotFound,
+    SightingAlarm,
+    SubGoalJob,
+    Surprise,
+    sim_class,
 )
 from thinkbot.agent.trace import NO_OBSERVER, EpisodeObserver
 from thinkbot.client.maps import decode_heatmap
@@ -61,12 +82,9 @@ from thinkbot.client.schema import (
     RoomType,
     SubGoal,
 )
-from thinkbot.sim.capabilities import CLASSES
-from thinkbot.sim.dynamics import MAX_FAILURES, MAX_STEPS, LowAction, episode_over, step
-from thinkbot.sim.perception import SMALL_RANGE_CELLS, in_reach, observe, visibility
-from thinkbot.sim.world import Pose, State
+from thinkbot.sim.capabilities import CLASSES  # the vocabulary leaf: what each class can do
 
-# Bounds that keep a hopeless episode from spinning until MAX_STEPS.
+# Bounds that keep a hopeless episode from spinning until the action budget.
 MAX_ASKS_PER_STEP = 4  # /complete calls for one human step (the first ask + re-asks)
 # The search policy over the localizer's heatmap: stand where the most heat lies within
 # SEARCH_RADIUS cells per step of walking there (+ WALK_OFFSET). Chosen on GridHome and
@@ -89,11 +107,27 @@ class PlanningService(Protocol):
     def localize(self, request: LocalizeRequest) -> LocalizeResponse: ...
 
 
+class WorldTruth(Protocol):
+    """The simulator's hidden state the executor still reads; issue 11's second step
+    replaces each question with what the agent observed or its own actions told it."""
+
+    def class_of(self, object_id: str) -> str: ...
+
+    def in_reach_from(self, object_id: str, pose: GridPose) -> bool: ...
+
+    def cells_of(self, object_id: str) -> tuple[Cell, ...]: ...
+
+    def condition(self, object_id: str) -> tuple[bool, bool, bool]: ...
+
+    def closed_containers_at(self, cell: Cell) -> list[tuple[str, str]]: ...
+
+
 @dataclass
 class Frame:
-    """One recorded step for the GIF: the state after it and the latest heatmap."""
+    """One recorded step for the GIF: the body's world record after it (GridHome: the
+    state) and the latest heatmap."""
 
-    state: State
+    state: Any
     heatmap: np.ndarray | None
 
 
@@ -114,28 +148,7 @@ class EpisodeRun:
 
 
 class EpisodeOver(Exception):
-    """The simulator's step or failure budget ran out."""
-
-
-class _Surprise(Exception):
-    """Something the plan assumed unseen came into view: the plan may be stale."""
-
-
-class _NotFound(Exception):
-    """No instance of a sub-goal's object could be found or reached."""
-
-
-class _AtClosedContainer(_NotFound):
-    """The search ended in front of a closed container where the object was expected.
-
-    The executor does not open it on its own: opening is a sub-goal nobody stated, so
-    recovering it is the completer's job. The executor reports where it now stands (a
-    GotoLocation of the container) and asks again.
-    """
-
-    def __init__(self, cls: str, container_id: str) -> None:
-        super().__init__(f"{cls} not in view; it may be inside {container_id}, which is closed")
-        self.container_id = container_id
+    """The episode's action or failure budget ran out."""
 
 
 class Executor:
@@ -147,97 +160,74 @@ class Executor:
         ablation: Ablation,
         *,
         record: bool = False,
-        max_steps: int = MAX_STEPS,
+        max_steps: int = ALFRED_MAX_ACTIONS,
+        max_failures: int = ALFRED_MAX_FAILURES,
     ) -> None:
         if max_steps < 1:
             raise ValueError(f"max_steps must be positive, got {max_steps}")
         self.service = service
         self.ablation = ablation
         self.record = record
-        self.max_steps = min(max_steps, MAX_STEPS)
+        self.max_steps = min(max_steps, ALFRED_MAX_ACTIONS)
+        self.max_failures = max_failures
 
     def execute(
         self,
-        state: State,
+        body: Embodiment,
         goal: str,
         steps: list[str],
         *,
         observer: EpisodeObserver = NO_OBSERVER,
-    ) -> tuple[State, EpisodeRun]:
-        """Executes the human ``steps`` of ``goal`` from ``state``: the final state and run.
-        ``observer`` hears every exchange and action (``thinkbot.agent.trace``)."""
-        ep = _Episode(self, state, goal, steps, observer)
+        ground_truth: GroundTruth | None = None,
+        world: WorldTruth | None = None,
+    ) -> EpisodeRun:
+        """Executes the human ``steps`` of ``goal`` with ``body``. ``observer`` hears every
+        exchange and action (``thinkbot.agent.trace``); ``ground_truth`` answers the
+        gt-location row's oracle (an evaluation tool, required for that row only)."""
+        if self.ablation.location is LocationSource.ORACLE and ground_truth is None:
+            raise ValueError(f"the {self.ablation.name} row needs a ground truth to read")
+        if world is None:
+            raise ValueError("the executor still reads the world's hidden state (WorldTruth)")
+        ep = Episode(self, body, goal, steps, observer, ground_truth, world)
         try:
             ep.execute()
         except EpisodeOver as exc:
             ep.note(f"episode over: {exc}")
         ep.run.path_len = ep.actions
-        return ep.state, ep.run
-
-    def run(
-        self,
-        state: State,
-        task: Any,
-        goal: str,
-        steps: list[str],
-        *,
-        observer: EpisodeObserver = NO_OBSERVER,
-    ) -> EpisodeRun:
-        """``execute`` scored against ``task`` with ALFRED's goal conditions."""
-        from thinkbot.sim.tasks import goal_conditions
-
-        final, run = self.execute(state, goal, steps, observer=observer)
-        satisfied, total = goal_conditions(final, task)
-        run.success = total > 0 and satisfied >= total
-        run.gc_satisfied, run.gc_total = int(satisfied), int(total)
-        observer.on_end(run)
-        return run
+        return ep.run
 
 
-def sim_class(cls: str) -> tuple[str, bool]:
-    """GridHome keeps a sliced object its class with ``is_sliced``: AppleSliced -> Apple."""
-    if cls.endswith("Sliced") and cls[: -len("Sliced")] in CLASSES:
-        return cls[: -len("Sliced")], True
-    return cls, False
-
-
-class _Episode:
-    """The mutable state of one episode; every decision lives here."""
+class Episode:
+    """One episode: the loop, reaching and searching, over the beliefs."""
 
     def __init__(
         self,
         owner: Executor,
-        state: State,
+        body: Embodiment,
         goal: str,
         steps: list[str],
-        observer: EpisodeObserver = NO_OBSERVER,
+        observer: EpisodeObserver,
+        ground_truth: GroundTruth | None,
+        world: WorldTruth,
     ) -> None:
         self.owner = owner
+        self.body = body
         self.observer = observer
-        self.state = state
+        self.ground_truth = ground_truth
+        self.world = world
         self.goal = goal
         self.steps = [s for s in steps if s.strip()] or [goal]
-        scene = state.scene
-        self.mapper = Mapper(scene.width, scene.height)
+        self.beliefs: Beliefs = Beliefs(body.spec)
         self.run = EpisodeRun()
         self.actions = 0
         self.heatmap: np.ndarray | None = None
-        self.room = _room(scene.room_type)
-        self.focus: dict[str, str] = {}  # class -> the instance its sub-goals act on
-        # Objects put somewhere: their (hot, cold, clean) state just before, and the walk
-        # count then. ``placed()`` reads delivery from these.
-        self.put_as: dict[str, tuple[tuple[bool, bool, bool], int]] = {}
-        self.gotos = 0  # GotoLocation sub-goals tried: a put is sealed once the agent moves on
-        self.reported: set[str] = set()  # closed containers reported so far
-        self.emptied: dict[str, set[str]] = {}  # wanted class -> containers opened without it
-        self.opened_for: dict[str, set[str]] = {}  # wanted class -> containers opened for it
-        self.searched: dict[str, list[tuple[int, int]]] = {}
-        self.watch: tuple[str, int] | None = None  # (class, instances seen) to react to
+        self.room = _room(body.spec.room)
+        self.alarm: SightingAlarm | None = None  # set while a walk follows a stale-able guess
         self.last_target: str | None = None  # the instance the last sub-goal acted on
-        self.scores: dict[tuple[int, int], float] = {}  # the last /localize top-k scores
-        self.mapper.update(observe(self.state))
+        self.scores: dict[Cell, float] = {}  # the last /localize top-k scores
+        self.beliefs.take_in(body.observe())
         self._record()
-        observer.on_start(state, goal, self.steps, self.mapper.explored)
+        observer.on_start(body.world_record(), goal, self.steps, self.beliefs.map.explored)
 
     # -- bookkeeping ---------------------------------------------------------------------
 
@@ -247,33 +237,37 @@ class _Episode:
 
     def _record(self) -> None:
         if self.owner.record:
-            self.run.frames.append(Frame(self.state, self.heatmap))
+            self.run.frames.append(Frame(self.body.world_record(), self.heatmap))
 
     @property
     def pose(self) -> GridPose:
-        p = self.state.agent
-        return GridPose(p.x, p.y, p.heading)
+        return self.beliefs.pose
 
     def act(self, kind: str, object_id: str | None = None) -> bool:
         """One low-level action; returns its success and folds the new view into the map."""
-        if self.actions >= self.owner.max_steps or episode_over(self.state):
+        if self.actions >= self.owner.max_steps:
             raise EpisodeOver(f"step budget spent after {self.actions} actions")
-        self.state, result = step(self.state, LowAction(kind, object_id))
+        result = self.body.act(kind, object_id)
         self.actions += 1
         if not result.success:
             self.run.failed_actions += 1
-            self.note(f"{kind} {object_id or ''} failed: {result.message}")
-        self.mapper.update(observe(self.state))
+            self.note(f"{kind} {object_id or ''} failed: {result.reason}")
+        self.beliefs.learn_from(kind, object_id, result)
+        self.beliefs.take_in(self.body.observe())
         self._record()
-        self.observer.on_action(kind, object_id, result, self.state, self.mapper.explored)
-        if self.run.failed_actions >= MAX_FAILURES:
-            raise EpisodeOver(f"{MAX_FAILURES} failed actions")
-        if self.watch is not None:
-            cls, before = self.watch
-            if len(self.mapper.instances(cls)) > before:
-                self.watch = None
-                raise _Surprise(f"{cls} came into view")
+        self.observer.on_action(
+            kind, object_id, result, self.body.world_record(), self.beliefs.map.explored
+        )
+        if self.run.failed_actions >= self.owner.max_failures:
+            raise EpisodeOver(f"{self.owner.max_failures} failed actions")
+        if self.alarm is not None and self.alarm.rings(self.beliefs):
+            cls, self.alarm = self.alarm.cls, None
+            raise Surprise(f"{cls} came into view")
         return result.success
+
+    def class_of(self, oid: str) -> str:
+        """The instance's class as seen (the world's, for one never seen yet)."""
+        return self.beliefs.class_of(oid) or self.world.class_of(oid)
 
     # -- the two service questions ----------------------------------------------------------
 
@@ -283,7 +277,7 @@ class _Episode:
             instructions=self.steps,
             current_step=step_idx,
             completed=list(self.run.subgoals_done if completed is None else completed),
-            observed=self.mapper.observed(),
+            observed=self.beliefs.map.observed(),
             room=self.room,
             options=CompleteOptions(backend=self.owner.ablation.backend),
         )
@@ -296,10 +290,10 @@ class _Episode:
         )
         return list(response.subgoals)
 
-    def localize(self, text: str, cls: str, instruction: str) -> list[tuple[int, int]]:
+    def localize(self, text: str, cls: str, instruction: str) -> list[Cell]:
         p = self.pose
         request = LocalizeRequest(
-            map=self.mapper.semantic_map(),
+            map=self.beliefs.map.semantic_map(),
             text=text,
             target=ObjectClass(cls),
             instruction=instruction or None,
@@ -323,14 +317,14 @@ class _Episode:
         for step_idx, instruction in enumerate(self.steps):
             asks = free = 0
             while asks < MAX_ASKS_PER_STEP:
-                before = self._containers_ruled_out()
+                before = self.beliefs.containers_ruled_out()
                 subgoals = self.ask(step_idx)
                 if not subgoals or self._run_subgoals(step_idx, subgoals, instruction):
                     self.observer.on_step(step_idx, done=True)
                     break
                 # A re-ask after ruling out one more container (opened empty, or newly
                 # reported closed) is progress through the likely places, not a retry.
-                news = self._containers_ruled_out() > before
+                news = self.beliefs.containers_ruled_out() > before
                 if news and free < MAX_FREE_ASKS_PER_STEP:
                     free += 1
                 else:
@@ -338,32 +332,30 @@ class _Episode:
             else:
                 self.observer.on_step(step_idx, done=False)  # its asks are spent
 
-    def _containers_ruled_out(self) -> int:
-        return sum(len(v) for v in self.emptied.values()) + len(self.reported)
-
     def _run_subgoals(self, step_idx: int, subgoals: list[SubGoal], instruction: str) -> bool:
         """The step's sub-goals in order; False when one failed (the caller asks again)."""
         for i, sg in enumerate(subgoals):
+            job = SubGoalJob(step_idx, sg, subgoals[i + 1 :], instruction)
             try:
-                ok = self.do(step_idx, sg, subgoals[i + 1 :], instruction)
-            except _AtClosedContainer as exc:
+                ok = HANDLERS[sg.action](self, job)
+            except AtClosedContainer as exc:
                 self.note(f"at a closed container: {exc}")
-                self._report(Action.GOTO, exc.container_id)
-                self.focus[self.state.obj(exc.container_id).cls] = exc.container_id
-                self.gotos += 1
-                self.reported.add(exc.container_id)
+                self.report(Action.GOTO, exc.container_id)
+                self.beliefs.set_focus(self.class_of(exc.container_id), exc.container_id)
+                self.beliefs.begin_walk()
+                self.beliefs.note_reported(exc.container_id)
                 if sg.action is Action.GOTO and i == len(subgoals) - 1:
                     continue  # the step's walk ended where the object is: the step is done
                 return False
-            except _NotFound as exc:
+            except NotFound as exc:
                 self.note(f"not found: {exc}")
-                self._undo_empty_open(sg)
+                self.close_emptied_containers(sg)
                 return False
-            except _Surprise as exc:
+            except Surprise as exc:
                 self.note(f"surprise: {exc}; asking again")
                 return False
             finally:
-                self.watch = None
+                self.alarm = None
             if not ok:
                 return False
             self.run.subgoals_done.append(self._where_done(sg))
@@ -382,150 +374,36 @@ class _Episode:
         return sg if position is None else sg.model_copy(update={"position": position})
 
     def _instance_point(self, oid: str) -> Point | None:
-        """The map cell the observed list gives the instance (its first seen cell)."""
-        cls = self.state.obj(oid).cls
-        for i, x, y in self.mapper.instances(cls):
-            if i == oid:
-                return Point(x=x, y=y)
-        return None
+        """The map cell the observed list gives the instance (where it was last seen)."""
+        cell = self.beliefs.seen_cell(oid)
+        return None if cell is None else Point(x=cell[0], y=cell[1])
 
-    # -- sub-goals -----------------------------------------------------------------------
-
-    def do(self, step_idx: int, sg: SubGoal, later: list[SubGoal], instruction: str) -> bool:
-        action, cls = sg.action, sg.object.value
-        text = sg.text or f"{action.value} {cls}"
-        if action is Action.GOTO:
-            hint = self._wanted(later) or self._peek_wanted(step_idx, sg)
-            if hint is not None and hint != cls and not self.mapper.instances(sim_class(hint)[0]):
-                # Walking to where the completer guessed the object is: if it shows up
-                # elsewhere on the way, the guess is stale and the completer should know.
-                base = sim_class(hint)[0]
-                self.watch = (base, len(self.mapper.instances(base)))
-            self.gotos += 1  # counted when tried: a walk that fails has still moved on
-            self.last_target = self.reach(cls, text, instruction, hint=hint)
-            return True
-        if action is Action.PUT:
-            where = sg.receptacle.value if sg.receptacle is not None else cls
-            held = self.state.holding
-            if held is None:
-                self.note(f"PutObject {where}: nothing in hand")
-                return False
-            oid = self.reach(where, text, instruction)
-            recep = self.state.obj(oid)
-            lid = CLASSES[recep.cls].movable_receptacle and CLASSES[recep.cls].openable
-            # A box's lid: ALFRED leaves boxes open, so no completer plans to open one;
-            # a closed lid is lifted as part of putting in, not a sub-goal.
-            if lid and not recep.is_open and self.act("OpenObject", oid):
-                self._report(Action.OPEN, oid)
-            before = self._condition(held)
-            ok = self.act("PutObject", oid)
-            if ok:
-                self.last_target = held  # reported at the delivered object's cell
-                self.put_as[held] = (before, self.gotos)
-                # It is in there now: that container is no longer one opened in vain.
-                self.emptied.get(self.state.obj(held).cls, set()).discard(oid)
-            return ok
-        if action is Action.PICKUP:
-            base, _ = sim_class(cls)
-            held = self.state.holding
-            if held is not None and self.state.obj(held).cls == base:
-                return True  # a re-ask repeated a pickup that already happened
-            opened = self.opened_for.get(base, set())
-            done = self.run.subgoals_done
-            if (
-                # Only right after opening a container for it: once the completer has
-                # no container left to propose, a plain pickup means search the room.
-                done
-                and done[-1].action is Action.OPEN
-                and opened
-                and opened <= self.emptied.get(base, set())
-                and not self.mapper.instances(base)
-            ):
-                # The completer sent us to a container for it and it is not inside: ask
-                # again rather than search the room for something believed to be in there.
-                raise _NotFound(f"{cls} is not in {', '.join(sorted(self.opened_for[base]))}")
-            oid = self.reach(cls, text, instruction, exclude=self.placed())
-            ok = self.act("PickupObject", oid)
-            if ok:
-                self.last_target = oid
-                self.opened_for.pop(base, None)
-            elif self.focus.get(base) == oid:
-                del self.focus[base]
-            return ok
-        oid = self.reach(cls, text, instruction, hint=self._wanted(later))
-        obj = self.state.obj(oid)
-        # Re-asks may repeat an Open/Close/Toggle that already holds; acting again would
-        # only be a failed action.
-        already = {
-            Action.OPEN: obj.is_open,
-            Action.CLOSE: not obj.is_open,
-            Action.TOGGLE_ON: obj.is_on,
-            Action.TOGGLE_OFF: not obj.is_on,
-            Action.SLICE: obj.is_sliced,
-        }[action]
-        self.last_target = oid
-        if already:
-            return True
-        ok = self.act(action.value, oid)
-        if ok and action is Action.OPEN:
-            wanted = self._wanted(later)
-            if wanted is not None:
-                base = sim_class(wanted)[0]
-                self.opened_for.setdefault(base, set()).add(oid)
-                self._look_inside(oid, wanted)
-                if not self._seen_in(wanted, oid):
-                    self.emptied.setdefault(base, set()).add(oid)
-        return ok
-
-    def _wanted(self, later: list[SubGoal]) -> str | None:
-        """The next object to pick up among the step's remaining sub-goals."""
-        for sg in later:
-            if sg.action is Action.PICKUP:
-                return sg.object.value
-            if sg.action is Action.PUT:
-                return None
-        return None
-
-    def _peek_wanted(self, step_idx: int, goto: SubGoal) -> str | None:
-        """What the next step will pick up once here: a hint for which instance to go to.
-
-        The service is stateless, so asking about the next step with this GotoLocation
-        counted as done is a plain question; only worth it when the choice matters.
-        """
-        if step_idx + 1 >= len(self.steps):
-            return None
-        cls = goto.object.value
-        info = CLASSES.get(sim_class(cls)[0])
-        if info is None or not info.receptacle or len(self.mapper.instances(cls)) == 1:
-            return None
-        nxt = self.ask(step_idx + 1, completed=[*self.run.subgoals_done, goto])
-        return self._wanted(nxt)
-
-    def _look_inside(self, container_id: str, wanted: str) -> None:
-        """Looks at every cell of an opened container until ``wanted`` shows up: a big
-        fixture (a fridge) can hide its own far cells from where it was opened."""
-        r2 = SMALL_RANGE_CELLS * SMALL_RANGE_CELLS
-        for cell in self.state.cells_of(container_id):
-            if self._seen_in(wanted, container_id):
-                return
-            if visibility(self.state.scene, self.state.agent).get(cell, r2 + 1) <= r2:
-                continue
-            goals = self._poses_near(
-                [cell], self.mapper.passable(optimistic=False), partial(self._sees, cell, r2)
+    def report(self, action: Action, oid: str) -> None:
+        """Records an action the executor took on its own as a recovered sub-goal."""
+        self.run.subgoals_done.append(
+            SubGoal(
+                action=action,
+                object=ObjectClass(self.class_of(oid)),
+                recovered=True,
+                position=self._instance_point(oid),
             )
-            if goals:
-                self._walk(partial(set, goals), stop=lambda: self._seen_in(wanted, container_id))
+        )
 
-    def _sees(self, cell: tuple[int, int], r2: int, pose: GridPose) -> bool:
-        """Whether ``cell`` is in view within ``r2`` (squared cells) from ``pose``."""
-        vis = visibility(self.state.scene, Pose(pose.x, pose.y, pose.heading))
-        return vis.get(cell, r2 + 1) <= r2
+    def close_emptied_containers(self, sg: SubGoal) -> None:
+        """A pickup found nothing in the containers opened for it: close them, report it.
 
-    def _condition(self, oid: str) -> tuple[bool, bool, bool]:
-        obj = self.state.obj(oid)
-        return (obj.is_hot, obj.is_cold, obj.is_clean)
+        The completer reasons from the progress; a container recorded as closed again
+        leads it to open one more of that kind, and the beliefs keep this one out.
+        """
+        if sg.action is not Action.PICKUP:
+            return
+        base, _ = sim_class(sg.object.value)
+        for oid in self.beliefs.emptied_for(base):
+            if self.beliefs.is_open(oid) and self.approach(oid) and self.act("CloseObject", oid):
+                self.report(Action.CLOSE, oid)
+                self.beliefs.drop_focus(self.class_of(oid))
 
-    def placed(self) -> set[str]:
+    def delivered(self) -> set[str]:
         """Objects delivered somewhere: a second pickup of their class means another one.
 
         A put is delivery once the agent has gone somewhere else since, unless what it
@@ -537,29 +415,9 @@ class _Episode:
         """
         return {
             oid
-            for oid, (before, gotos) in self.put_as.items()
-            if self.gotos > gotos and self._condition(oid) == before
+            for oid, put in self.beliefs.deliveries().items()
+            if self.beliefs.walks_since(put) > 0 and self.world.condition(oid) == put.condition
         }
-
-    def _seen_in(self, wanted: str, container_id: str) -> bool:
-        base, _ = sim_class(wanted)
-        cells = set(self.state.cells_of(container_id))
-        return any((x, y) in cells for _, x, y in self.mapper.instances(base))
-
-    def _undo_empty_open(self, sg: SubGoal) -> None:
-        """A pickup found nothing in the container opened for it: close it and report it.
-
-        The completer reasons from the progress; a container recorded as closed again
-        leads it to open one more of that kind, and ``emptied`` keeps this one out.
-        """
-        if sg.action is not Action.PICKUP:
-            return
-        base, _ = sim_class(sg.object.value)
-        for oid in self.emptied.get(base, set()):
-            obj = self.state.obj(oid)
-            if obj.is_open and self._approach(oid) and self.act("CloseObject", oid):
-                self._report(Action.CLOSE, oid)
-                self.focus.pop(obj.cls, None)
 
     # -- reaching an instance --------------------------------------------------------------
 
@@ -581,80 +439,73 @@ class _Episode:
             # Containers already opened in vain for the hinted object are out: look for
             # another instance instead (the search below finds unseen ones).
             skip = (
-                exclude | tried | self.emptied.get(sim_class(hint)[0], set())
+                exclude | tried | self.beliefs.emptied_for(sim_class(hint)[0])
                 if hint
                 else (exclude | tried)
             )
             candidates = [
                 (oid, x, y)
-                for oid, x, y in self.mapper.instances(base)
+                for oid, x, y in self.beliefs.instances(base)
                 if oid not in skip and self._usable(oid, sliced)
             ]
             if candidates:
                 oid = self._choose(base, candidates, hint, instruction)
-                if self._approach(oid):
-                    self.focus[base] = oid
-                    self.searched.pop(base, None)  # a later search is for another instance
+                if self.approach(oid):
+                    self.beliefs.set_focus(base, oid)
+                    self.beliefs.forget_searches(base)  # a later search is for another one
                     return oid
                 tried.add(oid)
                 continue
             if searches >= MAX_SEARCHES:
-                raise _NotFound(f"{cls} after {searches} searches")
+                raise NotFound(f"{cls} after {searches} searches")
             searches += 1
             target = self._search_target(text, base, instruction)
             if target is None:
-                raise _NotFound(f"{cls}: nowhere left to search")
+                raise NotFound(f"{cls}: nowhere left to search")
             self._search_at(*target, base)
 
     def _usable(self, oid: str, sliced: bool) -> bool:
-        if self.state.holding == oid:
+        if self.beliefs.holding == oid:
             return False
-        return not sliced or self.state.obj(oid).is_sliced
+        return not sliced or bool(self.beliefs.is_sliced(oid))
 
     def _choose(
         self, cls: str, candidates: list[tuple[str, int, int]], hint: str | None, instruction: str
     ) -> str:
         """The focused instance, else the one nearest the hinted object, else the nearest."""
         ids = {c[0] for c in candidates}
-        if self.focus.get(cls) in ids:
-            return self.focus[cls]
+        focused = self.beliefs.focus(cls)
+        if focused in ids:
+            return focused
         if len(candidates) == 1:
             return candidates[0][0]
         pool = candidates
-        anchor: tuple[int, int] | None = None
+        anchor: Cell | None = None
         if hint is not None:
             hbase, _ = sim_class(hint)
-            seen = self.mapper.instances(hbase)
+            seen = self.beliefs.instances(hbase)
             if seen:
                 anchor = (seen[0][1], seen[0][2])
             elif len(pool) > 1:
-                cells = self._location_cells(f"pick up the {hint}", hbase, instruction)
+                cells = self.location_cells(f"pick up the {hint}", hbase, instruction)
                 anchor = cells[0] if cells else None
         if anchor is not None:
             ax, ay = anchor
             return min(pool, key=lambda c: (abs(c[1] - ax) + abs(c[2] - ay), c[0]))[0]
-        dist = path_distances((self.pose.x, self.pose.y), self.mapper.passable(optimistic=True))
+        dist = self._distances_from_here()
         return min(pool, key=lambda c: (_reach_cost(dist, c[1], c[2]), c[0]))[0]
-
-    def _known_cells(self, oid: str) -> list[tuple[int, int]]:
-        """Cells of the instance that the agent has seen (a fixture spans several)."""
-        cells = [(x, y) for i, x, y in self.mapper.instances(self.state.obj(oid).cls) if i == oid]
-        explored = self.mapper.explored
-        if self.state.scene.fixture_by_id.get(oid) is not None:
-            cells += [c for c in self.state.cells_of(oid) if explored[c[1], c[0]]]
-        return sorted(set(cells))
 
     def _reach_poses(self, oid: str, passable: np.ndarray) -> set[GridPose]:
         """Standing poses near the instance's known cells from which it is in reach."""
-        return self._poses_near(
-            self._known_cells(oid),
+        return self.poses_near(
+            self.beliefs.known_cells(oid),
             passable,
-            lambda pose: in_reach(self.state, oid, Pose(pose.x, pose.y, pose.heading)),
+            lambda pose: self.world.in_reach_from(oid, pose),
         )
 
-    def _poses_near(
+    def poses_near(
         self,
-        cells: list[tuple[int, int]],
+        cells: list[Cell],
         passable: np.ndarray,
         accept: Callable[[GridPose], bool],
     ) -> set[GridPose]:
@@ -687,23 +538,23 @@ class _Episode:
                     break
         return goals
 
-    def _approach(self, oid: str) -> bool:
+    def approach(self, oid: str) -> bool:
         """Walks until ``oid`` is in reach; False when no standing pose works."""
         for _ in range(MAX_APPROACHES):
-            if in_reach(self.state, oid):
+            if self.beliefs.in_reach(oid):
                 return True
-            goals = self._reach_poses(oid, self.mapper.passable(optimistic=False))
+            goals = self._reach_poses(oid, self.beliefs.map.passable(optimistic=False))
             if not goals:
-                goals = self._reach_poses(oid, self.mapper.passable(optimistic=True))
+                goals = self._reach_poses(oid, self.beliefs.map.passable(optimistic=True))
             if not goals:
                 return False
-            self._walk(partial(set, goals), stop=lambda: in_reach(self.state, oid))
-        return in_reach(self.state, oid)
+            self.walk(partial(set, goals), stop=lambda: self.beliefs.in_reach(oid))
+        return self.beliefs.in_reach(oid)
 
-    def _walk(self, goals_fn: Callable[[], set[GridPose]], stop: Callable[[], bool]) -> bool:
+    def walk(self, goals_fn: Callable[[], set[GridPose]], stop: Callable[[], bool]) -> bool:
         """Walks toward a goal pose, re-planning whenever the map changed; True on arrival."""
         plan: list[str] = []
-        version = self.mapper.version
+        version = self.beliefs.map.version
         for _ in range(NAV_MOVES):
             if stop():
                 return True
@@ -712,9 +563,9 @@ class _Episode:
                 return False
             if self.pose in goals:
                 return True
-            if not plan or self.mapper.version != version:
-                version = self.mapper.version
-                found = plan_path(self.pose, goals, self.mapper.passable(optimistic=True))
+            if not plan or self.beliefs.map.version != version:
+                version = self.beliefs.map.version
+                found = plan_path(self.pose, goals, self.beliefs.map.passable(optimistic=True))
                 if found is None:
                     return False
                 plan = found
@@ -724,7 +575,7 @@ class _Episode:
 
     # -- searching for an unseen object ----------------------------------------------------
 
-    def _location_cells(self, text: str, cls: str, instruction: str) -> list[tuple[int, int]]:
+    def location_cells(self, text: str, cls: str, instruction: str) -> list[Cell]:
         source = self.owner.ablation.location
         if source is LocationSource.ORACLE:
             return self._oracle_cells(cls)
@@ -732,17 +583,15 @@ class _Episode:
             return self._frontier_order()
         return self.localize(text, cls, instruction)
 
-    def _search_target(
-        self, text: str, cls: str, instruction: str
-    ) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    def _search_target(self, text: str, cls: str, instruction: str) -> tuple[Cell, Cell] | None:
         """Where to look next: (the cell to stand at, the likeliest cell in view there)."""
-        searched = self.searched.setdefault(cls, [])
+        searched = self.beliefs.searched(cls)
         self.scores = {}
         # The localizer reads the map, which shows the ones already delivered: not there.
-        delivered = {c for oid in self.placed() for c in self._known_cells(oid)}
+        delivered = {c for oid in self.delivered() for c in self.beliefs.known_cells(oid)}
         fresh = [
             cell
-            for cell in self._location_cells(text, cls, instruction)
+            for cell in self.location_cells(text, cls, instruction)
             if cell not in delivered
             and all(abs(cell[0] - sx) + abs(cell[1] - sy) > 1 for sx, sy in searched)
         ]
@@ -755,11 +604,8 @@ class _Episode:
         return fresh[0], fresh[0]
 
     def _likeliest_spot(
-        self,
-        heatmap: np.ndarray,
-        searched: list[tuple[int, int]],
-        delivered: set[tuple[int, int]],
-    ) -> tuple[tuple[int, int], tuple[int, int]] | None:
+        self, heatmap: np.ndarray, searched: list[Cell], delivered: set[Cell]
+    ) -> tuple[Cell, Cell] | None:
         """The whole heatmap against walking cost (``likeliest_per_step``), minus what is
         known not to hold the object: the delivered ones' cells, and the surroundings of
         the spots already searched for it (looked at up close, all around)."""
@@ -769,48 +615,55 @@ class _Episode:
         r = SEARCH_RADIUS
         for sx, sy in searched:
             heat[max(0, sy - r) : sy + r + 1, max(0, sx - r) : sx + r + 1] = 0.0
-        dist = path_distances((self.pose.x, self.pose.y), self.mapper.passable(optimistic=True))
+        dist = self._distances_from_here()
         return likeliest_per_step(heat, dist, r, WALK_OFFSET)
 
-    def _oracle_cells(self, cls: str) -> list[tuple[int, int]]:
+    def _oracle_cells(self, cls: str) -> list[Cell]:
         """Ground-truth cells of every instance of ``cls``, nearest first (gt-location)."""
-        placed = self.placed()
+        if self.ground_truth is None:
+            raise ValueError("the oracle row needs a ground truth")
+        delivered = self.delivered()
         cells = [
             c
-            for o in self.state.objects
-            if o.cls == cls and o.id not in placed and o.id != self.state.holding
-            for c in self.state.cells_of(o.id)
+            for oid, where in self.ground_truth.instance_cells(cls)
+            if oid not in delivered and oid != self.beliefs.holding
+            for c in where
         ]
-        dist = path_distances((self.pose.x, self.pose.y), self.mapper.passable(optimistic=True))
+        dist = self._distances_from_here()
         return sorted(set(cells), key=lambda c: (_reach_cost(dist, *c), c))
 
-    def _frontier_order(self) -> list[tuple[int, int]]:
+    def _frontier_order(self) -> list[Cell]:
         """Reachable frontier cells, nearest first (the no-localizer row's exploration)."""
-        free = self.mapper.known_free
+        free = self.beliefs.map.known_free
         dist = path_distances((self.pose.x, self.pose.y), free | self._here_mask())
-        cells = [c for c in frontier_cells(free, self.mapper.explored) if dist[c[1], c[0]] > 0]
+        cells = [c for c in frontier_cells(free, self.beliefs.map.explored) if dist[c[1], c[0]] > 0]
         return sorted(cells, key=lambda c: (int(dist[c[1], c[0]]), c))
 
+    def _distances_from_here(self) -> np.ndarray:
+        """Walking distances from the agent's cell over the optimistic map (-1: none)."""
+        passable = self.beliefs.map.passable(optimistic=True)
+        return path_distances((self.pose.x, self.pose.y), passable)
+
     def _here_mask(self) -> np.ndarray:
-        mask = np.zeros((self.mapper.height, self.mapper.width), dtype=bool)
+        mask = np.zeros((self.beliefs.map.height, self.beliefs.map.width), dtype=bool)
         mask[self.pose.y, self.pose.x] = True
         return mask
 
-    def _search_at(self, cell: tuple[int, int], focus: tuple[int, int], cls: str) -> None:
+    def _search_at(self, cell: Cell, focus: Cell, cls: str) -> None:
         """Walks to (or next to) ``cell`` and looks around; stops once ``cls`` is seen.
 
         ``focus`` is the likeliest cell in view there: when it belongs to a closed
         container, the search ends standing at that container."""
-        self.searched.setdefault(cls, []).append(cell)
+        self.beliefs.note_searched(cls, cell)
         self.note(f"search {cls} at {cell} (likeliest {focus}) from {(self.pose.x, self.pose.y)}")
         x, y = cell
-        before = len(self.mapper.instances(cls))
+        before = len(self.beliefs.instances(cls))
 
         def found() -> bool:
-            return len(self.mapper.instances(cls)) > before
+            return len(self.beliefs.instances(cls)) > before
 
         def goals() -> set[GridPose]:
-            passable = self.mapper.passable(optimistic=True)
+            passable = self.beliefs.map.passable(optimistic=True)
             if passable[y, x]:
                 return {GridPose(x, y, h) for h in DELTAS}
             near = set()
@@ -820,7 +673,7 @@ class _Episode:
                     near.add(GridPose(sx, sy, h))
             return near
 
-        self._walk(goals, stop=found)
+        self.walk(goals, stop=found)
         for _ in range(3):  # the other three headings
             if found():
                 return
@@ -831,35 +684,18 @@ class _Episode:
         # the apple in): stand at it and let the completer decide to open it.
         info = CLASSES.get(cls)
         box = self._closed_container_at(focus, cls) if info and info.pickupable else None
-        if box is not None and self._approach(box):
-            raise _AtClosedContainer(cls, box)
+        if box is not None and self.approach(box):
+            raise AtClosedContainer(cls, box)
 
-    def _closed_container_at(self, cell: tuple[int, int], cls: str) -> str | None:
+    def _closed_container_at(self, cell: Cell, cls: str) -> str | None:
         """The closed, seen container (not yet opened in vain for ``cls``) at ``cell``."""
-        if not self.mapper.explored[cell[1], cell[0]]:
+        if not self.beliefs.map.explored[cell[1], cell[0]]:
             return None
-        for o in self.state.objects:
-            if (
-                o.cls != cls
-                and CLASSES[o.cls].openable
-                and CLASSES[o.cls].receptacle  # a laptop opens, but holds nothing
-                and not o.is_open
-                and o.id not in self.emptied.get(cls, set())
-                and cell in self.state.cells_of(o.id)
-            ):
-                return o.id
+        emptied = self.beliefs.emptied_for(cls)
+        for oid, ocls in self.world.closed_containers_at(cell):
+            if ocls != cls and oid not in emptied:
+                return oid
         return None
-
-    def _report(self, action: Action, oid: str) -> None:
-        """Records an action the executor took on its own as a recovered sub-goal."""
-        self.run.subgoals_done.append(
-            SubGoal(
-                action=action,
-                object=ObjectClass(self.state.obj(oid).cls),
-                recovered=True,
-                position=self._instance_point(oid),
-            )
-        )
 
 
 # Sub-goals reported with the cell of the instance they acted on.
@@ -877,7 +713,9 @@ def _reach_cost(dist: np.ndarray, x: int, y: int) -> int:
     return best
 
 
-def _room(room_type: str) -> RoomType | None:
+def _room(room_type: str | None) -> RoomType | None:
+    if room_type is None:
+        return None
     try:
         return RoomType(room_type)
     except ValueError:

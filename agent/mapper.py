@@ -1,19 +1,21 @@
-"""GridHome observations -> the semantic map the localizer reads and the list /complete reads.
+"""Observations (the embodiment protocol's) -> the semantic map the localizer reads and the
+list /complete reads.
 
 The map itself is ``thinkbot.sim.mapping.MapAccumulator``: the same class builds the
 localizer's training maps, so the maps the service sees at evaluation time have exactly
-the channels, order and semantics it was trained on. This module only adds the wire
-conversions and the views navigation needs.
+the channels, order and semantics it was trained on (it reads any observation of the
+protocol's shape, a robot's too). This module only adds the wire conversions and the
+views navigation needs.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from thinkbot.agent.embodiment import Observation
 from thinkbot.client.maps import encode_map
 from thinkbot.client.schema import MapChannel, MapEncoding, ObjectClass, ObservedObject, SemanticMap
 from thinkbot.sim.mapping import MapAccumulator
-from thinkbot.sim.perception import Observation
 
 _OBJECT_CLASSES = frozenset(c.value for c in ObjectClass)
 

@@ -49,7 +49,8 @@ class EpisodeObserver:
     overrides what it watches. Every method returns nothing: an observer never steers."""
 
     def on_start(self, state: Any, goal: str, steps: list[str], explored: np.ndarray) -> None:
-        """The episode begins: its first state, instructions and explored cells (H, W)."""
+        """The episode begins: the body's world record (GridHome: the first state), the
+        instructions and the explored cells (H, W)."""
 
     def on_complete(self, request: CompleteRequest, response: CompleteResponse) -> None:
         """One ``/complete`` exchange."""
@@ -67,7 +68,8 @@ class EpisodeObserver:
         state: Any,
         explored: np.ndarray,
     ) -> None:
-        """One low-level action, its result and the state and explored cells after it."""
+        """One low-level action, its result (``embodiment.ActionResult``), the body's world
+        record after it (GridHome: the state) and the explored cells."""
 
     def on_note(self, text: str) -> None:
         """A line of the executor's log (a failure, a re-ask, why the episode stopped)."""
@@ -340,8 +342,8 @@ class TraceRecorder(EpisodeObserver):
             event["object"] = object_id
         if state.holding is not None:
             event["holding"] = state.holding
-        if not result.success and result.message:
-            event["message"] = str(result.message)
+        if not result.success and result.reason:
+            event["message"] = str(result.reason)
         # The dynamics replace only the objects an action touched: compare by identity.
         changes = [
             ObjectChange(i=i, cell=_cell(new.cell), parent=new.parent, flags=_flags(new))

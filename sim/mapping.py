@@ -8,14 +8,52 @@ Arrays are (C, H, W) uint8 in {0, 1}, indexed [channel, y, x].
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Protocol
+
 import numpy as np
 
 from thinkbot.sim.capabilities import MAP_CLASSES
-from thinkbot.sim.perception import Observation
 
 BASE_CHANNELS: tuple[str, ...] = ("obstacle", "explored", "agent", "visited")
 CATEGORIES: tuple[str, ...] = (*BASE_CHANNELS, *MAP_CLASSES)
 _CHANNEL = {name: i for i, name in enumerate(CATEGORIES)}
+
+
+class _Point(Protocol):
+    @property
+    def x(self) -> int: ...
+    @property
+    def y(self) -> int: ...
+
+
+class _Cell(_Point, Protocol):
+    @property
+    def kind(self) -> str: ...  # "floor", "wall" or "fixture"
+    @property
+    def cls(self) -> str | None: ...
+
+
+class _Object(_Point, Protocol):
+    @property
+    def id(self) -> str: ...
+    @property
+    def cls(self) -> str: ...
+
+
+class MapObservation(Protocol):
+    """What the map reads of an observation: GridHome's ``perception.Observation`` and the
+    agent's embodiment protocol both have this shape, so a robot's observations build the
+    very map the localizer was trained on."""
+
+    @property
+    def pose(self) -> _Point: ...
+    @property
+    def cells(self) -> Sequence[_Cell]: ...
+    @property
+    def objects(self) -> Sequence[_Object]: ...
+    @property
+    def holding(self) -> str | None: ...
 
 
 class MapAccumulator:
@@ -56,7 +94,7 @@ class MapAccumulator:
         """(cls, x, y, object id) of every instance seen so far, at its last seen cell."""
         return [(cls, x, y, oid) for oid, (cls, x, y) in sorted(self._objects.items())]
 
-    def update(self, obs: Observation) -> None:
+    def update(self, obs: MapObservation) -> None:
         g = self._grid
         x, y = obs.pose.x, obs.pose.y
         if not (0 <= x < self.width and 0 <= y < self.height):

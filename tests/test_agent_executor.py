@@ -15,6 +15,7 @@ import pytest
 
 from thinkbot.agent.ablations import Ablation, LocationSource, get_ablation
 from thinkbot.agent.executor import Executor
+from thinkbot.agent.gridhome import execute_in_gridhome, run_in_gridhome
 from thinkbot.agent.mapper import Mapper
 from thinkbot.cli.service_runner import in_process
 from thinkbot.client import ThinkBotClient, ThinkBotError
@@ -87,7 +88,7 @@ def _run(
     steps: list[str],
     task: TaskSpec,
 ):  # type: ignore[no-untyped-def]
-    run = Executor(client, ablation).run(state, task, goal, steps)
+    run = run_in_gridhome(Executor(client, ablation), state, task, goal, steps)
     return run
 
 
@@ -174,7 +175,7 @@ def test_done_subgoals_carry_the_instance_cells(client: ThinkBotClient) -> None:
         "Put the mug on the table.",
     ]
     ex = Executor(client, get_ablation("gt-location"))
-    final, run = ex.execute(state, "Put a mug on the table.", steps)
+    final, run = execute_in_gridhome(ex, state, "Put a mug on the table.", steps)
     fridge = set(final.cells_of("Fridge|1"))
     by_action = {s.action.value: s for s in run.subgoals_done}
     for name in ("OpenObject", "CloseObject"):
@@ -222,7 +223,7 @@ def test_a_search_that_ends_at_a_closed_cabinet_hands_it_to_the_completer(
     state = build_state(scene, Pose(6, 3, "N"), [Placement("Mug", "Cabinet|3")])
     steps = ["Find a mug.", "Take the mug.", "Go to the table.", "Put the mug on the table."]
     ex = Executor(client, get_ablation("gt-location"))
-    final, run = ex.execute(state, "Put a mug on the table.", steps)
+    final, run = execute_in_gridhome(ex, state, "Put a mug on the table.", steps)
     cabinet = set(final.cells_of("Cabinet|3"))
     done = run.subgoals_done
     reported = [
@@ -285,8 +286,8 @@ def test_a_closed_box_is_opened_to_put_into_it(client: ThinkBotClient) -> None:
         [Placement("Box", "DiningTable|1"), Placement("Pen", "CounterTop|1")],
     )
     steps = ["Go to the counter.", "Pick up the pen.", "Go to the box.", "Put the pen in the box."]
-    final, run = Executor(client, get_ablation("gt-location")).execute(
-        state, "Put a pen in the box.", steps
+    final, run = execute_in_gridhome(
+        Executor(client, get_ablation("gt-location")), state, "Put a pen in the box.", steps
     )
     assert final.obj("Pen|1").parent == "Box|1", run.log
     opened = [s for s in run.subgoals_done if s.action.value == "OpenObject"]

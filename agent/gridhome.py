@@ -1,0 +1,180 @@
+"""GridHome's implementation of the embodiment protocol, and its evaluation tools.
+
+``GridHomeBody`` wraps a GridHome ``State``: it steps the simulator's pure dynamics,
+turns ``perception.observe`` into the protocol's ``Observation`` (the open / on / sliced
+state of what is in view; never hot, cold or clean, which a camera cannot see), and
+answers the sensor model with GridHome's visibility test. ``GridHomeTruth`` is the
+gt-location row's oracle. ``run_in_gridhome`` runs one episode and scores the final state
+with ALFRED's goal conditions.
+
+This is the agent's one module, besides episode construction and evaluation, that reads
+the simulator's state (``tests/test_agent_embodiment.py`` holds the allowlist).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
+from thinkbot.agent.embodiment import (
+    ActionResult,
+    BodySpec,
+    Cell,
+    Observation,
+    SeenCell,
+    SeenObject,
+)
+from thinkbot.agent.navigation import GridPose
+from thinkbot.agent.trace import NO_OBSERVER, EpisodeObserver
+from thinkbot.sim.capabilities import CLASSES
+from thinkbot.sim.dynamics import LowAction, step
+from thinkbot.sim.perception import (
+    INTERACT_RANGE_CELLS,
+    SMALL_RANGE_CELLS,
+    in_reach,
+    observe,
+    visibility,
+)
+from thinkbot.sim.world import Pose, Scene, State
+
+if TYPE_CHECKING:
+    from thinkbot.agent.executor import EpisodeRun, Executor
+
+
+def _protocol_cells(scene: Scene, pose: Pose, cells: tuple[Any, ...]) -> tuple[SeenCell, ...]:
+    """The protocol's cells in view from ``pose``; cached per scene like the simulator's own
+    view tables, since the cells in view depend on the pose alone."""
+    key = ("protocol-cells", pose.x, pose.y, pose.heading)
+    hit = scene.cache.get(key)
+    if hit is None:
+        hit = tuple(SeenCell(c.x, c.y, c.kind, c.cls, c.object_id) for c in cells)
+        scene.cache[key] = hit
+    return hit
+
+
+class GridHomeBody:
+    """A GridHome episode as an ``Embodiment``; ``state`` is the world's truth, for scoring."""
+
+    def __init__(self, state: State) -> None:
+        self.state = state
+        scene = state.scene
+        self._spec = BodySpec(
+            map_width=scene.width,
+            map_height=scene.height,
+            reach_cells=INTERACT_RANGE_CELLS,
+            close_range_cells=SMALL_RANGE_CELLS,
+            room=scene.room_type,
+        )
+
+    @property
+    def spec(self) -> BodySpec:
+        return self._spec
+
+    def observe(self) -> Observation:
+        raw = observe(self.state)
+        pose = raw.pose
+        objects = tuple(
+            SeenObject(
+                o.id,
+                o.cls,
+                o.x,
+                o.y,
+                o.parent,
+                is_open=o.is_open if CLASSES[o.cls].openable else None,
+                is_on=o.is_on if CLASSES[o.cls].toggleable else None,
+                is_sliced=o.is_sliced if CLASSES[o.cls].sliceable else None,
+            )
+            for o in raw.objects
+        )
+        return Observation(
+            GridPose(pose.x, pose.y, pose.heading),
+            _protocol_cells(self.state.scene, pose, raw.cells),
+            objects,
+            raw.holding,
+            raw.holding_cls,
+        )
+
+    def act(self, kind: str, object_id: str | None = None) -> ActionResult:
+        self.state, result = step(self.state, LowAction(kind, object_id))
+        return ActionResult(result.success, result.message)
+
+    def view_from(self, pose: GridPose) -> Mapping[Cell, int]:
+        return visibility(self.state.scene, Pose(pose.x, pose.y, pose.heading))
+
+    def world_record(self) -> object:
+        return self.state
+
+
+class GridHomeTruth:
+    """The simulator's ground truth: the gt-location oracle, and (until issue 11's second
+    step) the hidden state the executor still reads."""
+
+    def __init__(self, body: GridHomeBody) -> None:
+        self._body = body
+
+    def instance_cells(self, cls: str) -> list[tuple[str, tuple[Cell, ...]]]:
+        state = self._body.state
+        return [(o.id, state.cells_of(o.id)) for o in state.objects if o.cls == cls]
+
+    # -- hidden state the executor still reads ---------------------------------------------
+
+    def class_of(self, object_id: str) -> str:
+        return self._body.state.obj(object_id).cls
+
+    def in_reach_from(self, object_id: str, pose: GridPose) -> bool:
+        return in_reach(self._body.state, object_id, Pose(pose.x, pose.y, pose.heading))
+
+    def cells_of(self, object_id: str) -> tuple[Cell, ...]:
+        return self._body.state.cells_of(object_id)
+
+    def condition(self, object_id: str) -> tuple[bool, bool, bool]:
+        obj = self._body.state.obj(object_id)
+        return (obj.is_hot, obj.is_cold, obj.is_clean)
+
+    def closed_containers_at(self, cell: Cell) -> list[tuple[str, str]]:
+        """(id, class) of every closed container with a cell at ``cell``, in object order."""
+        state = self._body.state
+        return [
+            (o.id, o.cls)
+            for o in state.objects
+            if CLASSES[o.cls].openable
+            and CLASSES[o.cls].receptacle  # a laptop opens, but holds nothing
+            and not o.is_open
+            and cell in state.cells_of(o.id)
+        ]
+
+
+def execute_in_gridhome(
+    executor: Executor,
+    state: State,
+    goal: str,
+    steps: list[str],
+    *,
+    observer: EpisodeObserver = NO_OBSERVER,
+) -> tuple[State, EpisodeRun]:
+    """Runs the human ``steps`` of ``goal`` from ``state``: the final state and the run."""
+    body = GridHomeBody(state)
+    truth = GridHomeTruth(body)
+    run = executor.execute(body, goal, steps, observer=observer, ground_truth=truth, world=truth)
+    return body.state, run
+
+
+def run_in_gridhome(
+    executor: Executor,
+    state: State,
+    task: Any,
+    goal: str,
+    steps: list[str],
+    *,
+    observer: EpisodeObserver = NO_OBSERVER,
+) -> EpisodeRun:
+    """``execute_in_gridhome`` scored against ``task`` (a ``sim.tasks.TaskSpec``) with
+    ALFRED's goal conditions."""
+    from thinkbot.sim.tasks import goal_conditions
+
+    final, run = execute_in_gridhome(executor, state, goal, steps, observer=observer)
+    satisfied, total = goal_conditions(final, task)
+    run.success = total > 0 and satisfied >= total
+    run.gc_satisfied, run.gc_total = int(satisfied), int(total)
+    observer.on_end(run)
+    return run

@@ -1,0 +1,243 @@
+"""One handler per sub-goal action, in one table (``HANDLERS``): how the executor carries
+out a GotoLocation, a PutObject, a PickupObject, and the state changes (open, close,
+toggle, slice) on an instance in reach.
+
+A handler returns whether the sub-goal was done; it raises ``NotFound`` (or
+``AtClosedContainer``) when no instance could be reached and ``Surprise`` when the plan
+went stale on the way. It asks the episode's beliefs, never the world.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
+from typing import TYPE_CHECKING
+
+from thinkbot.agent.beliefs import Beliefs
+from thinkbot.agent.navigation import GridPose
+from thinkbot.client.schema import Action, SubGoal
+from thinkbot.sim.capabilities import CLASSES  # the vocabulary leaf: what each class can do
+
+if TYPE_CHECKING:
+    from thinkbot.agent.embodiment import Cell
+    from thinkbot.agent.executor import Episode
+
+
+def sim_class(cls: str) -> tuple[str, bool]:
+    """GridHome keeps a sliced object its class with ``is_sliced``: AppleSliced -> Apple."""
+    if cls.endswith("Sliced") and cls[: -len("Sliced")] in CLASSES:
+        return cls[: -len("Sliced")], True
+    return cls, False
+
+
+class Surprise(Exception):
+    """Something the plan assumed unseen came into view: the plan may be stale."""
+
+
+class NotFound(Exception):
+    """No instance of a sub-goal's object could be found or reached."""
+
+
+class AtClosedContainer(NotFound):
+    """The search ended in front of a closed container where the object was expected.
+
+    The executor does not open it on its own: opening is a sub-goal nobody stated, so
+    recovering it is the completer's job. The executor reports where it now stands (a
+    GotoLocation of the container) and asks again.
+    """
+
+    def __init__(self, cls: str, container_id: str) -> None:
+        super().__init__(f"{cls} not in view; it may be inside {container_id}, which is closed")
+        self.container_id = container_id
+
+
+@dataclass(frozen=True)
+class SightingAlarm:
+    """Set while walking to where the completer guessed an unseen object is: once more
+    instances of ``cls`` are seen than ``seen_before``, the guess may be stale."""
+
+    cls: str
+    seen_before: int
+
+    def rings(self, beliefs: Beliefs) -> bool:
+        return len(beliefs.instances(self.cls)) > self.seen_before
+
+
+@dataclass(frozen=True)
+class SubGoalJob:
+    """One sub-goal to carry out, with what the step still holds after it."""
+
+    step_idx: int
+    subgoal: SubGoal
+    later: list[SubGoal]  # the step's remaining sub-goals
+    instruction: str  # the human step's words
+
+    @property
+    def text(self) -> str:
+        sg = self.subgoal
+        return sg.text or f"{sg.action.value} {sg.object.value}"
+
+
+Handler = Callable[["Episode", SubGoalJob], bool]
+
+
+def wanted_next(later: list[SubGoal]) -> str | None:
+    """The next object to pick up among the step's remaining sub-goals."""
+    for sg in later:
+        if sg.action is Action.PICKUP:
+            return sg.object.value
+        if sg.action is Action.PUT:
+            return None
+    return None
+
+
+def go_to(ep: Episode, job: SubGoalJob) -> bool:
+    cls = job.subgoal.object.value
+    hint = wanted_next(job.later) or _peek_wanted(ep, job.step_idx, job.subgoal)
+    if hint is not None and hint != cls and not ep.beliefs.instances(sim_class(hint)[0]):
+        # Walking to where the completer guessed the object is: if it shows up
+        # elsewhere on the way, the guess is stale and the completer should know.
+        base = sim_class(hint)[0]
+        ep.alarm = SightingAlarm(base, len(ep.beliefs.instances(base)))
+    ep.beliefs.begin_walk()  # counted when tried: a walk that fails has still moved on
+    ep.last_target = ep.reach(cls, job.text, job.instruction, hint=hint)
+    return True
+
+
+def put(ep: Episode, job: SubGoalJob) -> bool:
+    sg = job.subgoal
+    where = sg.receptacle.value if sg.receptacle is not None else sg.object.value
+    held, held_cls = ep.beliefs.holding, ep.beliefs.holding_cls
+    if held is None or held_cls is None:
+        ep.note(f"PutObject {where}: nothing in hand")
+        return False
+    oid = ep.reach(where, job.text, job.instruction)
+    info = CLASSES[ep.class_of(oid)]
+    # A box's lid: ALFRED leaves boxes open, so no completer plans to open one;
+    # a closed lid is lifted as part of putting in, not a sub-goal.
+    lid = info.movable_receptacle and info.openable
+    if lid and not ep.beliefs.is_open(oid) and ep.act("OpenObject", oid):
+        ep.report(Action.OPEN, oid)
+    before = ep.world.condition(held)
+    ok = ep.act("PutObject", oid)
+    if ok:
+        ep.last_target = held  # reported at the delivered object's cell
+        ep.beliefs.record_put(held, before)
+        # It is in there now: that container is no longer one opened in vain.
+        ep.beliefs.note_filled(held_cls, oid)
+    return ok
+
+
+def pick_up(ep: Episode, job: SubGoalJob) -> bool:
+    cls = job.subgoal.object.value
+    base, _ = sim_class(cls)
+    if ep.beliefs.holding is not None and ep.beliefs.holding_cls == base:
+        return True  # a re-ask repeated a pickup that already happened
+    opened = ep.beliefs.opened_for(base)
+    done = ep.run.subgoals_done
+    if (
+        # Only right after opening a container for it: once the completer has
+        # no container left to propose, a plain pickup means search the room.
+        done
+        and done[-1].action is Action.OPEN
+        and opened
+        and opened <= ep.beliefs.emptied_for(base)
+        and not ep.beliefs.instances(base)
+    ):
+        # The completer sent us to a container for it and it is not inside: ask
+        # again rather than search the room for something believed to be in there.
+        raise NotFound(f"{cls} is not in {', '.join(sorted(opened))}")
+    oid = ep.reach(cls, job.text, job.instruction, exclude=ep.delivered())
+    ok = ep.act("PickupObject", oid)
+    if ok:
+        ep.last_target = oid
+        ep.beliefs.forget_opened_for(base)
+    elif ep.beliefs.focus(base) == oid:
+        ep.beliefs.drop_focus(base)
+    return ok
+
+
+# Re-asks may repeat an Open/Close/Toggle/Slice that already holds; acting again would
+# only be a failed action. Each reads the target's state as the agent believes it.
+_ALREADY_DONE: dict[Action, Callable[[Beliefs, str], bool]] = {
+    Action.OPEN: lambda b, oid: bool(b.is_open(oid)),
+    Action.CLOSE: lambda b, oid: not b.is_open(oid),
+    Action.TOGGLE_ON: lambda b, oid: bool(b.is_on(oid)),
+    Action.TOGGLE_OFF: lambda b, oid: not b.is_on(oid),
+    Action.SLICE: lambda b, oid: bool(b.is_sliced(oid)),
+}
+
+
+def change_state(ep: Episode, job: SubGoalJob) -> bool:
+    """Open, close, toggle or slice an instance in reach."""
+    action = job.subgoal.action
+    wanted = wanted_next(job.later)
+    oid = ep.reach(job.subgoal.object.value, job.text, job.instruction, hint=wanted)
+    ep.last_target = oid
+    if _ALREADY_DONE[action](ep.beliefs, oid):
+        return True
+    ok = ep.act(action.value, oid)
+    if ok and action is Action.OPEN and wanted is not None:
+        base = sim_class(wanted)[0]
+        ep.beliefs.note_opened_for(base, oid)
+        _look_inside(ep, oid, wanted)
+        if not _seen_in(ep, wanted, oid):
+            ep.beliefs.note_emptied(base, oid)
+    return ok
+
+
+HANDLERS: dict[Action, Handler] = {
+    Action.GOTO: go_to,
+    Action.PUT: put,
+    Action.PICKUP: pick_up,
+    Action.OPEN: change_state,
+    Action.CLOSE: change_state,
+    Action.TOGGLE_ON: change_state,
+    Action.TOGGLE_OFF: change_state,
+    Action.SLICE: change_state,
+}
+
+
+def _peek_wanted(ep: Episode, step_idx: int, goto: SubGoal) -> str | None:
+    """What the next step will pick up once here: a hint for which instance to go to.
+
+    The service is stateless, so asking about the next step with this GotoLocation
+    counted as done is a plain question; only worth it when the choice matters.
+    """
+    if step_idx + 1 >= len(ep.steps):
+        return None
+    cls = goto.object.value
+    info = CLASSES.get(sim_class(cls)[0])
+    if info is None or not info.receptacle or len(ep.beliefs.instances(cls)) == 1:
+        return None
+    nxt = ep.ask(step_idx + 1, completed=[*ep.run.subgoals_done, goto])
+    return wanted_next(nxt)
+
+
+def _look_inside(ep: Episode, container_id: str, wanted: str) -> None:
+    """Looks at every cell of an opened container until ``wanted`` shows up: a big
+    fixture (a fridge) can hide its own far cells from where it was opened."""
+    close = ep.beliefs.spec.close_range_cells
+    r2 = close * close
+    for cell in ep.world.cells_of(container_id):
+        if _seen_in(ep, wanted, container_id):
+            return
+        if ep.body.view_from(ep.pose).get(cell, r2 + 1) <= r2:
+            continue
+        goals = ep.poses_near(
+            [cell], ep.beliefs.map.passable(optimistic=False), partial(_sees, ep, cell, r2)
+        )
+        if goals:
+            ep.walk(partial(set, goals), stop=lambda: _seen_in(ep, wanted, container_id))
+
+
+def _sees(ep: Episode, cell: Cell, r2: int, pose: GridPose) -> bool:
+    """Whether ``cell`` is in view within ``r2`` (squared cells) from ``pose``."""
+    return ep.body.view_from(pose).get(cell, r2 + 1) <= r2
+
+
+def _seen_in(ep: Episode, wanted: str, container_id: str) -> bool:
+    base, _ = sim_class(wanted)
+    cells = set(ep.world.cells_of(container_id))
+    return any((x, y) in cells for _, x, y in ep.beliefs.instances(base))
