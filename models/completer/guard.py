@@ -149,7 +149,7 @@ class GuardResult:
 
 def check(request: CompleteRequest, answer: RawAnswer) -> GuardResult:
     """The valid, repaired sub-goals of ``answer`` for ``request``, and what was wrong."""
-    from thinkbot.models.completer.knowledge import Progress  # one progress reader
+    from thinkbot.models.completer.reasoner.progress import Progress  # one progress reader
 
     progress = Progress.of(request.completed)
     steps = request.instructions or [request.task]

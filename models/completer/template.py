@@ -27,6 +27,7 @@ from thinkbot.client.schema import Action, CompleteRequest, CompleteResponse, Ob
 from thinkbot.models.completer.base import InProcessCompleter
 from thinkbot.models.completer.knowledge_base import GOAL_WORDS, SLICED, Cap, has
 from thinkbot.models.completer.parser import Mention, ParsedStep, Verb, parse_step, words_of
+from thinkbot.models.completer.subgoal_text import subgoal_text
 
 C = ObjectClass
 # A step often chains clauses ("pick up the egg and heat it"); each is parsed on its own so
@@ -37,17 +38,6 @@ _SLICE_WORDS = ("slice", "sliced", "cut", "piece", "chop")
 _LIGHT_WORDS = ("lamp", "light")
 _DEFAULT_HEATER, _DEFAULT_COOLER, _DEFAULT_WASHER = C.Microwave, C.Fridge, C.SinkBasin
 _DEFAULT_KNIFE, _FAUCET = C.Knife, C.Faucet
-
-_VERB_TEXT: dict[Action, str] = {
-    Action.GOTO: "go to the",
-    Action.PICKUP: "pick up the",
-    Action.PUT: "put the",
-    Action.OPEN: "open the",
-    Action.CLOSE: "close the",
-    Action.TOGGLE_ON: "turn on the",
-    Action.TOGGLE_OFF: "turn off the",
-    Action.SLICE: "slice the",
-}
 
 
 @dataclass(frozen=True, slots=True)
@@ -111,9 +101,7 @@ class _Plan:
             self.cooled = self.cooled or self._chilling
 
     def add(self, action: Action, obj: ObjectClass, receptacle: ObjectClass | None = None) -> None:
-        text = f"{_VERB_TEXT[action]} {obj.value}"
-        if action is Action.PUT and receptacle is not None:
-            text += f" in/on the {receptacle.value}"
+        text = subgoal_text(action, obj, receptacle)
         sg = SubGoal(action=action, object=obj, receptacle=receptacle, text=text)
         self.out.append(sg)
         self._track(sg)

@@ -1,0 +1,133 @@
+"""What the words of a step name here: each mention fitted to the observed objects.
+
+A phrase has candidate classes, preferred first ("knife": Knife, ButterKnife); which one a
+step means depends on what is observed, where the agent stands and what the task sentence
+says. Every choice that is not the obvious one is written into the thought chain.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+from thinkbot.client.schema import ObjectClass
+from thinkbot.models.completer.knowledge_base import Cap, has
+from thinkbot.models.completer.parser import Mention, ParsedStep, Verb
+from thinkbot.models.completer.reasoner.draft import PlanDraft
+from thinkbot.models.completer.reasoner.progress import Progress
+from thinkbot.models.completer.reasoner.seen import SeenObjects
+
+SHELF: Final = ObjectClass.Shelf
+"""ALFRED's class for a free-standing shelf, and also what people call the shelves inside a
+fridge or cabinet ("put the apple on the top shelf" standing at the fridge)."""
+
+
+def mentions_with(
+    draft: PlanDraft, step: ParsedStep, cap: Cap
+) -> list[tuple[Mention, ObjectClass]]:
+    """Mentions with a candidate that has ``cap``, each resolved against the scene."""
+    out = []
+    for m in step.mentions:
+        usable = tuple(c for c in m.candidates if has(c, cap))
+        if usable:
+            out.append((m, draft.seen.resolve(usable)))
+    return out
+
+
+def explain_name(draft: PlanDraft, mention: Mention, cls: ObjectClass) -> None:
+    """Writes down which class a phrase stands for, when the phrase is not its name."""
+    said = mention.phrase.replace(" ", "")
+    if cls.value.lower() in (said, said.rstrip("s")):
+        return
+    why = " (the one observed)" if draft.seen.seen(cls) and len(mention.candidates) > 1 else ""
+    draft.think(f'"{mention.phrase}" means the {cls.value}{why}.')
+
+
+def object_acted_on(
+    draft: PlanDraft, step: ParsedStep, progress: Progress, *, slicing: bool = False
+) -> ObjectClass | None:
+    """The object a pickup or slice step is about (the task sentence's, when the step
+    names none)."""
+    seen = draft.seen
+    at = progress.at
+    found = [m for m in step.mentions if any(has(c, Cap.PICKUP) for c in m.candidates)]
+    if not found:
+        found = [
+            m for m in draft.goal.parsed.mentions if any(has(c, Cap.PICKUP) for c in m.candidates)
+        ]
+    if not found:
+        return None
+    if Verb.SLICE in step.verbs or slicing:
+        food = [m for m in found if any(has(c, Cap.SLICEABLE) for c in m.candidates)]
+        found = food or found
+    else:
+        # Prefer what is not a landmark ("the apple next to the bowl").
+        found = sorted(found, key=lambda m: m.landmark)
+    mention = found[0]
+    usable = tuple(c for c in mention.candidates if has(c, Cap.PICKUP))
+    sliced = [c for c in usable if c in progress.sliced]
+    by_goal = _narrower_goal_name(draft, mention, usable)
+    if sliced:
+        cls = sliced[0]
+    elif by_goal is not None:
+        draft.think(
+            f'"{mention.phrase}" could name {" or ".join(c.value for c in usable)}; '
+            f"the task sentence names the {by_goal.value}, and one is observed."
+        )
+        return by_goal
+    elif at is not None and progress.is_closed(at) and not any(seen.near(c, at) for c in usable):
+        cls = usable[0]  # it is inside the closed container: the usual name wins
+    else:
+        near_at = [c for c in usable if at is not None and seen.near(c, at)]
+        cls = near_at[0] if near_at else seen.resolve(usable, at)
+    explain_name(draft, mention, cls)
+    return cls
+
+
+def _narrower_goal_name(
+    draft: PlanDraft, mention: Mention, usable: tuple[ObjectClass, ...]
+) -> ObjectClass | None:
+    """The class the task sentence gives a step's vaguer name: "soap" is the SoapBar
+    when the task says "two bars of soap", "knife" the ButterKnife of "a butter
+    knife", provided one is observed."""
+    if len(usable) < 2:
+        return None
+    for named in (draft.goal.obj, draft.goal.vessel):
+        if not named or len(named) >= len(mention.candidates):
+            continue  # only a narrower name in the task says more than the step
+        cls = named[0]
+        if cls in usable and draft.seen.seen(cls):
+            return cls
+    return None
+
+
+def receptacles_named(
+    step: ParsedStep,
+    exclude: ObjectClass | None,
+    seen: SeenObjects | None,
+    anchor: ObjectClass | None = None,
+) -> list[tuple[Mention, ObjectClass]]:
+    """Receptacles named in the step, places first and landmarks last (each resolved
+    against ``seen`` nearest ``anchor``, or its first candidate without ``seen``)."""
+    out = []
+    for m in sorted(step.mentions, key=lambda m: m.landmark):
+        if exclude is not None and exclude in m.candidates:
+            continue  # "carry the pan to the table": this mention is the held pan
+        usable = tuple(c for c in m.candidates if has(c, Cap.RECEPTACLE))
+        if usable:
+            out.append((m, seen.resolve(usable, anchor) if seen else usable[0]))
+    return out
+
+
+def fixed_places_named(
+    draft: PlanDraft,
+    step: ParsedStep,
+    exclude: ObjectClass | None,
+    anchor: ObjectClass | None = None,
+    landmarks: bool = True,
+) -> list[ObjectClass]:
+    """Fixed receptacles (not movable ones) named in the step, places first."""
+    return [
+        c
+        for m, c in receptacles_named(step, exclude, draft.seen, anchor)
+        if not has(c, Cap.PICKUP) and (landmarks or not m.landmark)
+    ]

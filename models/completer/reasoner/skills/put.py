@@ -1,0 +1,157 @@
+"""Put: set what I hold in or on a receptacle, opening it first when it is closed.
+
+When the task wants the object in a state no step brought it to ("put a chilled mug on
+the table" with the mug never in the fridge), the put first goes through the appliance
+of every such state: each appliance skill of the table plans its own round trip.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from thinkbot.client.schema import Action, ObjectClass
+from thinkbot.models.completer.goal import GoalState
+from thinkbot.models.completer.knowledge_base import SLICED, Cap, has
+from thinkbot.models.completer.parser import ParsedStep, Verb
+from thinkbot.models.completer.reasoner.draft import PlanDraft
+from thinkbot.models.completer.reasoner.hiding import closed_container_holding, likely_container
+from thinkbot.models.completer.reasoner.naming import (
+    SHELF,
+    object_acted_on,
+    receptacles_named,
+)
+from thinkbot.models.completer.reasoner.progress import Progress
+from thinkbot.models.completer.reasoner.skill import Rung, Skill, Turn, Walk
+from thinkbot.models.completer.reasoner.skills.take import take_object
+
+
+class Put(Skill):
+    verb = Verb.PUT
+    asks = "put what I hold somewhere"
+
+    def rungs(self) -> tuple[Rung, ...]:
+        return (
+            Rung(
+                60, "put, something in hand", lambda f: f.says(Verb.PUT) and f.holding is not None
+            ),
+            Rung(111, "put, said with other verbs", lambda f: f.says(Verb.PUT)),
+        )
+
+    def plan(self, draft: PlanDraft, turn: Turn) -> None:
+        step, progress = turn.step, turn.progress
+        held = progress.holding
+        if held is None:
+            held = object_acted_on(draft, step, progress)
+            if held is None:
+                return
+            draft.think(f"I hold nothing, so I pick up the {held.value} first.")
+            take_object(draft, held, progress, step, stated=False)
+        target = self._receptacle(draft, step, progress, held)
+        if target is None:
+            draft.think("The step does not say where, and I am at no receptacle.")
+            return
+        progress = self._states_before_put(draft, held, target, progress)
+        draft.think(f"I put the {held.value} in/on the {draft.seen.located(target)}.")
+        if has(target, Cap.OPENABLE) and progress.is_closed(target):
+            draft.think(f"The {target.value} is closed: open it first, close it after.")
+            draft.add(Action.OPEN, target, stated=Verb.OPEN in step.verbs)
+            draft.add(Action.PUT, held, target, stated=True)
+            draft.add(Action.CLOSE, target, stated=Verb.CLOSE in step.verbs)
+            return
+        if has(target, Cap.PICKUP):
+            box = closed_container_holding(draft, target, progress, step)
+            if box is not None:
+                draft.think(f"The {target.value} is inside the {box.value}; I leave it open.")
+                draft.add(Action.OPEN, box, stated=Verb.OPEN in step.verbs)
+        draft.add(Action.PUT, held, target, stated=True)
+
+    @staticmethod
+    def _receptacle(
+        draft: PlanDraft, step: ParsedStep, progress: Progress, held: ObjectClass
+    ) -> ObjectClass | None:
+        """What ``held`` goes in or on: the receptacle the step names, or the one I am at."""
+        at = progress.at
+        seen = draft.seen
+        named = receptacles_named(step, held, seen, at)
+        if named:
+            first = named[0][1]
+            if has(first, Cap.PICKUP) and (seen.seen(first) or first is at):
+                return first  # "put the pen in the mug on the desk"
+            if has(first, Cap.PICKUP) and at is not None and progress.is_closed(at):
+                return first  # the mug unseen, at a closed cabinet: it is inside
+            if (at is not None and any(at in m.candidates for m, _ in named)) or (
+                at is not None and has(at, Cap.RECEPTACLE) and not has(at, Cap.PICKUP)
+            ):
+                return at
+            return first
+        if at is not None and has(at, Cap.RECEPTACLE):
+            return at
+        return None
+
+    @staticmethod
+    def _states_before_put(
+        draft: PlanDraft, held: ObjectClass, target: ObjectClass, progress: Progress
+    ) -> Progress:
+        """The goal's states the held object still lacks are recovered before its put:
+        "put a chilled mug on the table" with the mug in hand and never in the fridge
+        goes by the fridge first. The progress after that round trip is returned."""
+        goal = draft.goal
+        if not goal.is_object(held):
+            return progress
+        if goal.destination is not None and target not in goal.destination:
+            return progress  # not the goal's last put ("put the apple slice in the pan")
+        if has(target, Cap.PICKUP):
+            return progress
+        if GoalState.SLICED in goal.states and held in SLICED:
+            return progress  # the whole is set down to be sliced: the pieces get the states
+        lacking = [s for s in draft.skills.transformations if not s.reached(progress, held)]
+        for skill in lacking:
+            state = skill.state
+            if state not in goal.states or has(target, skill.cap):
+                continue
+            if any(skill.stated_in(later) for later in draft.later):
+                continue  # a later step does it: that is where the chain belongs
+            appliance = draft.seen.with_cap(skill.cap)
+            draft.think(
+                f"The task wants the {held.value} {state.value}, and no step so far did it: "
+                f"before the put I take it through the {draft.seen.located(appliance)}."
+            )
+            draft.add(Action.GOTO, appliance, stated=False)
+            progress = replace(progress, at=appliance, at_cell=None)
+            progress = skill.recover(draft, held, progress)
+            draft.think(f"Now the {held.value} is {state.value}: back to the {target.value}.")
+            draft.add(Action.GOTO, target, stated=False)
+            progress = replace(progress, at=target, at_cell=None)
+        return progress
+
+    def stand_before(self, draft: PlanDraft, walk: Walk) -> ObjectClass | None:
+        """The put's receptacle, as the walk and the put step name it together."""
+        seen = draft.seen
+        named_in_walk = walk.named
+        there = receptacles_named(walk.then, walk.progress.holding, seen)
+        inside = [c for c in named_in_walk if has(c, Cap.OPENABLE)]
+        if there and there[0][1] is SHELF and inside and SHELF not in named_in_walk:
+            # "Walk to the fridge." then "put the apple on the top shelf": its shelf.
+            # The last one named is where the walk ends ("out of the microwave ... to
+            # the fridge").
+            draft.think(f"The shelf the next step names is the {inside[-1].value}'s.")
+            return inside[-1]
+        if not there:
+            return named_in_walk[0] if named_in_walk else None
+        first = there[0][1]
+        if has(first, Cap.PICKUP) and seen.seen(first):
+            draft.think(f"The next step puts it in the {seen.located(first)}.")
+            return first  # a movable receptacle: go to it, not to what it stands on
+        if has(first, Cap.PICKUP) and not named_in_walk:
+            # "Put the fork in the mug" with no mug in sight and no place named here:
+            # the mug is where mugs are kept, closed away (the put step opens it there).
+            box = likely_container(draft, first, walk.then)
+            if box is not None:
+                return box
+        # The step's own name for the place wins when it agrees with the next step.
+        # Landmarks of the next step ("the cabinet under the sink") are not places.
+        named = {cc for mm, _ in there if not mm.landmark for cc in mm.candidates}
+        for c in named_in_walk:
+            if c in named:
+                return c
+        return there[0][1]

@@ -1,0 +1,135 @@
+"""Take: pick an object up, opening the closed container it must be in first.
+
+Taking from a closed container opens it before and closes it after (ALFRED's expert closes
+what it opened); a laptop stands open and is closed before it is carried; a sliced food
+is taken as a piece. "Clean the cup and take it back" before the cup is in hand takes it
+first and then goes on with the state the step names.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Final
+
+from thinkbot.client.schema import Action, ObjectClass
+from thinkbot.models.completer.knowledge_base import BESIDE_COUNTER, SLICED, Cap, has
+from thinkbot.models.completer.parser import ParsedStep, Verb
+from thinkbot.models.completer.reasoner.draft import PlanDraft
+from thinkbot.models.completer.reasoner.hiding import closed_container_holding, likely_container
+from thinkbot.models.completer.reasoner.naming import fixed_places_named, object_acted_on
+from thinkbot.models.completer.reasoner.progress import Progress
+from thinkbot.models.completer.reasoner.skill import Rung, Skill, Turn, Walk
+from thinkbot.vocabulary import camel_words
+
+COUNTER: Final = ObjectClass.CounterTop
+"""The counter the fixtures of ``BESIDE_COUNTER`` stand in (the sink, the stove)."""
+
+
+class Take(Skill):
+    verb = Verb.PICKUP
+    asks = "pick something up"
+
+    def rungs(self) -> tuple[Rung, ...]:
+        return (
+            Rung(80, "take, with empty hands", lambda f: f.says(Verb.PICKUP) and f.holding is None),
+            Rung(110, "take, said with other verbs", lambda f: f.says(Verb.PICKUP)),
+        )
+
+    def plan(self, draft: PlanDraft, turn: Turn) -> None:
+        obj = object_acted_on(draft, turn.step, turn.progress)
+        if obj is not None:
+            take_object(draft, obj, turn.progress, turn.step, stated=True)
+        self._then_its_state(draft, turn)
+
+    @staticmethod
+    def _then_its_state(draft: PlanDraft, turn: Turn) -> None:
+        """ "Clean the cup and take it back" before the cup is in hand (it was not where
+        the last step looked): take it first, then the chain the step names."""
+        step, progress = turn.step, turn.progress
+        if progress.holding is not None:
+            return
+        if not any(s.verb in step.verbs for s in draft.skills.transformations):
+            return
+        taken = [sg.object for sg in draft.subgoals if sg.action is Action.PICKUP]
+        if not taken:
+            return
+        after = replace(progress, holding=taken[-1], at=None, at_cell=None)
+        chain = draft.skills.chained(step, after, draft.goal)
+        if chain is None:
+            return
+        draft.think(f"With the {taken[-1].value} in hand, the step goes on: {chain.verb.value}.")
+        chain.plan(draft, Turn(step, after, turn.nxt))
+
+    def stand_before(self, draft: PlanDraft, walk: Walk) -> ObjectClass | None:
+        """Where the object lies: the place either step names, what it is seen on, or
+        the container it is likely kept in."""
+        seen = draft.seen
+        obj = object_acted_on(draft, walk.then, walk.progress)
+        named_next = fixed_places_named(draft, walk.then, obj, obj, landmarks=False)
+        if named_next:
+            what = obj.value if obj else "object"
+            draft.think(f"The next step says the {what} is at the {named_next[0].value}.")
+            return named_next[0]
+        here = fixed_places_named(draft, walk.step, obj, obj)
+        if here:
+            place = here[0]
+            # "the sink basin", not "sink"
+            said_exactly = camel_words(place.value) in " ".join(walk.step.words)
+            if (
+                obj is not None
+                and place in BESIDE_COUNTER
+                and not said_exactly
+                and seen.seen(COUNTER)
+            ):
+                # The next step does not say the sink: the sink only names the spot.
+                draft.think(
+                    f"The {place.value} stands in the counter: the {obj.value} is on the "
+                    f"{COUNTER.value} beside it."
+                )
+                return COUNTER
+            return place
+        if obj is None:
+            return None
+        if seen.seen(obj):
+            rec = seen.nearest_receptacle(obj)
+            if rec is not None:
+                draft.think(f"The {obj.value} is observed beside the {seen.located(rec)}.")
+                return rec
+            return obj
+        box = likely_container(draft, obj, walk.step)
+        return box if box is not None else obj
+
+
+def take_object(
+    draft: PlanDraft,
+    obj: ObjectClass,
+    progress: Progress,
+    step: ParsedStep,
+    *,
+    stated: bool,
+) -> None:
+    """Plans picking ``obj`` up: a piece when it was sliced, closing what stands open,
+    opening (and closing after) the container it is in."""
+    seen = draft.seen
+    at = progress.at
+    if obj in progress.sliced and obj in SLICED:
+        draft.think(f"The {obj.value} was sliced, so I take a piece: {SLICED[obj].value}.")
+        obj = SLICED[obj]
+    box: ObjectClass | None = None
+    close_after: ObjectClass | None = None
+    if has(obj, Cap.STARTS_OPEN) and obj not in progress.closed_once:
+        draft.think(f"A {obj.value} stands open; it must be closed before it is carried.")
+        draft.add(Action.CLOSE, obj, stated=Verb.CLOSE in step.verbs)
+    elif at is not None and progress.is_open(at) and not seen.near(obj, at):
+        draft.think(f"The {at.value} is still open: I take the {obj.value} and close it.")
+        close_after = at
+    else:
+        box = close_after = closed_container_holding(draft, obj, progress, step)
+        if box is not None and (box is not at or draft.container_cell) and at is not obj:
+            draft.add(Action.GOTO, box, stated=False, cell=draft.container_cell)
+    if box is not None:
+        draft.add(Action.OPEN, box, stated=Verb.OPEN in step.verbs, cell=draft.container_cell)
+    draft.add(Action.PICKUP, obj, stated=stated, near=box or at)
+    if close_after is not None:
+        draft.think(f"ALFRED's expert closes what it opened: close the {close_after.value}.")
+        draft.add(Action.CLOSE, close_after, stated=Verb.CLOSE in step.verbs)
