@@ -42,7 +42,20 @@ def closed_container_holding(
     slicing: bool = False,
 ) -> ObjectClass | None:
     """The closed container ``obj`` must be inside, if it must be inside one."""
-    seen = draft.seen
+    known = _container_known_to_hold(draft, obj, progress, step)
+    if known is not None:
+        return known
+    if _in_the_open(draft, obj, progress, slicing):
+        return None
+    box = likely_container(draft, obj, step)
+    return box if box is not None and progress.is_closed(box) else None
+
+
+def _container_known_to_hold(
+    draft: PlanDraft, obj: ObjectClass, progress: Progress, step: ParsedStep
+) -> ObjectClass | None:
+    """The closed container I stand at, the one the step puts ``obj`` in, or the one I
+    saw it inside (which sets ``draft.container_cell``)."""
     at = progress.at
     if at is not None and at is not obj and progress.is_closed(at) and not progress.searched_here:
         draft.think(
@@ -64,23 +77,27 @@ def closed_container_holding(
             "I open it first."
         )
         return named[0]
-    inside = seen.enclosing(obj)
-    if inside is not None:
-        box_cls = inside[0]
-        draft.container_cell = inside[1]
-        draft.think(
-            f"I saw the {obj.value} inside the {box_cls.value} at "
-            f"({inside[1][0]}, {inside[1][1]}), which is closed again: I open it."
-        )
-        return box_cls
-    if seen.seen(obj) or obj in SLICED.values() or obj in progress.sliced:
+    inside = draft.seen.enclosing(obj)
+    if inside is None:
         return None
-    if (
+    box_cls, box_cell = inside
+    draft.container_cell = box_cell
+    draft.think(
+        f"I saw the {obj.value} inside the {box_cls.value} at "
+        f"({box_cell[0]}, {box_cell[1]}), which is closed again: I open it."
+    )
+    return box_cls
+
+
+def _in_the_open(draft: PlanDraft, obj: ObjectClass, progress: Progress, slicing: bool) -> bool:
+    """Whether ``obj`` needs no container opened: it is observed, it is a piece of a
+    sliced food, or I went where it is (it is there under another name)."""
+    if draft.seen.seen(obj) or obj in SLICED.values() or obj in progress.sliced:
+        return True
+    at = progress.at
+    return (
         at is not None
         and (at is obj or has(at, Cap.RECEPTACLE))
         and not slicing
         and not progress.searched_here
-    ):
-        return None  # I went where it is: it is there under another name
-    box = likely_container(draft, obj, step)
-    return box if box is not None and progress.is_closed(box) else None
+    )

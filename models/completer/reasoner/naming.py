@@ -47,8 +47,13 @@ def object_acted_on(
 ) -> ObjectClass | None:
     """The object a pickup or slice step is about (the task sentence's, when the step
     names none)."""
-    seen = draft.seen
-    at = progress.at
+    mention = _object_mention(draft, step, slicing or Verb.SLICE in step.verbs)
+    return _class_meant(draft, mention, progress) if mention is not None else None
+
+
+def _object_mention(draft: PlanDraft, step: ParsedStep, slicing: bool) -> Mention | None:
+    """The mention of something to take: a food when slicing, else the first that is
+    not a landmark ("the apple next to the bowl")."""
     found = [m for m in step.mentions if any(has(c, Cap.PICKUP) for c in m.candidates)]
     if not found:
         found = [
@@ -56,13 +61,16 @@ def object_acted_on(
         ]
     if not found:
         return None
-    if Verb.SLICE in step.verbs or slicing:
+    if slicing:
         food = [m for m in found if any(has(c, Cap.SLICEABLE) for c in m.candidates)]
-        found = food or found
-    else:
-        # Prefer what is not a landmark ("the apple next to the bowl").
-        found = sorted(found, key=lambda m: m.landmark)
-    mention = found[0]
+        return (food or found)[0]
+    return sorted(found, key=lambda m: m.landmark)[0]
+
+
+def _class_meant(draft: PlanDraft, mention: Mention, progress: Progress) -> ObjectClass:
+    """Which of the mention's movable candidates it means here."""
+    seen = draft.seen
+    at = progress.at
     usable = tuple(c for c in mention.candidates if has(c, Cap.PICKUP))
     sliced = [c for c in usable if c in progress.sliced]
     by_goal = _narrower_goal_name(draft, mention, usable)

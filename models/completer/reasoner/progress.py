@@ -8,7 +8,9 @@ empty. The guard reads the same progress, so both judge a plan against one accou
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Final
 
 from thinkbot.client.schema import Action, ObjectClass, SubGoal
 from thinkbot.models.completer.knowledge_base import Cap, has
@@ -42,65 +44,13 @@ class Progress:
     @classmethod
     def of(cls, completed: list[SubGoal]) -> Progress:
         """The progress after ``completed``, read in the order they were done."""
-        p = cls()
-        chilling: ObjectClass | None = None
-        # Containers open now, by cell: (class, whether anything was taken or put since).
-        opening: dict[Cell, tuple[ObjectClass, bool]] = {}
+        reading = _Reading(cls())
         for sg in completed:
-            obj = sg.object
             pos = (sg.position.x, sg.position.y) if sg.position is not None else None
-            if sg.action is Action.GOTO:
-                p.at = obj
-                p.at_cell = pos
-                p.searched_here = False
-            elif sg.action is Action.PICKUP:
-                p.holding = obj
-                opening = {c: (k, True) for c, (k, _) in opening.items()}
-                if pos is not None:
-                    # Taken again (out of the microwave, the fridge, the sink): not delivered.
-                    p.delivered = [(k, c) for k, c in p.delivered if not (k is obj and c == pos)]
-                if obj is chilling:
-                    p.cooled = True  # taken back out of the fridge: the cooling chain is done
-                # Taken from the fridge in the first place: people call it cold, so a goal
-                # that says cold needs no round trip recovered (a step may still ask one).
-                if p.at is not None and has(p.at, Cap.COOLER):
-                    p.from_cooler.add(obj)
-            elif sg.action is Action.PUT:
-                where = sg.receptacle or obj
-                chilling = obj if has(where, Cap.COOLER) else None
-                p.holding = None
-                opening = {c: (k, True) for c, (k, _) in opening.items()}
-                if pos is not None:
-                    p.delivered.append((obj, pos))
-            elif sg.action is Action.OPEN:
-                p.open_now.add(obj)
-                if pos is not None:
-                    p.open_cells.add(pos)
-                    opening[pos] = (obj, False)
-                    p.closed_at.pop(pos, None)
-            elif sg.action is Action.CLOSE:
-                p.open_now.discard(obj)
-                p.closed_once.add(obj)
-                if pos is not None:
-                    p.open_cells.discard(pos)
-                    p.closed_at[pos] = obj
-                    was = opening.pop(pos, None)
-                    if was is not None and not was[1]:
-                        # Opened and closed with nothing taken: whatever is wanted and
-                        # unseen is not in there (it would have been seen when open).
-                        p.emptied.add((obj, pos))
-                        p.searched_here = p.searched_here or obj is p.at
-            elif sg.action is Action.TOGGLE_OFF:
-                p.on_now.discard(obj)
-            elif sg.action is Action.TOGGLE_ON:
-                p.on_now.add(obj)
-                if has(obj, Cap.HEATER):
-                    p.heated = True
-                elif obj is TAP:
-                    p.cleaned = True
-            elif sg.action is Action.SLICE:
-                p.sliced.add(obj)
-        return p
+            read = _READ_ACTION.get(sg.action)
+            if read is not None:  # an action this reader does not know changes nothing
+                read(reading, sg, pos)
+        return reading.progress
 
     def is_closed(self, cls: ObjectClass) -> bool:
         """Openable and not open now (laptops start open: closed only once closed).
@@ -120,3 +70,92 @@ class Progress:
         if cls is self.at and self.at_cell is not None and not has(cls, Cap.STARTS_OPEN):
             return self.at_cell in self.open_cells
         return cls in self.open_now
+
+
+class _Reading:
+    """One pass over the done sub-goals: the progress so far, and what only the pass needs."""
+
+    def __init__(self, progress: Progress) -> None:
+        self.progress = progress
+        self.chilling: ObjectClass | None = None  # put in the fridge last
+        # Containers open now, by cell: (class, whether anything was taken or put since).
+        self.opening: dict[Cell, tuple[ObjectClass, bool]] = {}
+
+    def went(self, sg: SubGoal, pos: Cell | None) -> None:
+        p = self.progress
+        p.at = sg.object
+        p.at_cell = pos
+        p.searched_here = False
+
+    def took(self, sg: SubGoal, pos: Cell | None) -> None:
+        p, obj = self.progress, sg.object
+        p.holding = obj
+        self.opening = {c: (k, True) for c, (k, _) in self.opening.items()}
+        if pos is not None:
+            # Taken again (out of the microwave, the fridge, the sink): not delivered.
+            p.delivered = [(k, c) for k, c in p.delivered if not (k is obj and c == pos)]
+        if obj is self.chilling:
+            p.cooled = True  # taken back out of the fridge: the cooling chain is done
+        # Taken from the fridge in the first place: people call it cold, so a goal that
+        # says cold needs no round trip recovered (a step may still ask one).
+        if p.at is not None and has(p.at, Cap.COOLER):
+            p.from_cooler.add(obj)
+
+    def put(self, sg: SubGoal, pos: Cell | None) -> None:
+        p, obj = self.progress, sg.object
+        where = sg.receptacle or obj
+        self.chilling = obj if has(where, Cap.COOLER) else None
+        p.holding = None
+        self.opening = {c: (k, True) for c, (k, _) in self.opening.items()}
+        if pos is not None:
+            p.delivered.append((obj, pos))
+
+    def opened(self, sg: SubGoal, pos: Cell | None) -> None:
+        p, obj = self.progress, sg.object
+        p.open_now.add(obj)
+        if pos is not None:
+            p.open_cells.add(pos)
+            self.opening[pos] = (obj, False)
+            p.closed_at.pop(pos, None)
+
+    def closed(self, sg: SubGoal, pos: Cell | None) -> None:
+        p, obj = self.progress, sg.object
+        p.open_now.discard(obj)
+        p.closed_once.add(obj)
+        if pos is None:
+            return
+        p.open_cells.discard(pos)
+        p.closed_at[pos] = obj
+        was = self.opening.pop(pos, None)
+        if was is not None and not was[1]:
+            # Opened and closed with nothing taken: whatever is wanted and unseen is not
+            # in there (it would have been seen when open).
+            p.emptied.add((obj, pos))
+            p.searched_here = p.searched_here or obj is p.at
+
+    def switched_on(self, sg: SubGoal, pos: Cell | None) -> None:
+        p, obj = self.progress, sg.object
+        p.on_now.add(obj)
+        if has(obj, Cap.HEATER):
+            p.heated = True
+        elif obj is TAP:
+            p.cleaned = True
+
+    def switched_off(self, sg: SubGoal, pos: Cell | None) -> None:
+        self.progress.on_now.discard(sg.object)
+
+    def sliced(self, sg: SubGoal, pos: Cell | None) -> None:
+        self.progress.sliced.add(sg.object)
+
+
+_READ_ACTION: Final[dict[Action, Callable[[_Reading, SubGoal, Cell | None], None]]] = {
+    Action.GOTO: _Reading.went,
+    Action.PICKUP: _Reading.took,
+    Action.PUT: _Reading.put,
+    Action.OPEN: _Reading.opened,
+    Action.CLOSE: _Reading.closed,
+    Action.TOGGLE_ON: _Reading.switched_on,
+    Action.TOGGLE_OFF: _Reading.switched_off,
+    Action.SLICE: _Reading.sliced,
+}
+"""What each done action tells (every action of the wire's vocabulary has a row)."""
