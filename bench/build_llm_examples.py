@@ -21,9 +21,9 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+from thinkbot.alfred.reader import gold_subgoals, open_alfred
 from thinkbot.client.schema import ObjectClass
 from thinkbot.models.completer.retrieval import DEFAULT_INDEX, Example, holding_after, save_index
-from thinkbot.sim.alfred import gold_subgoals, open_alfred
 
 _VOCAB = frozenset(c.value for c in ObjectClass)
 

@@ -3,7 +3,7 @@
 Modules, leaves first:
 
 - ``capabilities``: the one table of what each class can do (``CLASSES``), ``MAP_CLASSES``,
-  ``ROOM_TYPES`` and ``PLACEMENT_PRIORS`` (derived from ALFRED train, ``derive_priors``);
+  ``ROOM_TYPES`` and ``PLACEMENT_PRIORS`` (derived from ALFRED train by ``thinkbot.alfred.priors``);
 - ``world``: frozen ``Scene`` / ``ObjectState`` / ``State`` / ``Pose`` (x = column, y = row,
   origin top-left, N = decreasing y, 0.25 m cells);
 - ``perception``: ``observe`` (90 degree cone, occlusion, small things up close, seeded noise);

@@ -4,7 +4,7 @@ Dynamics, perception, the expert and the scene generator ask this table (``CLASS
 never the class name, so a new class is one row here. Class names are ALFRED's CamelCase names.
 
 ``PLACEMENT_PRIORS`` (where each class usually starts, per room type) mixes counts derived from
-ALFRED's *train* trajectories (``sim/data/alfred_priors.json``, made by ``sim/derive_priors.py``)
+ALFRED's *train* trajectories (``sim/data/alfred_priors.json``, made by ``thinkbot.alfred.priors``)
 with a small hand-written fallback for classes ALFRED's train plans never pick up; the fallback
 weighs 10% so the measured statistics dominate wherever they exist.
 
@@ -359,7 +359,7 @@ _FALLBACK_WEIGHT = 0.1
 
 
 def alfred_statistics() -> dict[str, Any]:
-    """The raw statistics derived from ALFRED train (see ``sim/derive_priors.py``)."""
+    """The raw statistics derived from ALFRED train (see ``thinkbot/alfred/priors.py``)."""
     return _derived()
 
 

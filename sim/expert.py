@@ -12,7 +12,7 @@ planning, so a returned plan is known to work; ``len(low_actions)`` is the exper
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 from thinkbot.sim.capabilities import CLASSES
@@ -38,7 +38,7 @@ class HighAction:
 
 
 @dataclass(frozen=True)
-class Subgoal:
+class ExpertSubgoal:
     """A primitive sub-goal (thinkbot.client.schema.Action vocabulary), including Open/Close.
 
     For PutObject, ``object_cls`` is what is put and ``receptacle_cls`` where it goes.
@@ -55,7 +55,7 @@ class Subgoal:
 @dataclass
 class ExpertPlan:
     high_pddl: list[HighAction] = field(default_factory=list)
-    subgoals: list[Subgoal] = field(default_factory=list)
+    subgoals: list[ExpertSubgoal] = field(default_factory=list)
     low_actions: list[LowAction] = field(default_factory=list)
     high_idx: list[int] = field(default_factory=list)  # per low action
     states: list[State] = field(default_factory=list, repr=False)  # state before each high action
@@ -87,12 +87,20 @@ def reach_poses(scene: Scene, cells: Iterable[Cell]) -> frozenset[tuple[int, int
     return frozenset(out)
 
 
-def navigate(scene: Scene, start: Pose, goals: frozenset[tuple[int, int, str]]) -> list[str] | None:
-    """Shortest MoveAhead/RotateLeft/RotateRight sequence from ``start`` to any goal pose."""
+PoseKey = tuple[int, int, str]  # (x, y, heading): a pose as the walker's search knows it
+
+
+def walk_to(scene: Scene, start: Pose, is_goal: Callable[[PoseKey], bool]) -> list[str] | None:
+    """Shortest MoveAhead/RotateLeft/RotateRight sequence from ``start`` to a pose for which
+    ``is_goal`` holds, by breadth-first search over free (cell, heading) poses; None if none.
+
+    GridHome's one walker: the expert asks it for a set of poses, ALFRED's importer for poses
+    that pass GridHome's ``in_reach``. Poses are tested in the order the search finds them, so
+    the first to pass is the one a shortest path reaches first."""
     s0 = (start.x, start.y, start.heading)
-    if s0 in goals:
+    if is_goal(s0):
         return []
-    prev: dict[tuple[int, int, str], tuple[tuple[int, int, str], str]] = {}
+    prev: dict[PoseKey, tuple[PoseKey, str]] = {}
     seen = {s0}
     queue = deque([s0])
     free = scene.free
@@ -110,7 +118,7 @@ def navigate(scene: Scene, start: Pose, goals: frozenset[tuple[int, int, str]]) 
                 continue
             seen.add(nxt)
             prev[nxt] = (cur, kind)
-            if nxt in goals:
+            if is_goal(nxt):
                 path = []
                 node = nxt
                 while node != s0:
@@ -119,6 +127,11 @@ def navigate(scene: Scene, start: Pose, goals: frozenset[tuple[int, int, str]]) 
                 return path[::-1]
             queue.append(nxt)
     return None
+
+
+def navigate(scene: Scene, start: Pose, goals: frozenset[PoseKey]) -> list[str] | None:
+    """Shortest MoveAhead/RotateLeft/RotateRight sequence from ``start`` to any goal pose."""
+    return walk_to(scene, start, goals.__contains__)
 
 
 class _Builder:
@@ -151,10 +164,10 @@ class _Builder:
             if held is None:
                 raise ExpertError("PutObject with empty hands")
             self.plan.subgoals.append(
-                Subgoal(kind, self.state.obj(held).cls, held, obj_cls, object_id, self.hi)
+                ExpertSubgoal(kind, self.state.obj(held).cls, held, obj_cls, object_id, self.hi)
             )
         else:
-            self.plan.subgoals.append(Subgoal(kind, obj_cls, object_id, None, None, self.hi))
+            self.plan.subgoals.append(ExpertSubgoal(kind, obj_cls, object_id, None, None, self.hi))
 
     def path_to(self, object_id: str, reach_also: str | None = None) -> list[str] | None:
         """Shortest walk to a pose reaching ``object_id`` (and ``reach_also``, when a pose
@@ -187,7 +200,7 @@ class _Builder:
             raise ExpertError(f"no path to {object_id}")
         loc_cls = self.state.obj(loc).cls
         self.high(HighAction("GotoLocation", loc_cls, loc))
-        self.plan.subgoals.append(Subgoal("GotoLocation", loc_cls, loc, None, None, self.hi))
+        self.plan.subgoals.append(ExpertSubgoal("GotoLocation", loc_cls, loc, None, None, self.hi))
         for k in path:
             self.act(k)
 

@@ -11,9 +11,10 @@ import pytest
 from typer.testing import CliRunner
 
 from thinkbot.agent.ablations import ABLATIONS, LocationSource, get_ablation
-from thinkbot.agent.episodes import EvalEpisode, alfred_episodes
+from thinkbot.agent.episodes import EvalEpisode
 from thinkbot.agent.evaluation import document, evaluate, summary, validate_document
 from thinkbot.agent.records import EpisodeRow, read_jsonl
+from thinkbot.cli.alfred_episodes import alfred_episodes
 from thinkbot.cli.service_runner import in_process
 from thinkbot.client import ThinkBotClient, ThinkBotError
 from thinkbot.client.schema import LocalizeRequest
@@ -196,7 +197,7 @@ def test_alfred_valid_seen_is_every_annotation_of_every_trajectory(alfred_dir: P
     """820 (trajectory, annotation) episodes over 251 trajectories; the few the importer
     cannot build are there as failures with their reason, and the expert lengths are in grid
     actions (shorter than ALFRED's own count, which has 0.25 m steps and camera tilts)."""
-    from thinkbot.sim.alfred import open_alfred
+    from thinkbot.alfred.reader import open_alfred
 
     source = open_alfred(alfred_dir)
     eps = list(alfred_episodes(alfred_dir, "valid_seen"))

@@ -9,8 +9,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from thinkbot.sim.alfred import AlfredSource, open_alfred
-from thinkbot.sim.alfred_import import (
+from thinkbot.alfred.importer import (
     AlfredImportError,
     expert_walk,
     heading_of,
@@ -18,6 +17,7 @@ from thinkbot.sim.alfred_import import (
     plan_path,
     replay_expert,
 )
+from thinkbot.alfred.reader import AlfredSource, open_alfred
 from thinkbot.sim.capabilities import CLASSES
 from thinkbot.sim.dynamics import step
 from thinkbot.sim.perception import in_reach

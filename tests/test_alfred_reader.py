@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from thinkbot.sim.alfred import (
+from thinkbot.alfred.reader import (
     AlfredSource,
     GridFrame,
     gold_subgoals,

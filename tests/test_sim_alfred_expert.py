@@ -1,4 +1,4 @@
-"""GridHome's own expert on real ALFRED scenes (imported by sim/alfred_import.py).
+"""GridHome's own expert on real ALFRED scenes (imported by thinkbot/alfred/importer.py).
 
 The cases are valid_seen trajectories GridHome's expert or table used to fail: targets already
 lying on the goal receptacle, a faucet out of view from the nearest pose at the sink, puts the
@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from thinkbot.sim.alfred import AlfredSource, open_alfred
-from thinkbot.sim.alfred_import import import_trajectory, replay_expert
+from thinkbot.alfred.importer import import_trajectory, replay_expert
+from thinkbot.alfred.reader import AlfredSource, open_alfred
 from thinkbot.sim.dynamics import step
 from thinkbot.sim.expert import expert_plan
 from thinkbot.sim.tasks import goal_conditions, goal_satisfied

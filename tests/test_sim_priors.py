@@ -1,4 +1,4 @@
-"""The committed placement priors are exactly what derive_priors makes from ALFRED train."""
+"""The committed placement priors are exactly what thinkbot.alfred.priors derives from ALFRED."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from thinkbot.sim.derive_priors import derive
+from thinkbot.alfred.priors import derive
 
 REPO = Path(__file__).resolve().parents[1]
 

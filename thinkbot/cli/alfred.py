@@ -1,5 +1,5 @@
 """`thinkbot sim alfred-replay`: replays ALFRED's expert plans in GridHome scenes built by the
-importer (``thinkbot.sim.alfred_import``) and checks GridHome's goal conditions."""
+importer (``thinkbot.alfred.importer``) and checks GridHome's goal conditions."""
 
 from __future__ import annotations
 
@@ -25,8 +25,8 @@ def replay_split(
     returns the report written by ``alfred-replay``."""
     from rich.progress import Progress
 
-    from thinkbot.sim.alfred import open_alfred
-    from thinkbot.sim.alfred_import import import_trajectory, replay_expert
+    from thinkbot.alfred.importer import import_trajectory, replay_expert
+    from thinkbot.alfred.reader import open_alfred
 
     source = open_alfred(alfred)
     ids = source.trajectory_ids(split)

@@ -58,7 +58,8 @@ def _episode_source(
     console: Any,
     instructions: str = "full",
 ) -> tuple[list[Any], str]:
-    from thinkbot.agent.episodes import alfred_episodes, gridhome_episodes
+    from thinkbot.agent.episodes import gridhome_episodes
+    from thinkbot.cli.alfred_episodes import alfred_episodes
 
     if alfred is not None:
         if hard:

@@ -4,7 +4,7 @@ Protocol (issue 4). For each annotation whose step count matches its plan, every
 request: the goal text, the steps with the current one marked, the gold sub-goals of the
 earlier steps as the task progress, and as observed objects every receptacle and every object
 not inside a closed container, at their grid cells. The answer is scored against the gold
-sub-goals of that step (``thinkbot.sim.alfred.gold_subgoals``): an Open counts only with the
+sub-goals of that step (``thinkbot.alfred.reader.gold_subgoals``): an Open counts only with the
 right receptacle class in the right step.
 
 The same scorer runs on GridHome's generated instructions when no ALFRED path is given.
@@ -141,7 +141,7 @@ def _kind(gold: list[Gold]) -> str:
 
 def alfred_episodes(path: str | Path, split: str, limit: int | None = None) -> Iterator[Episode]:
     """Episodes of ALFRED ``split`` (the first ``limit`` trajectories), via the shared reader."""
-    from thinkbot.sim.alfred import GridFrame, gold_subgoals, open_alfred, parse_object_id
+    from thinkbot.alfred.reader import GridFrame, gold_subgoals, open_alfred, parse_object_id
 
     source = open_alfred(path)
     if split not in source.splits():

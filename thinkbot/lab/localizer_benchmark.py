@@ -1,7 +1,7 @@
 """`thinkbot bench localizer`: full, no-graph and the baselines on GridHome or ALFRED maps.
 
 GridHome: maps and targets exactly as in training (``make_dataset``) on the split asked
-for. ALFRED: each trajectory's scene imported into GridHome (``sim.alfred_import``), the map
+for. ALFRED: each trajectory's scene imported into GridHome (``thinkbot.alfred.importer``), the map
 revealed by a full turn in place at the start pose, the target = ``object_target``, the
 truth = the cells of the receptacle it sits in (and its own cell).
 
@@ -51,8 +51,8 @@ def alfred_dataset(path: str | Path, split: str, n: int, seed: int = 0) -> Datas
     The split's trajectories are listed task by task, so the first ``n`` would all share a
     few target classes; a seeded shuffle spreads them over the split.
     """
-    from thinkbot.sim.alfred import open_alfred
-    from thinkbot.sim.alfred_import import import_trajectory
+    from thinkbot.alfred.importer import import_trajectory
+    from thinkbot.alfred.reader import open_alfred
     from thinkbot.sim.mapping import CATEGORIES
 
     source = open_alfred(path)

@@ -298,8 +298,8 @@ def alfred_train_dataset(
     exploration walk; targets are the task's object and receptacles plus other classes of
     the scene. A seeded sample spreads the ``n_trajectories`` over the split's task types.
     """
-    from thinkbot.sim.alfred import open_alfred
-    from thinkbot.sim.alfred_import import import_trajectory
+    from thinkbot.alfred.importer import import_trajectory
+    from thinkbot.alfred.reader import open_alfred
 
     source = open_alfred(path)
     dataset = Dataset(categories=list(CATEGORIES))

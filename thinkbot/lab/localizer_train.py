@@ -55,7 +55,7 @@ class TrainConfig:
     alfred: str | None = None
     alfred_trajectories: int = 0
     # Start the graph's class-to-class table from ALFRED train's co-occurrence statistics
-    # (``sim/derive_priors.py``'s placement counts) and learn it from there.
+    # (``thinkbot/alfred/priors.py``'s placement counts) and learn it from there.
     graph_prior: bool = False
     alfred_valid: int = 150  # ALFRED valid_seen examples joining the validation set
     valid_episodes: int = 60

@@ -1,7 +1,9 @@
 """Reader for ALFRED data: trajectories (``traj_data.json``), scene layouts and splits.
 
-One reader serves the ALFRED importer, the completer benchmark and the localizer benchmark, so
-all three see the same trajectories in the same order.
+The project's one reader of ALFRED's files: the importer (``thinkbot.alfred.importer``), the
+derived priors (``thinkbot.alfred.priors``), the ALFRED episodes of ``thinkbot eval`` and the
+completer and localizer benchmarks (``thinkbot.lab``) all read through it, so they see the same
+trajectories in the same order.
 
 ``open_alfred(path)`` accepts:
 
@@ -40,17 +42,17 @@ __all__ = [
     "INTERACTION_ACTIONS",
     "AlfredSource",
     "Annotation",
+    "GoldSubgoal",
     "GridFrame",
     "HighPddl",
     "InitAction",
     "InteractionPose",
     "Layout",
-    "LowAction",
     "ObjectPose",
     "ObjectRef",
     "ObjectToggle",
     "PddlParams",
-    "Subgoal",
+    "ThorAction",
     "Trajectory",
     "gold_subgoals",
     "open_alfred",
@@ -74,8 +76,8 @@ INTERACTION_ACTIONS = (
     "SliceObject",
 )
 
-# (action, object class, receptacle class or None)
-Subgoal = tuple[str, str, str | None]
+# One gold sub-goal of ALFRED's plan: (action, object class, receptacle class or None).
+GoldSubgoal = tuple[str, str, str | None]
 
 
 # --------------------------------------------------------------------------- object ids
@@ -201,9 +203,10 @@ class HighPddl:
 
 
 @dataclass(frozen=True)
-class LowAction:
-    """One primitive action: ``api_action`` is the AI2-THOR action name (``MoveAhead``,
-    ``PickupObject``...); object ids are set for interactions."""
+class ThorAction:
+    """One of ALFRED's ``low_actions``: an AI2-THOR API call of its expert (``api_action`` is the
+    action name, ``MoveAhead``, ``PickupObject``...; object ids are set for interactions). Not
+    GridHome's ``thinkbot.sim.dynamics.LowAction``, which is what the grid agent does."""
 
     high_idx: int
     api_action: str
@@ -230,7 +233,7 @@ class Trajectory:
     object_toggles: list[ObjectToggle]
     init_action: InitAction
     high_pddl: list[HighPddl]
-    low_actions: list[LowAction]
+    low_actions: list[ThorAction]
     annotations: list[Annotation]
     dirty_and_empty: bool = False
     task_id: str = ""
@@ -528,7 +531,7 @@ def _parse_trajectory(raw: dict[str, Any], traj_id: str, split: str) -> Trajecto
                 )
             )
         low = [
-            LowAction(
+            ThorAction(
                 high_idx=int(a["high_idx"]),
                 api_action=str(a["api_action"]["action"]),
                 object_id=a["api_action"].get("objectId"),
@@ -727,18 +730,18 @@ def open_alfred(path: str | Path) -> AlfredSource:
 # --------------------------------------------------------------------------- gold sub-goals
 
 
-def gold_subgoals(traj: Trajectory) -> list[list[Subgoal]]:
+def gold_subgoals(traj: Trajectory) -> list[list[GoldSubgoal]]:
     """Primitive sub-goals per high_idx: ``[("GotoLocation", target, None)]`` for a navigation
     step, else the interaction low actions under that step in order, each as (action, object
     class, receptacle class or None). PutObject's object is what is held and its receptacle is
     the receptacleObjectId's class; every other action has receptacle None. NoOp gives []."""
-    by_idx: dict[int, list[LowAction]] = {}
+    by_idx: dict[int, list[ThorAction]] = {}
     for a in traj.low_actions:
         by_idx.setdefault(a.high_idx, []).append(a)
-    out: list[list[Subgoal]] = []
+    out: list[list[GoldSubgoal]] = []
     held: str | None = None
     for h in traj.high_pddl:
-        steps: list[Subgoal] = []
+        steps: list[GoldSubgoal] = []
         if h.action == "GotoLocation":
             if h.target_cls is None:
                 raise ValueError(f"{traj.id}: GotoLocation at high_idx {h.high_idx} has no target")

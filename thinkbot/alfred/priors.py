@@ -3,7 +3,7 @@
 Run once; the output is committed as ``sim/data/alfred_priors.json`` so GridHome needs no ALFRED
 checkout at run time::
 
-    python -m thinkbot.sim.derive_priors ../shared/alfred/alfred_lite.tar.gz \
+    python -m thinkbot.alfred.priors ../shared/alfred/alfred_lite.tar.gz \
         sim/data/alfred_priors.json
 
 It reads only the ``train`` split (never valid or test) and counts, per room type:
@@ -27,18 +27,11 @@ from __future__ import annotations
 
 import json
 import sys
-import tarfile
 from collections import Counter, defaultdict
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-
-def room_type_of(scene_num: int) -> str:
-    """AI2-THOR numbering: 1-30 kitchens, 201-230 living rooms, 301-330 bedrooms, 401-430 baths."""
-    if scene_num < 100:
-        return "kitchen"
-    return {2: "living_room", 3: "bedroom", 4: "bathroom"}[scene_num // 100]
+from thinkbot.alfred.reader import open_alfred, room_type_of
 
 
 def class_of(object_id: str) -> str:
@@ -56,67 +49,51 @@ def whole_class_of(object_id: str) -> str:
     return cls
 
 
-def _iter_files(root: Path, suffix: str, part: str) -> Iterator[tuple[str, bytes]]:
-    """Yields (name, bytes) of files whose path contains ``part`` and ends with ``suffix``."""
-    if root.is_file():
-        with tarfile.open(root) as tar:
-            for member in tar:
-                if member.isfile() and part in member.name and member.name.endswith(suffix):
-                    fh = tar.extractfile(member)
-                    if fh is not None:
-                        yield member.name, fh.read()
-    else:
-        for path in sorted(root.rglob(f"*{suffix}")):
-            if part in str(path):
-                yield str(path), path.read_bytes()
-
-
 def derive(root: Path) -> dict[str, Any]:
     placement: dict[str, dict[str, Counter[str]]] = defaultdict(lambda: defaultdict(Counter))
     tasks: dict[str, Counter[tuple[str, str, str, str, str, bool]]] = defaultdict(Counter)
     accepts: dict[str, Counter[str]] = defaultdict(Counter)
-    train_scenes: set[int] = set()
-    for _name, raw in _iter_files(root, "traj_data.json", "/train/"):
-        traj = json.loads(raw)
-        scene_num = int(traj["scene"]["scene_num"])
-        train_scenes.add(scene_num)
-        room = room_type_of(scene_num)
-        p = traj["pddl_params"]
+    source = open_alfred(root)
+    train_plans: set[str] = set()
+    for traj in source.trajectories("train"):
+        train_plans.add(traj.floor_plan)
+        room = traj.room_type
+        p = traj.pddl_params
         tasks[room][
             (
-                traj["task_type"],
-                p["object_target"],
-                p["mrecep_target"] or "",
-                p["parent_target"] or "",
-                p["toggle_target"] or "",
-                bool(p["object_sliced"]),
+                traj.task_type,
+                p.object_target,
+                p.mrecep_target,
+                p.parent_target,
+                p.toggle_target,
+                p.object_sliced,
             )
         ] += 1
-        for low in traj["plan"]["low_actions"]:
-            api = low["api_action"]
-            if api.get("action") == "PutObject" and "receptacleObjectId" in api:
-                accepts[class_of(api["receptacleObjectId"])][whole_class_of(api["objectId"])] += 1
+        for low in traj.low_actions:
+            if low.api_action == "PutObject" and low.receptacle_object_id is not None:
+                accepts[class_of(low.receptacle_object_id)][
+                    whole_class_of(low.object_id or "")
+                ] += 1
         seen: set[str] = set()
-        for high in traj["plan"]["high_pddl"]:
-            act = high["planner_action"]
-            if act.get("action") != "PickupObject" or "coordinateReceptacleObjectId" not in act:
+        for high in traj.high_pddl:
+            source_recep = high.coordinate_receptacle
+            if high.action != "PickupObject" or source_recep is None:
                 continue
+            oid = high.object_id or ""
             # Every pickup shows where that object lay (a slice counts as its whole class).
-            accepts[act["coordinateReceptacleObjectId"][0]][whole_class_of(act["objectId"])] += 1
-            oid = act.get("objectId", "")
+            accepts[source_recep.cls][whole_class_of(oid)] += 1
             if oid in seen or "Sliced" in oid:
                 continue
             seen.add(oid)
-            placement[room][class_of(oid)][act["coordinateReceptacleObjectId"][0]] += 1
+            placement[room][class_of(oid)][source_recep.cls] += 1
     recep_totals: dict[str, Counter[str]] = defaultdict(Counter)
     plans_per_room: Counter[str] = Counter()
-    for name, raw in _iter_files(root, "-openable.json", "layouts"):
-        scene_num = int(Path(name).name.removeprefix("FloorPlan").split("-")[0])
-        if scene_num not in train_scenes:
+    for floor_plan in source.floor_plans():
+        if floor_plan not in train_plans:
             continue
-        room = room_type_of(scene_num)
+        room = room_type_of(floor_plan)
         plans_per_room[room] += 1
-        recep_totals[room].update(class_of(oid) for oid in json.loads(raw))
+        recep_totals[room].update(class_of(oid) for oid in source.layout(floor_plan).receptacles)
     return {
         "source": "ALFRED json_2.1.0 train split and gen/layouts of its floor plans",
         "placement": {
@@ -146,7 +123,7 @@ def derive(root: Path) -> dict[str, Any]:
 
 def main(argv: list[str]) -> None:
     if len(argv) != 2:
-        raise SystemExit("usage: derive_priors ALFRED_ROOT_OR_TARBALL OUT.json")
+        raise SystemExit("usage: python -m thinkbot.alfred.priors ALFRED_ROOT_OR_TARBALL OUT.json")
     out = derive(Path(argv[0]))
     Path(argv[1]).write_text(json.dumps(out, indent=1, sort_keys=False) + "\n")
 

@@ -1,6 +1,6 @@
 """Imports a real ALFRED trajectory into GridHome: a Scene, the initial State and the TaskSpec.
 
-Geometry (see ``thinkbot.sim.alfred.GridFrame`` for the frame: x = column, y = row, north = +z):
+Geometry (see ``thinkbot.alfred.reader.GridFrame`` for the frame: x = column, y = row, north = +z):
 
 - free cells are ALFRED's reachable points (``FloorPlanN-layout.npy``); every other cell of the
   frame is blocked: a fixture's cell or a wall;
@@ -24,8 +24,9 @@ a thing the plan uses without opening anything is not in a closed container; a m
 target the plan never picks up started inside that receptacle; a target sliced but never carried
 already lay on the goal receptacle.
 
-``replay_expert`` walks with a breadth-first planner to a pose from which GridHome's own
-``in_reach`` holds, then runs the plan's interaction actions with ids mapped to GridHome's.
+``replay_expert`` walks with GridHome's breadth-first walker (``sim.expert.walk_to``) to a pose
+from which GridHome's own ``in_reach`` holds, then runs the plan's interaction actions with ids
+mapped to GridHome's.
 
 Classes GridHome does not model (PaperTowelRoll, BaseballBat...) are left out and listed in
 ``ImportedEpisode.dropped``; a trajectory that needs one cannot be replayed.
@@ -34,12 +35,11 @@ Classes GridHome does not model (PaperTowelRoll, BaseballBat...) are left out an
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from thinkbot.sim.alfred import (
+from thinkbot.alfred.reader import (
     AlfredSource,
     Annotation,
     GridFrame,
@@ -53,13 +53,13 @@ from thinkbot.sim.alfred import (
 )
 from thinkbot.sim.capabilities import ATTACHED_ON, CLASSES
 from thinkbot.sim.dynamics import INTERACT_KINDS, LowAction, step
+from thinkbot.sim.expert import PoseKey, walk_to
 from thinkbot.sim.instructions import Annotation as GridAnnotation
 from thinkbot.sim.perception import INTERACT_RANGE_CELLS, in_reach
 from thinkbot.sim.tasks import TaskSpec, goal_conditions, goal_satisfied
 from thinkbot.sim.world import (
     CELL_M,
     HEADING_DELTA,
-    HEADINGS,
     Cell,
     Fixture,
     ObjectState,
@@ -388,8 +388,32 @@ def _number(classes: Iterable[tuple[str, str]]) -> dict[str, str]:
     return out
 
 
+@dataclass(frozen=True)
+class _Movables:
+    """The scene's movable objects (``object_poses``) of classes GridHome models."""
+
+    kept: list[ObjectPose]  # sorted by (name, position): ALFRED repeats a name for copies
+    gid: dict[str, str]  # str(index in kept) -> GridHome id
+    dropped: tuple[str, ...]  # names of the objects whose class GridHome does not model
+
+
+@dataclass
+class _Statics:
+    """Fixtures (layout receptacles plus what the plan adds) and attached things."""
+
+    fixtures: list[_Entity]
+    attached: list[_Entity]
+    by_id: dict[str, _Entity]  # every ALFRED id that names a fixture (aliases included)
+
+
 def build_scene(layout: Layout, traj: Trajectory, margin: int = 2) -> SceneImport:
-    """The initial GridHome State of an ALFRED trajectory on its floor plan's layout."""
+    """The initial GridHome State of an ALFRED trajectory on its floor plan's layout.
+
+    Phases, in order: the movable objects and the plan's ids they answer to; the static
+    entities and their GridHome ids; the host of every attached and movable thing (hosts depend
+    only on classes and positions, so they are chosen before the cells); the grid, the fixtures'
+    cells and the scene; the objects' initial states and the agent's start pose.
+    """
     if layout.floor_plan != traj.floor_plan:
         raise AlfredImportError(
             f"layout {layout.floor_plan} is not the trajectory's {traj.floor_plan}"
@@ -397,15 +421,42 @@ def build_scene(layout: Layout, traj: Trajectory, margin: int = 2) -> SceneImpor
     room = room_type_of(traj.floor_plan)
     plan_ids = _plan_ids(traj)
     plan_poses = _interaction_poses(traj)
+    movables = _movables(traj)
+    id_map, unmatched = _match_movables(plan_ids, movables)
+    sources = _source_receptacles(traj)
+    statics = _static_entities(layout, unmatched, sources, plan_poses)
+    order = _number_fixtures(statics, plan_ids, id_map)
+    fx_ref = {e.gid: e.ref for e in statics.fixtures}
+    if not fx_ref:
+        raise AlfredImportError(f"{traj.floor_plan} has no receptacles in its layout")
+    att_host = _attached_hosts(statics.attached, fx_ref, id_map)
+    pose_source = {id_map[base]: ref for base, ref in sources.items() if base in id_map}
+    obj_host = _movable_hosts(traj, movables, fx_ref, id_map, sources, pose_source)
+    frame, free = _grid(layout, traj, statics, movables, plan_poses, margin)
+    scene = _scene(traj, room, frame, free, order, statics.fixtures, movables, obj_host)
+    opened = _initially_open(traj, id_map, pose_source, fx_ref)
+    objects = _initial_objects(traj, scene, frame, free, att_host, movables, obj_host, opened)
+    objects = _nest_in_mrecep(traj, objects, id_map, movables.kept, movables.gid)
+    state = State(scene=scene, agent=_start_pose(traj, frame, scene), objects=tuple(objects))
+    return SceneImport(state=state, frame=frame, id_map=id_map, dropped=movables.dropped)
 
-    # Movable objects: object_poses, matched to the plan's objectIds by position.
-    # ALFRED repeats an objectName when it spawned copies of an object: key by position in a
-    # sorted list, not by name.
+
+def _movables(traj: Trajectory) -> _Movables:
+    """The object_poses GridHome models, numbered per class. ALFRED repeats an objectName when
+    it spawned copies of an object: key by position in a sorted list, not by name."""
     poses = sorted(traj.object_poses, key=lambda p: (p.name, p.x, p.y, p.z))
-    dropped = tuple(p.name for p in poses if p.cls not in CLASSES)
     kept = [p for p in poses if p.cls in CLASSES]
-    obj_gid = _number((str(i), p.cls) for i, p in enumerate(kept))
+    return _Movables(
+        kept=kept,
+        gid=_number((str(i), p.cls) for i, p in enumerate(kept)),
+        dropped=tuple(p.name for p in poses if p.cls not in CLASSES),
+    )
 
+
+def _match_movables(plan_ids: list[str], movables: _Movables) -> tuple[dict[str, str], list[str]]:
+    """The plan's objectIds matched to movable objects by position: (ALFRED id -> GridHome id,
+    the ids that match none, in plan order)."""
+    kept = movables.kept
     id_map: dict[str, str] = {}
     unmatched: list[str] = []
     for oid in plan_ids:
@@ -418,11 +469,21 @@ def build_scene(layout: Layout, traj: Trajectory, margin: int = 2) -> SceneImpor
                     _dist3(ref, kept[i].x, kept[i].y, kept[i].z) if kept[i] in near else math.inf
                 ),
             )
-            id_map[oid] = obj_gid[str(best)]
+            id_map[oid] = movables.gid[str(best)]
         else:
             unmatched.append(oid)
+    return id_map, unmatched
 
-    # Static things: layout receptacles, then the plan's other ids (aliases or new fixtures).
+
+def _static_entities(
+    layout: Layout,
+    unmatched: list[str],
+    sources: dict[str, ObjectRef],
+    plan_poses: dict[str, list[InteractionPose]],
+) -> _Statics:
+    """Layout receptacles, then the plan's other ids (aliases of a layout receptacle, new
+    fixtures, attached things), then the pickup sources known only by their coordinates; each
+    fixture learns the poses ALFRED's expert interacted with it from."""
     statics: list[_Entity] = [
         _Entity(rid, parse_object_id(rid), [pose])
         for rid, pose in sorted(layout.receptacles.items())
@@ -456,7 +517,6 @@ def build_scene(layout: Layout, traj: Trajectory, margin: int = 2) -> SceneImpor
             attached.append(_Entity(oid, ref))
     # A pickup's source receptacle that neither the layout nor the plan's ids name (a
     # HandTowelHolder) is known from its coordinates only: add it under an ALFRED-style id.
-    sources = _source_receptacles(traj)
     for ref in sources.values():
         if ref.cls not in CLASSES or not CLASSES[ref.cls].fixture:
             continue
@@ -473,31 +533,50 @@ def build_scene(layout: Layout, traj: Trajectory, margin: int = 2) -> SceneImpor
         if oid in by_id:
             ent = by_id[oid]
             ent.poses = pl + [p for p in ent.poses if p not in pl]
+    return _Statics(fixtures=statics, attached=attached, by_id=by_id)
 
-    # GridHome ids in a deterministic order; fixtures the plan touches get first pick of cells.
-    fx_gid = _number((e.alfred_id, e.ref.cls) for e in statics)
-    for e in statics:
+
+def _number_fixtures(
+    statics: _Statics, plan_ids: list[str], id_map: dict[str, str]
+) -> list[_Entity]:
+    """GridHome ids in a deterministic order (added to ``id_map``); returns the fixtures in the
+    order they pick their cells: the ones the plan touches first."""
+    fx_gid = _number((e.alfred_id, e.ref.cls) for e in statics.fixtures)
+    for e in statics.fixtures:
         e.gid = fx_gid[e.alfred_id]
-    for oid, e in by_id.items():
+    for oid, e in statics.by_id.items():
         id_map[oid] = e.gid
-    touched = {by_id[o].gid for o in plan_ids if o in by_id}
-    order = sorted(statics, key=lambda e: (e.gid not in touched, e.alfred_id))
+    touched = {statics.by_id[o].gid for o in plan_ids if o in statics.by_id}
+    return sorted(statics.fixtures, key=lambda e: (e.gid not in touched, e.alfred_id))
 
-    fx_ref = {e.gid: e.ref for e in statics}
-    if not fx_ref:
-        raise AlfredImportError(f"{traj.floor_plan} has no receptacles in its layout")
 
-    # Hosts depend only on classes and positions, so they are chosen before the cells.
+def _attached_hosts(
+    attached: list[_Entity], fx_ref: dict[str, ObjectRef], id_map: dict[str, str]
+) -> list[tuple[_Entity, str, str]]:
+    """(entity, GridHome id, host fixture) of every attached thing (DeskLamps, Faucets): the
+    nearest fixture it attaches to; the ids are added to ``id_map``."""
     att_gid = _number((e.alfred_id, e.ref.cls) for e in attached)
-    att_host: dict[str, str] = {}
+    out: list[tuple[_Entity, str, str]] = []
     for e in attached:
         hosts = [g for g, r in fx_ref.items() if r.cls in ATTACHED_ON.get(e.ref.cls, ())]
         host = min(
             hosts or list(fx_ref), key=lambda g: (_dist3(fx_ref[g], e.ref.x, e.ref.y, e.ref.z), g)
         )
-        att_host[e.alfred_id] = host
         id_map[e.alfred_id] = att_gid[e.alfred_id]
-    pose_source = {id_map[base]: ref for base, ref in sources.items() if base in id_map}
+        out.append((e, att_gid[e.alfred_id], host))
+    return out
+
+
+def _movable_hosts(
+    traj: Trajectory,
+    movables: _Movables,
+    fx_ref: dict[str, ObjectRef],
+    id_map: dict[str, str],
+    sources: dict[str, ObjectRef],
+    pose_source: dict[str, ObjectRef],
+) -> dict[str, str]:
+    """GridHome id of each movable object -> the fixture it starts in: the one the plan takes
+    it from, else the nearest (3D) that accepts it, narrowed by what the plan tells."""
 
     def from_openable(base: str) -> bool:
         # Taken from an openable without opening it: that one starts open (_initially_open).
@@ -522,8 +601,8 @@ def build_scene(layout: Layout, traj: Trajectory, margin: int = 2) -> SceneImpor
         id_map[b] for b in _used_without_opening(traj) if b in id_map and not from_openable(b)
     }
     obj_host: dict[str, str] = {}
-    for i, p in enumerate(kept):
-        gid = obj_gid[str(i)]
+    for i, p in enumerate(movables.kept):
+        gid = movables.gid[str(i)]
         cands = [g for g, r in fx_ref.items() if p.cls in CLASSES[r.cls].accepts]
         src = pose_source.get(gid)
         if gid in settled:
@@ -544,39 +623,78 @@ def build_scene(layout: Layout, traj: Trajectory, margin: int = 2) -> SceneImpor
         obj_host[gid] = min(
             cands or list(fx_ref), key=lambda g: (_dist3(fx_ref[g], p.x, p.y, p.z), g)
         )
+    return obj_host
 
-    extra = [(e.ref.x, e.ref.z) for e in statics + attached] + expert_walk(traj)
-    extra += [(p.x, p.z) for p in kept] + [(traj.init_action.x, traj.init_action.z)]
+
+def _grid(
+    layout: Layout,
+    traj: Trajectory,
+    statics: _Statics,
+    movables: _Movables,
+    plan_poses: dict[str, list[InteractionPose]],
+    margin: int,
+) -> tuple[GridFrame, set[Cell]]:
+    """The frame covering the floor and everything placed or walked on, and its free cells:
+    the layout's reachable points plus the expert's own walk."""
+    extra = [(e.ref.x, e.ref.z) for e in statics.fixtures + statics.attached] + expert_walk(traj)
+    extra += [(p.x, p.z) for p in movables.kept] + [(traj.init_action.x, traj.init_action.z)]
     for pl in plan_poses.values():
         extra += [(p.x, p.z) for p in pl]
     frame = GridFrame.from_points(layout.reachable, extra, margin)
     free = {frame.world_to_cell(float(x), float(z)) for x, z in layout.reachable}
     free |= {frame.world_to_cell(x, z) for x, z in expert_walk(traj)}
-    claims: dict[str, list[tuple[float, float]]] = {}
-    for i, p in enumerate(kept):
-        claims.setdefault(obj_host[obj_gid[str(i)]], []).append((p.x, p.z))
-    fx_cells = _assign_cells(order, frame, free, claims)
+    return frame, free
 
-    fixtures = tuple(
+
+def _scene(
+    traj: Trajectory,
+    room: str,
+    frame: GridFrame,
+    free: set[Cell],
+    order: list[_Entity],
+    fixtures: list[_Entity],
+    movables: _Movables,
+    obj_host: dict[str, str],
+) -> Scene:
+    """The fixtures' cells (``_assign_cells``, in ``order``) and the blocked rest as walls."""
+    claims: dict[str, list[tuple[float, float]]] = {}
+    for i, p in enumerate(movables.kept):
+        claims.setdefault(obj_host[movables.gid[str(i)]], []).append((p.x, p.z))
+    fx_cells = _assign_cells(order, frame, free, claims)
+    placed = tuple(
         Fixture(id=e.gid, cls=e.ref.cls, cells=tuple(fx_cells[e.gid]))
-        for e in sorted(statics, key=lambda e: e.gid)
+        for e in sorted(fixtures, key=lambda e: e.gid)
     )
-    owned = {c for f in fixtures for c in f.cells}
+    owned = {c for f in placed for c in f.cells}
     walls = frozenset(
         (c, r)
         for r in range(frame.height)
         for c in range(frame.width)
         if (c, r) not in free and (c, r) not in owned
     )
-    scene = Scene(
+    return Scene(
         scene_id=f"alfred:{traj.split}/{traj.id}",
         room_type=room,
         width=frame.width,
         height=frame.height,
         walls=walls,
-        fixtures=fixtures,
+        fixtures=placed,
         style=traj.floor_plan,
     )
+
+
+def _initial_objects(
+    traj: Trajectory,
+    scene: Scene,
+    frame: GridFrame,
+    free: set[Cell],
+    att_host: list[tuple[_Entity, str, str]],
+    movables: _Movables,
+    obj_host: dict[str, str],
+    opened: set[str],
+) -> list[ObjectState]:
+    """Fixtures, then attached things, then movable objects, each on its host's cell nearest
+    to where ALFRED has it; on/off from the scene's toggles, open as the plan shows."""
 
     def place(fid: str, x: float, z: float) -> Cell:
         # The host's cell nearest the object among those next to free floor, which are always
@@ -596,7 +714,6 @@ def build_scene(layout: Layout, traj: Trajectory, margin: int = 2) -> SceneImpor
         )
 
     toggled = {t.object_type: t.is_on for t in traj.object_toggles}
-    opened = _initially_open(traj, id_map, pose_source, fx_ref)
     objects: list[ObjectState] = [
         ObjectState(
             id=f.id,
@@ -606,36 +723,35 @@ def build_scene(layout: Layout, traj: Trajectory, margin: int = 2) -> SceneImpor
             is_on=toggled.get(f.cls, False),
             is_open=f.id in opened,
         )
-        for f in fixtures
+        for f in scene.fixtures
     ]
-    for e in attached:
-        host = att_host[e.alfred_id]
+    for e, gid, host in att_host:
         objects.append(
             ObjectState(
-                id=att_gid[e.alfred_id],
+                id=gid,
                 cls=e.ref.cls,
                 parent=host,
                 cell=place(host, e.ref.x, e.ref.z),
                 is_on=toggled.get(e.ref.cls, False),
             )
         )
-    for i, p in enumerate(kept):
-        gid = obj_gid[str(i)]
+    for i, p in enumerate(movables.kept):
+        gid = movables.gid[str(i)]
         host = obj_host[gid]
         objects.append(
             ObjectState(
                 id=gid, cls=p.cls, parent=host, cell=place(host, p.x, p.z), is_open=gid in opened
             )
         )
+    return objects
 
-    objects = _nest_in_mrecep(traj, objects, id_map, kept, obj_gid)
 
+def _start_pose(traj: Trajectory, frame: GridFrame, scene: Scene) -> Pose:
+    """ALFRED's init_action on the grid; the nearest free cell when it falls on a blocked one."""
     start = frame.world_to_cell(traj.init_action.x, traj.init_action.z)
     if start not in scene.free:
         start = min(scene.free, key=lambda c: ((c[0] - start[0]) ** 2 + (c[1] - start[1]) ** 2, c))
-    agent = Pose(start[0], start[1], heading_of(traj.init_action.rotation))
-    state = State(scene=scene, agent=agent, objects=tuple(objects))
-    return SceneImport(state=state, frame=frame, id_map=id_map, dropped=dropped)
+    return Pose(start[0], start[1], heading_of(traj.init_action.rotation))
 
 
 @dataclass(frozen=True)
@@ -705,49 +821,24 @@ class ReplayResult:
     state: State | None = field(default=None, repr=False, compare=False)
 
 
-_TURNS = {"RotateLeft": -1, "RotateRight": 1}
-
-
 def plan_path(state: State, target_id: str) -> list[LowAction] | None:
     """Shortest MoveAhead/Rotate sequence to a pose from which ``target_id`` is interactable
-    (GridHome's own in_reach test), by breadth-first search over (cell, heading); None if none.
+    (GridHome's own in_reach test), by GridHome's breadth-first walker; None if none.
 
     Only poses within interaction range of the target's cells are tested, which keeps the
     (costly) visibility checks to a few dozen poses."""
-    scene = state.scene
     targets = state.cells_of(target_id)
     if not targets:
         return None
     r = INTERACT_RANGE_CELLS
 
-    def near(c: Cell) -> bool:
-        return any(abs(c[0] - t[0]) <= r and abs(c[1] - t[1]) <= r for t in targets)
+    def reaches(pose: PoseKey) -> bool:
+        x, y, heading = pose
+        near = any(abs(x - t[0]) <= r and abs(y - t[1]) <= r for t in targets)
+        return near and in_reach(state, target_id, Pose(x, y, heading))
 
-    start = state.agent
-    prev: dict[Pose, tuple[Pose, str] | None] = {start: None}
-    frontier = deque([start])
-    while frontier:
-        pose = frontier.popleft()
-        if near(pose.cell) and in_reach(state, target_id, pose):
-            actions: list[LowAction] = []
-            cur: Pose = pose
-            while (link := prev[cur]) is not None:
-                cur, kind = link
-                actions.append(LowAction(kind))
-            return actions[::-1]
-        hi = HEADINGS.index(pose.heading)
-        dx, dy = HEADING_DELTA[pose.heading]
-        nxt = [
-            (Pose(pose.x + dx, pose.y + dy, pose.heading), "MoveAhead"),
-            (Pose(pose.x, pose.y, HEADINGS[(hi - 1) % 4]), "RotateLeft"),
-            (Pose(pose.x, pose.y, HEADINGS[(hi + 1) % 4]), "RotateRight"),
-        ]
-        for p, kind in nxt:
-            if p in prev or (kind == "MoveAhead" and p.cell not in scene.free):
-                continue
-            prev[p] = (pose, kind)
-            frontier.append(p)
-    return None
+    kinds = walk_to(state.scene, state.agent, reaches)
+    return None if kinds is None else [LowAction(kind) for kind in kinds]
 
 
 def _run(state: State, actions: Iterable[LowAction]) -> tuple[State, str]:
