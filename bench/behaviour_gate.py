@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -44,7 +45,10 @@ def thinkbot(*args: str) -> None:
     # The console script beside this interpreter: it survives the CLI moving between packages.
     cmd = [str(Path(sys.executable).with_name("thinkbot")), *args]
     print("+ thinkbot " + " ".join(args), flush=True)
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    # One string-hash seed for every recording: an order that still followed the process's hash
+    # seed would otherwise show up as a change the refactor did not make.
+    env = {**os.environ, "PYTHONHASHSEED": "0"}
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env)
 
 
 def record(out: Path, alfred: Path | None) -> None:
