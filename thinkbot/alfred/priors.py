@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from thinkbot.alfred.reader import open_alfred, room_type_of
+from thinkbot.vocabulary import whole_of
 
 
 def class_of(object_id: str) -> str:
@@ -43,10 +44,7 @@ def class_of(object_id: str) -> str:
 def whole_class_of(object_id: str) -> str:
     """The class of an object, a slice counted as its whole (``Apple|..|AppleSliced_2`` -> Apple,
     ``Egg|..|EggCracked_0`` -> Egg), since GridHome slices in place."""
-    cls = class_of(object_id).split("_")[0]
-    for suffix in ("Sliced", "Cracked"):
-        cls = cls.removesuffix(suffix)
-    return cls
+    return whole_of(class_of(object_id).split("_")[0])[0]
 
 
 def derive(root: Path) -> dict[str, Any]:
@@ -82,7 +80,7 @@ def derive(root: Path) -> dict[str, Any]:
             oid = high.object_id or ""
             # Every pickup shows where that object lay (a slice counts as its whole class).
             accepts[source_recep.cls][whole_class_of(oid)] += 1
-            if oid in seen or "Sliced" in oid:
+            if oid in seen or whole_of(class_of(oid).split("_")[0])[1]:  # a piece
                 continue
             seen.add(oid)
             placement[room][class_of(oid)][source_recep.cls] += 1
