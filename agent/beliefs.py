@@ -53,7 +53,10 @@ class Beliefs:
         self._deliveries: dict[str, Delivery] = {}
         self._walks = 0  # GotoLocation sub-goals begun
         self._reported: set[str] = set()  # closed containers reported to the completer
-        self._emptied: dict[str, set[str]] = {}  # wanted class -> containers opened without it
+        # wanted class -> containers opened without it, in opening order (dict keys: an
+        # ordered set). They are closed again in that order: a set's order would follow the
+        # process's string-hash seed, and so would the path (tests/test_agent_determinism.py).
+        self._emptied: dict[str, dict[str, None]] = {}
         self._opened_for: dict[str, set[str]] = {}  # wanted class -> containers opened for it
         self._searched: dict[str, list[Cell]] = {}  # class -> spots searched for it
 
@@ -169,15 +172,16 @@ class Beliefs:
         self._opened_for.pop(cls, None)
 
     def emptied_for(self, cls: str) -> Set[str]:
-        """Containers opened for ``cls`` that did not hold one (a read-only view)."""
-        return self._emptied.get(cls, set())
+        """Containers opened for ``cls`` that did not hold one, in opening order (a
+        read-only view)."""
+        return self._emptied.get(cls, {}).keys()
 
     def note_emptied(self, cls: str, container_id: str) -> None:
-        self._emptied.setdefault(cls, set()).add(container_id)
+        self._emptied.setdefault(cls, {})[container_id] = None
 
     def note_filled(self, cls: str, container_id: str) -> None:
         """A ``cls`` was put into the container: it no longer counts as opened in vain."""
-        self._emptied.get(cls, set()).discard(container_id)
+        self._emptied.get(cls, {}).pop(container_id, None)
 
     def note_reported(self, container_id: str) -> None:
         """A closed container the search ended at was reported to the completer."""

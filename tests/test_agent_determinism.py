@@ -112,3 +112,34 @@ def test_a_localize_answer_does_not_depend_on_concurrent_requests() -> None:
             for t in threads:
                 t.join()
             assert out[0] == alone
+
+
+@pytest.mark.slow
+def test_an_episode_gives_the_same_row_under_any_string_hash_seed() -> None:
+    """Each process (a Ray worker, a rerun) hashes strings with its own seed, so nothing the
+    agent decides may follow a set's iteration order. GridHome valid_seen episode 5 closes
+    three containers it opened in vain; in hash order its path was 136, 146 or 152 steps
+    depending on PYTHONHASHSEED (0, 3, 1)."""
+    import os
+    import subprocess
+    import sys
+
+    script = (
+        "from thinkbot.agent.ablations import get_ablation; "
+        "from thinkbot.agent.episodes import gridhome_episodes; "
+        "from thinkbot.agent.evaluation import evaluate; "
+        "from thinkbot.cli.service_runner import in_process\n"
+        "with in_process() as c:\n"
+        "    ep = next(gridhome_episodes('valid_seen', 1, start=5))\n"
+        "    print(evaluate(c, get_ablation('full'), [ep])[0].row.line())"
+    )
+    lines = set()
+    for seed in ("0", "3"):
+        env = {**os.environ, "PYTHONHASHSEED": seed}
+        out = subprocess.run(
+            [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300
+        )
+        assert out.returncode == 0, out.stderr[-2000:]
+        lines.add(out.stdout.strip().splitlines()[-1])
+    assert len(lines) == 1, lines
+    assert '"path_len":152' in lines.pop()

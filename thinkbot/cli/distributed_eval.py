@@ -114,9 +114,12 @@ class RayPool:
 
         if not ray.is_initialized():
             # The actors build their services from the driver's THINKBOT_* settings and
-            # thread count: the localizer's torch threads change its scores in the last
-            # digits, and so can an episode's path (measured: THINKBOT_LOCALIZER__THREADS=1
-            # vs unset differ on 1 of 6 valid_seen episodes).
+            # thread count. The torch thread count changes the localizer's heatmaps in the
+            # last bits (up to 4e-7 here: MKL's sgemm, and oneDNN takes 1x1 convolutions
+            # only with more than one thread), though no row changed in 140 episodes
+            # (GridHome valid_seen 60 + hard 40 + ALFRED valid_seen 40, 1 vs 2 threads).
+            # Each worker's own string-hash seed does not matter: the agent never follows a
+            # set's order (tests/test_agent_determinism.py).
             env = {
                 k: v
                 for k, v in os.environ.items()
