@@ -852,6 +852,16 @@ def _run(state: State, actions: Iterable[LowAction]) -> tuple[State, str]:
     return state, ""
 
 
+def _walk_to(state: State, target_id: str, no_path: str) -> tuple[State, str]:
+    """Walks to a pose that reaches ``target_id``: the state after, and "" or why it could not
+    (``no_path`` when no pose reaches it, else the step that failed on the way)."""
+    path = plan_path(state, target_id)
+    if path is None:
+        return state, no_path
+    state, err = _run(state, path)
+    return state, f"walking to {target_id}: {err}" if err else ""
+
+
 def replay_expert(ep: ImportedEpisode) -> ReplayResult:
     """Replays ALFRED's expert: for each GotoLocation, the planner walks to a pose from which the
     next step's object is interactable; then the step's interaction low actions run with
@@ -884,12 +894,10 @@ def replay_expert(ep: ImportedEpisode) -> ReplayResult:
             if not later:
                 continue
             goal = target_of(later[0])
-            path = plan_path(state, goal)
-            if path is None:
-                return fail(f"no path to a pose that reaches {goal} (high_idx {h.high_idx})")
-            state, err = _run(state, path)
+            why = f"no path to a pose that reaches {goal} (high_idx {h.high_idx})"
+            state, err = _walk_to(state, goal, why)
             if err:
-                return fail(f"walking to {goal}: {err}")
+                return fail(err)
             continue
         for a in by_idx.get(h.high_idx, []):
             tid = target_of(a)
@@ -912,12 +920,10 @@ def replay_expert(ep: ImportedEpisode) -> ReplayResult:
                     return fail(f"redirected put of {held.id}: {err}")
                 continue
             if not in_reach(state, tid):
-                path = plan_path(state, tid)
-                if path is None:
-                    return fail(f"no pose reaches {tid} for {a.api_action} (high_idx {h.high_idx})")
-                state, err = _run(state, path)
+                why = f"no pose reaches {tid} for {a.api_action} (high_idx {h.high_idx})"
+                state, err = _walk_to(state, tid, why)
                 if err:
-                    return fail(f"walking to {tid}: {err}")
+                    return fail(err)
             state, err = _run(state, [LowAction(a.api_action, tid)])
             if err:
                 return fail(err)

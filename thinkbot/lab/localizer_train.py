@@ -310,12 +310,16 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         TextColumn("{task.fields[info]}"),
         disable=not show_progress,
     ) as bar:
-        task = bar.add_task("data train", total=cfg.train_episodes, info="")
-        train_data = cached_dataset(
-            "train", cfg.train_episodes, cfg.seed, cfg.cache_dir,
-            lambda n: bar.update(task, completed=n),
-        )  # fmt: skip
-        bar.update(task, completed=cfg.train_episodes)
+
+        def gridhome_data(split: str, episodes: int) -> Dataset:
+            task = bar.add_task(f"data {split}", total=episodes, info="")
+            data = cached_dataset(
+                split, episodes, cfg.seed, cfg.cache_dir, lambda n: bar.update(task, completed=n)
+            )
+            bar.update(task, completed=episodes)
+            return data
+
+        train_data = gridhome_data("train", cfg.train_episodes)
         if cfg.alfred and cfg.alfred_trajectories > 0:
             from thinkbot.lab.localizer_data import merge
 
@@ -325,12 +329,7 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
             )
             train_data = merge(train_data, alfred_data)
             bar.update(task_a, total=1, completed=1, info=f"{len(alfred_data)} examples")
-        task_v = bar.add_task("data valid_seen", total=cfg.valid_episodes, info="")
-        valid_data = cached_dataset(
-            "valid_seen", cfg.valid_episodes, cfg.seed, cfg.cache_dir,
-            lambda n: bar.update(task_v, completed=n),
-        )  # fmt: skip
-        bar.update(task_v, completed=cfg.valid_episodes)
+        valid_data = gridhome_data("valid_seen", cfg.valid_episodes)
         if cfg.alfred and cfg.alfred_valid > 0:
             from thinkbot.lab.localizer_benchmark import alfred_dataset
             from thinkbot.lab.localizer_data import merge
