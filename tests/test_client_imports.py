@@ -9,7 +9,15 @@ import sys
 import thinkbot.client
 
 HEAVY = ("torch", "fastapi", "starlette", "uvicorn", "transformers", "gymnasium")
-OURS = ("thinkbot.sim", "thinkbot.service", "thinkbot.models", "thinkbot.agent")
+OURS = (
+    "thinkbot.sim",
+    "thinkbot.service",
+    "thinkbot.models",
+    "thinkbot.agent",
+    "thinkbot.alfred",
+    "thinkbot.lab",
+    "thinkbot.cli",
+)
 
 
 def test_importing_the_client_pulls_nothing_heavy() -> None:
@@ -22,7 +30,7 @@ def test_importing_the_client_pulls_nothing_heavy() -> None:
     ).stdout
     loaded = json.loads(out)
     heavy = [m for m in loaded if m.split(".")[0] in HEAVY]
-    ours = [m for m in loaded if m.startswith(OURS)]
+    ours = [m for m in loaded if ".".join(m.split(".")[:2]) in OURS]  # not cli~client
     assert heavy == [], f"thinkbot.client imports {heavy}"
     assert ours == [], f"thinkbot.client imports {ours}"
 
