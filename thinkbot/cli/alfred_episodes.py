@@ -35,11 +35,6 @@ ALFRED_ORDER_SEED = 0
 _CAMERA_TILTS = frozenset({"LookUp", "LookDown"})
 
 
-def default_alfred_path(repo_root: Path) -> Path:
-    """Where the project keeps ALFRED data: ``../shared/alfred`` beside the checkout."""
-    return repo_root.parent / "shared" / "alfred"
-
-
 def alfred_order(ids: list[str]) -> list[str]:
     """ALFRED's ids sort by task type; a fixed shuffle makes any prefix a mix of all seven."""
     out = sorted(ids)

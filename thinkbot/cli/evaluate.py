@@ -14,7 +14,6 @@ import typer
 
 from thinkbot.agent.episodes import INSTRUCTION_MODES, INSTRUCTIONS_HELP
 
-REPO_ROOT = Path(__file__).resolve().parents[2]  # thinkbot/cli/evaluate.py -> the checkout
 GRIDHOME_EPISODES = 200  # GridHome episodes per row when --episodes is not given
 
 
