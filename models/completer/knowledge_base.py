@@ -5,9 +5,9 @@ unseen object probably is, which fixtures name a spot on the counter, which appl
 state, what a name may stand in for, and which words state a goal. What each class can do
 (``Cap``, ``CAPABILITIES``, ``caps``, ``has``), how people name things (``NAMES``) and what slicing
 leaves (``SLICED``) are ``thinkbot.vocabulary``'s tables, re-exported here for the completer.
-Most rules ask the tables, but a few still name classes in code where a capability exists
-(``knowledge.py``: the microwave, the fridge, the sink, lamps, knives; ``guard.py``: the faucet
-at a sink); issue 11's skills step turns those into capability questions.
+The reasoner (``reasoner/``, built from skills) and the guard ask these tables, not class
+names; the few names left in code say why (``reasoner/appliances.py``'s ``TAP``, ``guard.py``'s
+faucet beside a sink).
 
 The capabilities follow AI2-THOR / ALFRED: a class is ``openable`` when ALFRED's expert
 opens it before taking from or putting into it, ``pickupable`` when the agent can hold it,
