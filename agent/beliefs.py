@@ -1,9 +1,10 @@
 """What the agent knows during one episode: one object with named questions and updates.
 
 Everything here comes from two sources a robot has: its observations (the map, where it
-saw which object, the open / on / sliced state it saw) and the results of its own actions
-(a container it opened is open; an object it put somewhere is delivered there). The
-executor asks these beliefs, never the world.
+saw which object, in or on what, the open / on / sliced state it saw) and the results of
+its own actions (a container it opened is open; an object it put somewhere is in there; an
+apple inside the microwave it switched on is hot). The executor asks these beliefs, never
+the world.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import dataclass
 from thinkbot.agent.embodiment import ActionResult, BodySpec, Cell, CellKind, Observation
 from thinkbot.agent.mapper import Mapper
 from thinkbot.agent.navigation import GridPose
+from thinkbot.vocabulary import Cap, ObjectClass, caps
 
 Condition = tuple[bool, bool, bool]  # (hot, cold, clean) of an object
 
@@ -25,6 +27,36 @@ _ACTION_OUTCOMES: dict[str, tuple[str, bool]] = {
     "ToggleObjectOff": ("on", False),
     "SliceObject": ("sliced", True),
 }
+
+
+def affords(cls: str | None, cap: Cap) -> bool:
+    """Whether a class (a name as seen or asked for) affords ``cap``, in the vocabulary's
+    terms (ALFRED's); a name outside the vocabulary affords nothing."""
+    member = ObjectClass.__members__.get(cls or "")
+    return member is not None and bool(caps(member) & cap)
+
+
+@dataclass(frozen=True)
+class Effect:
+    """What running an appliance does to what is inside: a successful ``action`` on a
+    thing that affords ``source`` gives ``condition`` to what is inside ``where`` (the
+    thing itself, or the basin it runs water into)."""
+
+    action: str
+    source: Cap
+    where: str  # "itself" or "its basin"
+    condition: str  # "hot", "cold" or "clean"
+
+
+# ALFRED's appliances, as the agent knows them (GridHome's dynamics apply the same rules;
+# which things take the change is the simulator's business, so a thing inside counts as
+# changed: it was put there to be).
+EFFECTS: tuple[Effect, ...] = (
+    Effect("ToggleObjectOn", Cap.HEATER, "itself", "hot"),
+    Effect("CloseObject", Cap.COOLER, "itself", "cold"),
+    Effect("ToggleObjectOn", Cap.WATER, "its basin", "clean"),
+)
+_CONDITIONS = ("hot", "cold", "clean")  # the order of a Condition
 
 
 @dataclass(frozen=True)
@@ -49,6 +81,8 @@ class Beliefs:
         self._fixture_cells: dict[str, set[Cell]] = {}  # fixture id -> its cells seen
         self._states: dict[str, dict[str, bool]] = {}  # id -> {"open"|"on"|"sliced": value}
         self._in_view: dict[str, Cell] = {}  # id -> cell, in the latest observation
+        self._parents: dict[str, str | None] = {}  # id -> what it is in or on (None: in hand)
+        self._conditions: dict[str, set[str]] = {}  # id -> conditions its own actions gave it
         self._focus: dict[str, str] = {}  # class -> the instance its sub-goals act on
         self._deliveries: dict[str, Delivery] = {}
         self._walks = 0  # GotoLocation sub-goals begun
@@ -74,17 +108,88 @@ class Beliefs:
         for o in obs.objects:
             self._classes[o.id] = o.cls
             self._in_view[o.id] = (o.x, o.y)
+            self._parents[o.id] = o.parent
             states = self._states.setdefault(o.id, {})
             for name, value in (("open", o.is_open), ("on", o.is_on), ("sliced", o.is_sliced)):
                 if value is not None:
                     states[name] = value
 
     def learn_from(self, kind: str, object_id: str | None, result: ActionResult) -> None:
-        """What a successful action tells about its target, before the next look."""
+        """What a successful action tells: its target's new state, where what it moved
+        is now, and what an appliance it ran did to what is inside (``EFFECTS``). Called
+        before the observation that follows the action (hands still as they were)."""
+        if not result.success or object_id is None:
+            return
         outcome = _ACTION_OUTCOMES.get(kind)
-        if result.success and outcome is not None and object_id is not None:
+        if outcome is not None:
             name, value = outcome
             self._states.setdefault(object_id, {})[name] = value
+        if kind == "PickupObject":
+            self._parents[object_id] = None
+        elif kind == "PutObject" and self.holding is not None:
+            self._parents[self.holding] = object_id
+            self._run_sources_into(object_id)
+        cls = self._classes.get(object_id)
+        for effect in EFFECTS:
+            if effect.action == kind and affords(cls, effect.source):
+                where = object_id if effect.where == "itself" else self._parents.get(object_id)
+                if where is not None:
+                    self._give(effect, where)
+
+    def _run_sources_into(self, receptacle_id: str) -> None:
+        """Putting something into a basin whose water runs washes it at once."""
+        for oid, parent in list(self._parents.items()):
+            if parent != receptacle_id or not self.is_on(oid):
+                continue
+            for effect in EFFECTS:
+                if effect.where == "its basin" and affords(self._classes.get(oid), effect.source):
+                    self._give(effect, receptacle_id)
+
+    def _give(self, effect: Effect, container_id: str) -> None:
+        for oid in self.contents(container_id):
+            self._conditions.setdefault(oid, set()).add(effect.condition)
+
+    def contents(self, container_id: str) -> list[str]:
+        """What the agent believes is inside or on ``container_id``, nested things too."""
+        out: list[str] = []
+        for oid in self._parents:
+            parent = self._parents.get(oid)
+            seen: set[str] = set()
+            while parent is not None and parent not in seen:
+                if parent == container_id:
+                    out.append(oid)
+                    break
+                seen.add(parent)
+                parent = self._parents.get(parent)
+        return out
+
+    def condition(self, object_id: str) -> Condition:
+        """(hot, cold, clean) as its own actions left the object (a camera sees none)."""
+        given = self._conditions.get(object_id, set())
+        hot, cold, clean = (c in given for c in _CONDITIONS)
+        return (hot, cold, clean)
+
+    def hidden(self, object_id: str) -> bool:
+        """Whether something around the object is believed closed (it cannot be seen)."""
+        parent = self._parents.get(object_id)
+        seen: set[str] = set()
+        while parent is not None and parent not in seen:
+            if self.is_open(parent) is False:
+                return True
+            seen.add(parent)
+            parent = self._parents.get(parent)
+        return False
+
+    def closed_containers_at(self, cell: Cell) -> list[tuple[str, str]]:
+        """(id, class) of every receptacle seen closed (or closed by its own hand) with a
+        known cell at ``cell`` (a laptop closes too, but holds nothing)."""
+        return [
+            (oid, cls)
+            for oid, cls in self._classes.items()
+            if affords(cls, Cap.RECEPTACLE)
+            and self.is_open(oid) is False
+            and cell in self.known_cells(oid)
+        ]
 
     def class_of(self, object_id: str) -> str | None:
         return self._classes.get(object_id)

@@ -26,8 +26,9 @@ per-action sub-goal handlers (``thinkbot.agent.subgoal_handlers``: one per actio
 table) and the loop here, with reaching and searching. The agent knows what it observed
 and what its own actions returned, plus its body's sensor model (``view_from``: which
 cells a pose would see) to pick standing poses from which a known object is in reach,
-as a robot knows its camera's field of view. Until issue 11's second step lands, a few
-questions still go to the simulator's hidden state (``WorldTruth``).
+as a robot knows its camera's field of view. It never reads the world's hidden state;
+only the gt-location row's oracle reads the ground truth, an evaluation tool the caller
+passes in (``GroundTruth``).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from thinkbot.agent.ablations import Ablation, LocationSource
-from thinkbot.agent.beliefs import Beliefs
+from thinkbot.agent.beliefs import Beliefs, affords
 from thinkbot.agent.embodiment import (
     ALFRED_MAX_ACTIONS,
     ALFRED_MAX_FAILURES,
@@ -63,7 +64,7 @@ from thinkbot.agent.subgoal_handlers import (
     SightingAlarm,
     SubGoalJob,
     Surprise,
-    sim_class,
+    whole_class,
 )
 from thinkbot.agent.trace import NO_OBSERVER, EpisodeObserver
 from thinkbot.client.maps import decode_heatmap
@@ -82,7 +83,7 @@ from thinkbot.client.schema import (
     RoomType,
     SubGoal,
 )
-from thinkbot.sim.capabilities import CLASSES  # the vocabulary leaf: what each class can do
+from thinkbot.vocabulary import Cap
 
 # Bounds that keep a hopeless episode from spinning until the action budget.
 MAX_ASKS_PER_STEP = 4  # /complete calls for one human step (the first ask + re-asks)
@@ -105,21 +106,6 @@ class PlanningService(Protocol):
     def complete(self, request: CompleteRequest) -> CompleteResponse: ...
 
     def localize(self, request: LocalizeRequest) -> LocalizeResponse: ...
-
-
-class WorldTruth(Protocol):
-    """The simulator's hidden state the executor still reads; issue 11's second step
-    replaces each question with what the agent observed or its own actions told it."""
-
-    def class_of(self, object_id: str) -> str: ...
-
-    def in_reach_from(self, object_id: str, pose: GridPose) -> bool: ...
-
-    def cells_of(self, object_id: str) -> tuple[Cell, ...]: ...
-
-    def condition(self, object_id: str) -> tuple[bool, bool, bool]: ...
-
-    def closed_containers_at(self, cell: Cell) -> list[tuple[str, str]]: ...
 
 
 @dataclass
@@ -179,16 +165,13 @@ class Executor:
         *,
         observer: EpisodeObserver = NO_OBSERVER,
         ground_truth: GroundTruth | None = None,
-        world: WorldTruth | None = None,
     ) -> EpisodeRun:
         """Executes the human ``steps`` of ``goal`` with ``body``. ``observer`` hears every
         exchange and action (``thinkbot.agent.trace``); ``ground_truth`` answers the
         gt-location row's oracle (an evaluation tool, required for that row only)."""
         if self.ablation.location is LocationSource.ORACLE and ground_truth is None:
             raise ValueError(f"the {self.ablation.name} row needs a ground truth to read")
-        if world is None:
-            raise ValueError("the executor still reads the world's hidden state (WorldTruth)")
-        ep = Episode(self, body, goal, steps, observer, ground_truth, world)
+        ep = Episode(self, body, goal, steps, observer, ground_truth)
         try:
             ep.execute()
         except EpisodeOver as exc:
@@ -208,16 +191,15 @@ class Episode:
         steps: list[str],
         observer: EpisodeObserver,
         ground_truth: GroundTruth | None,
-        world: WorldTruth,
     ) -> None:
         self.owner = owner
         self.body = body
         self.observer = observer
         self.ground_truth = ground_truth
-        self.world = world
         self.goal = goal
         self.steps = [s for s in steps if s.strip()] or [goal]
         self.beliefs: Beliefs = Beliefs(body.spec)
+        self.reach2 = body.spec.reach_cells**2  # squared cells: views give squared distances
         self.run = EpisodeRun()
         self.actions = 0
         self.heatmap: np.ndarray | None = None
@@ -266,8 +248,11 @@ class Episode:
         return result.success
 
     def class_of(self, oid: str) -> str:
-        """The instance's class as seen (the world's, for one never seen yet)."""
-        return self.beliefs.class_of(oid) or self.world.class_of(oid)
+        """The class the instance was seen as (the executor acts only on what it saw)."""
+        cls = self.beliefs.class_of(oid)
+        if cls is None:
+            raise KeyError(f"{oid} was never seen")
+        return cls
 
     # -- the two service questions ----------------------------------------------------------
 
@@ -397,7 +382,7 @@ class Episode:
         """
         if sg.action is not Action.PICKUP:
             return
-        base, _ = sim_class(sg.object.value)
+        base, _ = whole_class(sg.object.value)
         for oid in self.beliefs.emptied_for(base):
             if self.beliefs.is_open(oid) and self.approach(oid) and self.act("CloseObject", oid):
                 self.report(Action.CLOSE, oid)
@@ -416,7 +401,7 @@ class Episode:
         return {
             oid
             for oid, put in self.beliefs.deliveries().items()
-            if self.beliefs.walks_since(put) > 0 and self.world.condition(oid) == put.condition
+            if self.beliefs.walks_since(put) > 0 and self.beliefs.condition(oid) == put.condition
         }
 
     # -- reaching an instance --------------------------------------------------------------
@@ -431,7 +416,7 @@ class Episode:
         exclude: set[str] | None = None,
     ) -> str:
         """Gets an instance of ``cls`` in reach and returns its id, searching while unseen."""
-        base, sliced = sim_class(cls)
+        base, sliced = whole_class(cls)
         exclude = exclude or set()
         tried: set[str] = set()
         searches = 0
@@ -439,7 +424,7 @@ class Episode:
             # Containers already opened in vain for the hinted object are out: look for
             # another instance instead (the search below finds unseen ones).
             skip = (
-                exclude | tried | self.beliefs.emptied_for(sim_class(hint)[0])
+                exclude | tried | self.beliefs.emptied_for(whole_class(hint)[0])
                 if hint
                 else (exclude | tried)
             )
@@ -482,7 +467,7 @@ class Episode:
         pool = candidates
         anchor: Cell | None = None
         if hint is not None:
-            hbase, _ = sim_class(hint)
+            hbase, _ = whole_class(hint)
             seen = self.beliefs.instances(hbase)
             if seen:
                 anchor = (seen[0][1], seen[0][2])
@@ -496,12 +481,17 @@ class Episode:
         return min(pool, key=lambda c: (_reach_cost(dist, c[1], c[2]), c[0]))[0]
 
     def _reach_poses(self, oid: str, passable: np.ndarray) -> set[GridPose]:
-        """Standing poses near the instance's known cells from which it is in reach."""
-        return self.poses_near(
-            self.beliefs.known_cells(oid),
-            passable,
-            lambda pose: self.world.in_reach_from(oid, pose),
-        )
+        """Standing poses near the instance's known cells from which one of them would be
+        in view and in reach (none while it is believed shut in a closed container)."""
+        if self.beliefs.hidden(oid):
+            return set()
+        cells = self.beliefs.known_cells(oid)
+        return self.poses_near(cells, passable, partial(self.sees_any, cells, self.reach2))
+
+    def sees_any(self, cells: list[Cell], r2: int, pose: GridPose) -> bool:
+        """Whether one of ``cells`` is in view within ``r2`` (squared cells) from ``pose``."""
+        view = self.body.view_from(pose)
+        return any(view.get(c, r2 + 1) <= r2 for c in cells)
 
     def poses_near(
         self,
@@ -682,8 +672,7 @@ class Episode:
             return
         # Pointed into a closed container (the fridge the localizer, or the oracle, put
         # the apple in): stand at it and let the completer decide to open it.
-        info = CLASSES.get(cls)
-        box = self._closed_container_at(focus, cls) if info and info.pickupable else None
+        box = self._closed_container_at(focus, cls) if affords(cls, Cap.PICKUP) else None
         if box is not None and self.approach(box):
             raise AtClosedContainer(cls, box)
 
@@ -692,7 +681,7 @@ class Episode:
         if not self.beliefs.map.explored[cell[1], cell[0]]:
             return None
         emptied = self.beliefs.emptied_for(cls)
-        for oid, ocls in self.world.closed_containers_at(cell):
+        for oid, ocls in self.beliefs.closed_containers_at(cell):
             if ocls != cls and oid not in emptied:
                 return oid
         return None

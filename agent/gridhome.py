@@ -8,7 +8,7 @@ gt-location row's oracle. ``run_in_gridhome`` runs one episode and scores the fi
 with ALFRED's goal conditions.
 
 This is the agent's one module, besides episode construction and evaluation, that reads
-the simulator's state (``tests/test_agent_embodiment.py`` holds the allowlist).
+the simulator's state (``tests/test_package_imports.py`` holds the allowlist).
 """
 
 from __future__ import annotations
@@ -31,7 +31,6 @@ from thinkbot.sim.dynamics import LowAction, step
 from thinkbot.sim.perception import (
     INTERACT_RANGE_CELLS,
     SMALL_RANGE_CELLS,
-    in_reach,
     observe,
     visibility,
 )
@@ -106,8 +105,8 @@ class GridHomeBody:
 
 
 class GridHomeTruth:
-    """The simulator's ground truth: the gt-location oracle, and (until issue 11's second
-    step) the hidden state the executor still reads."""
+    """The simulator's ground truth for the gt-location row's oracle (an evaluation tool:
+    the executor reads it for that row only)."""
 
     def __init__(self, body: GridHomeBody) -> None:
         self._body = body
@@ -115,33 +114,6 @@ class GridHomeTruth:
     def instance_cells(self, cls: str) -> list[tuple[str, tuple[Cell, ...]]]:
         state = self._body.state
         return [(o.id, state.cells_of(o.id)) for o in state.objects if o.cls == cls]
-
-    # -- hidden state the executor still reads ---------------------------------------------
-
-    def class_of(self, object_id: str) -> str:
-        return self._body.state.obj(object_id).cls
-
-    def in_reach_from(self, object_id: str, pose: GridPose) -> bool:
-        return in_reach(self._body.state, object_id, Pose(pose.x, pose.y, pose.heading))
-
-    def cells_of(self, object_id: str) -> tuple[Cell, ...]:
-        return self._body.state.cells_of(object_id)
-
-    def condition(self, object_id: str) -> tuple[bool, bool, bool]:
-        obj = self._body.state.obj(object_id)
-        return (obj.is_hot, obj.is_cold, obj.is_clean)
-
-    def closed_containers_at(self, cell: Cell) -> list[tuple[str, str]]:
-        """(id, class) of every closed container with a cell at ``cell``, in object order."""
-        state = self._body.state
-        return [
-            (o.id, o.cls)
-            for o in state.objects
-            if CLASSES[o.cls].openable
-            and CLASSES[o.cls].receptacle  # a laptop opens, but holds nothing
-            and not o.is_open
-            and cell in state.cells_of(o.id)
-        ]
 
 
 def execute_in_gridhome(
@@ -154,8 +126,7 @@ def execute_in_gridhome(
 ) -> tuple[State, EpisodeRun]:
     """Runs the human ``steps`` of ``goal`` from ``state``: the final state and the run."""
     body = GridHomeBody(state)
-    truth = GridHomeTruth(body)
-    run = executor.execute(body, goal, steps, observer=observer, ground_truth=truth, world=truth)
+    run = executor.execute(body, goal, steps, observer=observer, ground_truth=GridHomeTruth(body))
     return body.state, run
 
 

@@ -24,11 +24,9 @@ class Mapper:
     """Accumulates observations for one episode and answers map questions about them."""
 
     def __init__(self, width: int, height: int) -> None:
-        if width <= 0 or height <= 0:
-            raise ValueError(f"map size must be positive, got {width}x{height}")
+        self._acc = MapAccumulator(width, height)  # raises on a size that is not positive
         self.width = width
         self.height = height
-        self._acc = MapAccumulator(width, height)
         self._index = {name: i for i, name in enumerate(self._acc.categories)}
         for channel in MapChannel:
             if channel.value not in self._index:

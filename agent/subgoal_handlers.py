@@ -14,21 +14,19 @@ from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING
 
-from thinkbot.agent.beliefs import Beliefs
-from thinkbot.agent.navigation import GridPose
+from thinkbot.agent.beliefs import Beliefs, affords
 from thinkbot.client.schema import Action, SubGoal
-from thinkbot.sim.capabilities import CLASSES  # the vocabulary leaf: what each class can do
+from thinkbot.vocabulary import Cap, whole_of
 
 if TYPE_CHECKING:
     from thinkbot.agent.embodiment import Cell
     from thinkbot.agent.executor import Episode
 
 
-def sim_class(cls: str) -> tuple[str, bool]:
-    """GridHome keeps a sliced object its class with ``is_sliced``: AppleSliced -> Apple."""
-    if cls.endswith("Sliced") and cls[: -len("Sliced")] in CLASSES:
-        return cls[: -len("Sliced")], True
-    return cls, False
+def whole_class(cls: str) -> tuple[str, bool]:
+    """(the class to look for, a piece is wanted): a body keeps a sliced object its class
+    and says it is sliced, so an ``AppleSliced`` is an apple seen sliced."""
+    return whole_of(cls)
 
 
 class Surprise(Exception):
@@ -95,10 +93,10 @@ def wanted_next(later: list[SubGoal]) -> str | None:
 def go_to(ep: Episode, job: SubGoalJob) -> bool:
     cls = job.subgoal.object.value
     hint = wanted_next(job.later) or _peek_wanted(ep, job.step_idx, job.subgoal)
-    if hint is not None and hint != cls and not ep.beliefs.instances(sim_class(hint)[0]):
+    if hint is not None and hint != cls and not ep.beliefs.instances(whole_class(hint)[0]):
         # Walking to where the completer guessed the object is: if it shows up
         # elsewhere on the way, the guess is stale and the completer should know.
-        base = sim_class(hint)[0]
+        base = whole_class(hint)[0]
         ep.alarm = SightingAlarm(base, len(ep.beliefs.instances(base)))
     ep.beliefs.begin_walk()  # counted when tried: a walk that fails has still moved on
     ep.last_target = ep.reach(cls, job.text, job.instruction, hint=hint)
@@ -113,13 +111,13 @@ def put(ep: Episode, job: SubGoalJob) -> bool:
         ep.note(f"PutObject {where}: nothing in hand")
         return False
     oid = ep.reach(where, job.text, job.instruction)
-    info = CLASSES[ep.class_of(oid)]
-    # A box's lid: ALFRED leaves boxes open, so no completer plans to open one;
-    # a closed lid is lifted as part of putting in, not a sub-goal.
-    lid = info.movable_receptacle and info.openable
-    if lid and not ep.beliefs.is_open(oid) and ep.act("OpenObject", oid):
+    # A lid (a box's): ALFRED's expert leaves it open, so no completer plans to open one
+    # (the vocabulary's GRIDHOME_DIFFERS names this); a lid seen shut is lifted as part
+    # of putting in, not a sub-goal.
+    lid = affords(ep.class_of(oid), Cap.LID)
+    if lid and ep.beliefs.is_open(oid) is False and ep.act("OpenObject", oid):
         ep.report(Action.OPEN, oid)
-    before = ep.world.condition(held)
+    before = ep.beliefs.condition(held)
     ok = ep.act("PutObject", oid)
     if ok:
         ep.last_target = held  # reported at the delivered object's cell
@@ -131,7 +129,7 @@ def put(ep: Episode, job: SubGoalJob) -> bool:
 
 def pick_up(ep: Episode, job: SubGoalJob) -> bool:
     cls = job.subgoal.object.value
-    base, _ = sim_class(cls)
+    base, _ = whole_class(cls)
     if ep.beliefs.holding is not None and ep.beliefs.holding_cls == base:
         return True  # a re-ask repeated a pickup that already happened
     opened = ep.beliefs.opened_for(base)
@@ -179,7 +177,7 @@ def change_state(ep: Episode, job: SubGoalJob) -> bool:
         return True
     ok = ep.act(action.value, oid)
     if ok and action is Action.OPEN and wanted is not None:
-        base = sim_class(wanted)[0]
+        base = whole_class(wanted)[0]
         ep.beliefs.note_opened_for(base, oid)
         _look_inside(ep, oid, wanted)
         if not _seen_in(ep, wanted, oid):
@@ -208,8 +206,7 @@ def _peek_wanted(ep: Episode, step_idx: int, goto: SubGoal) -> str | None:
     if step_idx + 1 >= len(ep.steps):
         return None
     cls = goto.object.value
-    info = CLASSES.get(sim_class(cls)[0])
-    if info is None or not info.receptacle or len(ep.beliefs.instances(cls)) == 1:
+    if not affords(whole_class(cls)[0], Cap.RECEPTACLE) or len(ep.beliefs.instances(cls)) == 1:
         return None
     nxt = ep.ask(step_idx + 1, completed=[*ep.run.subgoals_done, goto])
     return wanted_next(nxt)
@@ -217,27 +214,49 @@ def _peek_wanted(ep: Episode, step_idx: int, goto: SubGoal) -> str | None:
 
 def _look_inside(ep: Episode, container_id: str, wanted: str) -> None:
     """Looks at every cell of an opened container until ``wanted`` shows up: a big
-    fixture (a fridge) can hide its own far cells from where it was opened."""
+    fixture (a fridge) can hide its own far cells from where it was opened. The cells are
+    the ones seen of it, then the unexplored cells next to them (more of it may lie
+    there), as they come into view."""
     close = ep.beliefs.spec.close_range_cells
     r2 = close * close
-    for cell in ep.world.cells_of(container_id):
-        if _seen_in(ep, wanted, container_id):
+    looked: set[Cell] = set()
+    while not _seen_in(ep, wanted, container_id):
+        todo = [c for c in _cells_it_may_cover(ep, container_id) if c not in looked]
+        if not todo:
             return
+        cell = todo[0]
+        looked.add(cell)
         if ep.body.view_from(ep.pose).get(cell, r2 + 1) <= r2:
             continue
         goals = ep.poses_near(
-            [cell], ep.beliefs.map.passable(optimistic=False), partial(_sees, ep, cell, r2)
+            [cell], ep.beliefs.map.passable(optimistic=False), partial(ep.sees_any, [cell], r2)
         )
         if goals:
             ep.walk(partial(set, goals), stop=lambda: _seen_in(ep, wanted, container_id))
 
 
-def _sees(ep: Episode, cell: Cell, r2: int, pose: GridPose) -> bool:
-    """Whether ``cell`` is in view within ``r2`` (squared cells) from ``pose``."""
-    return ep.body.view_from(pose).get(cell, r2 + 1) <= r2
+def _cells_it_may_cover(ep: Episode, container_id: str) -> list[Cell]:
+    """The container's cells seen so far, then the unexplored cells just beyond them as
+    seen from here (a tall fixture hides its own far side)."""
+    known = ep.beliefs.known_cells(container_id)
+    explored = ep.beliefs.map.explored
+    h, w = explored.shape
+    px, py = ep.pose.x, ep.pose.y
+    beyond = sorted(
+        {
+            (x + dx, y + dy)
+            for x, y in known
+            for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1))
+            if dx * (x - px) + dy * (y - py) > 0  # a step away from the agent
+            and 0 < x + dx < w - 1  # the map's edge is the room's outline, not inside it
+            and 0 < y + dy < h - 1
+            and not explored[y + dy, x + dx]
+        }
+    )
+    return known + beyond
 
 
 def _seen_in(ep: Episode, wanted: str, container_id: str) -> bool:
-    base, _ = sim_class(wanted)
-    cells = set(ep.world.cells_of(container_id))
+    base, _ = whole_class(wanted)
+    cells = set(ep.beliefs.known_cells(container_id))
     return any((x, y) in cells for _, x, y in ep.beliefs.instances(base))

@@ -9,24 +9,18 @@ objects (/localize or the map) and act; goal conditions come from GridHome's tas
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import replace
 
 import pytest
 
-from thinkbot.agent.ablations import Ablation, LocationSource, get_ablation
+from thinkbot.agent.ablations import Ablation, get_ablation
 from thinkbot.agent.executor import Executor
 from thinkbot.agent.gridhome import execute_in_gridhome, run_in_gridhome
-from thinkbot.agent.mapper import Mapper
 from thinkbot.cli.service_runner import in_process
-from thinkbot.client import ThinkBotClient, ThinkBotError
+from thinkbot.client import ThinkBotClient
 from thinkbot.client.schema import (
     CompleteOptions,
     CompleterBackend,
     CompleteRequest,
-    LocalizeOptions,
-    LocalizeRequest,
-    LocalizerModel,
-    ObjectClass,
 )
 from thinkbot.sim.scenes import Placement, build_state, from_ascii
 from thinkbot.sim.tasks import TaskSpec
@@ -59,25 +53,9 @@ def client() -> Iterator[ThinkBotClient]:
         yield c
 
 
-def _row(client: ThinkBotClient, name: str = "full") -> Ablation:
-    """The named row; while the service has no trained weights, the same row with the
-    co-location baseline as its localizer (weights are trained and committed separately)."""
-    row = get_ablation(name)
-    if row.location is not LocationSource.LOCALIZER:
-        return row
-    probe = Mapper(4, 4).semantic_map()
-    try:
-        client.localize(
-            LocalizeRequest(
-                map=probe,
-                text="find the mug",
-                target=ObjectClass.Mug,
-                options=LocalizeOptions(model=row.model),
-            )
-        )
-        return row
-    except ThinkBotError:
-        return replace(row, name=f"{row.name}+colocation", model=LocalizerModel.COLOCATION)
+def _in(rows: list[str], pose: Pose, *placements: Placement) -> State:
+    """A state in the kitchen drawn by ``rows``, with the agent at ``pose``."""
+    return build_state(from_ascii(rows), pose, list(placements))
 
 
 def _run(
@@ -92,16 +70,17 @@ def _run(
     return run
 
 
+# A mug in the closed fridge; nobody says to open it.
+MUG_STEPS = ["Walk to the fridge.", "Take the mug.", "Go to the table.", "Put the mug on the table"]
+MUG_TASK = TaskSpec("pick_and_place_simple", "Mug", "DiningTable")
+
+
+def _mug_in_the_fridge() -> State:
+    return _in(KITCHEN, Pose(6, 5, "W"), Placement("Mug", "Fridge|1"))
+
+
 def test_mug_in_a_closed_fridge(client: ThinkBotClient) -> None:
-    scene = from_ascii(KITCHEN)
-    state = build_state(scene, Pose(6, 5, "W"), [Placement("Mug", "Fridge|1")])
-    task = TaskSpec("pick_and_place_simple", "Mug", "DiningTable")
-    steps = [
-        "Walk to the fridge.",
-        "Take the mug.",
-        "Go to the table.",
-        "Put the mug on the table.",
-    ]
+    state, steps, task = _mug_in_the_fridge(), MUG_STEPS, MUG_TASK
     run = _run(client, get_ablation("gt-location"), state, "Put a mug on the table.", steps, task)
     assert run.success, run.log
     opened = [s for s in run.subgoals_done if s.action.value == "OpenObject"]
@@ -110,23 +89,14 @@ def test_mug_in_a_closed_fridge(client: ThinkBotClient) -> None:
 
 
 def test_literal_completer_cannot_open_the_fridge(client: ThinkBotClient) -> None:
-    scene = from_ascii(KITCHEN)
-    state = build_state(scene, Pose(6, 5, "W"), [Placement("Mug", "Fridge|1")])
-    task = TaskSpec("pick_and_place_simple", "Mug", "DiningTable")
-    steps = [
-        "Walk to the fridge.",
-        "Take the mug.",
-        "Go to the table.",
-        "Put the mug on the table.",
-    ]
-    run = _run(client, _row(client, "no-completer"), state, "Put a mug on the table.", steps, task)
+    state, steps, task = _mug_in_the_fridge(), MUG_STEPS, MUG_TASK
+    run = _run(client, get_ablation("no-completer"), state, "Put a mug on the table.", steps, task)
     assert not run.success
     assert not any(s.action.value == "OpenObject" for s in run.subgoals_done)
 
 
 def test_key_chain_in_one_of_several_drawers(client: ThinkBotClient) -> None:
-    scene = from_ascii(KITCHEN)
-    state = build_state(scene, Pose(6, 4, "W"), [Placement("KeyChain", "Drawer|2")])
+    state = _in(KITCHEN, Pose(6, 4, "W"), Placement("KeyChain", "Drawer|2"))
     task = TaskSpec("pick_and_place_simple", "KeyChain", "DiningTable")
     steps = [
         "Go to the drawers.",
@@ -134,14 +104,13 @@ def test_key_chain_in_one_of_several_drawers(client: ThinkBotClient) -> None:
         "Turn to the table.",
         "Put the keys on the table.",
     ]
-    run = _run(client, _row(client), state, "Put the keys on the table.", steps, task)
+    run = _run(client, get_ablation("full"), state, "Put the keys on the table.", steps, task)
     assert run.success, run.log
     assert run.localize_calls + run.complete_calls > 4
 
 
 def test_microwave_heat_chain(client: ThinkBotClient) -> None:
-    scene = from_ascii(KITCHEN)
-    state = build_state(scene, Pose(8, 3, "N"), [Placement("Apple", "CounterTop|1")])
+    state = _in(KITCHEN, Pose(8, 3, "N"), Placement("Apple", "CounterTop|1"))
     task = TaskSpec("pick_heat_then_place_in_recep", "Apple", "DiningTable")
     steps = [
         "Go to the counter.",
@@ -151,7 +120,7 @@ def test_microwave_heat_chain(client: ThinkBotClient) -> None:
         "Go to the table.",
         "Put the apple on the table.",
     ]
-    run = _run(client, _row(client), state, "Put a hot apple on the table.", steps, task)
+    run = _run(client, get_ablation("full"), state, "Put a hot apple on the table.", steps, task)
     assert run.success, run.log
     actions = [(s.action.value, s.object.value) for s in run.subgoals_done]
     for needed in (
@@ -166,14 +135,7 @@ def test_microwave_heat_chain(client: ThinkBotClient) -> None:
 def test_done_subgoals_carry_the_instance_cells(client: ThinkBotClient) -> None:
     """Open/Close/Pickup/Put are reported at the cell of the instance acted on, so the
     completer can reason per container (opened empty) and per object (delivered)."""
-    scene = from_ascii(KITCHEN)
-    state = build_state(scene, Pose(6, 5, "W"), [Placement("Mug", "Fridge|1")])
-    steps = [
-        "Walk to the fridge.",
-        "Take the mug.",
-        "Go to the table.",
-        "Put the mug on the table.",
-    ]
+    state, steps = _mug_in_the_fridge(), MUG_STEPS
     ex = Executor(client, get_ablation("gt-location"))
     final, run = execute_in_gridhome(ex, state, "Put a mug on the table.", steps)
     fridge = set(final.cells_of("Fridge|1"))
@@ -193,7 +155,7 @@ def test_searches_the_room_once_the_likely_drawers_are_empty(client: ThinkBotCli
     from thinkbot.agent.evaluation import run_episode
 
     ep = next(gridhome_episodes("valid_seen", 1, hard=True, start=3))
-    record = run_episode(Executor(client, _row(client)), ep)
+    record = run_episode(Executor(client, get_ablation("full")), ep)
     run = record.run
     opened = [s.object.value for s in run.subgoals_done if s.action.value == "OpenObject"]
     assert opened[:2] == ["Drawer", "Drawer"], run.log
@@ -219,8 +181,7 @@ def test_a_search_that_ends_at_a_closed_cabinet_hands_it_to_the_completer(
     """The oracle points into the cabinet the mug is in; the executor stands at it and
     reports it (a recovered GotoLocation at its cell) rather than opening it on its own;
     the completer then opens that very cabinet."""
-    scene = from_ascii(SINK_KITCHEN)
-    state = build_state(scene, Pose(6, 3, "N"), [Placement("Mug", "Cabinet|3")])
+    state = _in(SINK_KITCHEN, Pose(6, 3, "N"), Placement("Mug", "Cabinet|3"))
     steps = ["Find a mug.", "Take the mug.", "Go to the table.", "Put the mug on the table."]
     ex = Executor(client, get_ablation("gt-location"))
     final, run = execute_in_gridhome(ex, state, "Put a mug on the table.", steps)
@@ -253,11 +214,11 @@ def test_pick_two_does_not_take_the_first_one_back_out_of_the_sink(
 ) -> None:
     """The first apple goes into the sink (a basin with a faucet, which changes what is
     washed in it); walking on for the second must not fetch the first one again."""
-    scene = from_ascii(SINK_KITCHEN)
-    state = build_state(
-        scene,
+    state = _in(
+        SINK_KITCHEN,
         Pose(6, 3, "N"),
-        [Placement("Apple", "CounterTop|1"), Placement("Apple", "DiningTable|1")],
+        Placement("Apple", "CounterTop|1"),
+        Placement("Apple", "DiningTable|1"),
     )
     task = TaskSpec("pick_two_obj_and_place", "Apple", "SinkBasin")
     steps = [
@@ -279,11 +240,11 @@ def test_pick_two_does_not_take_the_first_one_back_out_of_the_sink(
 
 
 def test_a_closed_box_is_opened_to_put_into_it(client: ThinkBotClient) -> None:
-    scene = from_ascii(SINK_KITCHEN)
-    state = build_state(
-        scene,
+    state = _in(
+        SINK_KITCHEN,
         Pose(6, 3, "N"),
-        [Placement("Box", "DiningTable|1"), Placement("Pen", "CounterTop|1")],
+        Placement("Box", "DiningTable|1"),
+        Placement("Pen", "CounterTop|1"),
     )
     steps = ["Go to the counter.", "Pick up the pen.", "Go to the box.", "Put the pen in the box."]
     final, run = execute_in_gridhome(

@@ -31,9 +31,23 @@ LEAVES = frozenset({"", "vocabulary"})  # "" = the thinkbot package itself (__ve
 REPO = Path(__file__).resolve().parents[1]
 
 # (package, imported package) -> the modules of the package allowed that import; absent = all.
-# The agent's executor is to reach GridHome only through its embodiment adapter: when that
-# lands, name the adapter's modules here, e.g. ("agent", "sim"): {"thinkbot.agent.gridhome"}.
-ONLY_FROM: dict[tuple[str, str], frozenset[str]] = {}
+# The agent reaches GridHome only through its embodiment adapter (agent/gridhome.py): the
+# executor, its beliefs and handlers never import the simulator. Besides the adapter: episode
+# construction and scoring build and score GridHome episodes, the trace and its viewer record
+# and draw the world's truth for people (never read back by the agent), and the mapper builds
+# the map with the class the localizer's training data is built with (sim.mapping).
+ONLY_FROM: dict[tuple[str, str], frozenset[str]] = {
+    ("agent", "sim"): frozenset(
+        {
+            "thinkbot.agent.gridhome",
+            "thinkbot.agent.episodes",
+            "thinkbot.agent.evaluation",
+            "thinkbot.agent.trace",
+            "thinkbot.agent.viewer",
+            "thinkbot.agent.mapper",
+        }
+    ),
+}
 
 
 def package_of(module: str) -> str | None:
