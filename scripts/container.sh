@@ -118,10 +118,42 @@ wheelhouse() {
 }
 
 # ---- the base image ---------------------------------------------------------------------
+# A Debian base as a tarball: mmdebstrap when it is installed (apt downloads in parallel and
+# installs in one dpkg run: measured here, 306 s with debootstrap vs the figure in the README
+# with mmdebstrap), else debootstrap. The mirror is the host's own default, or
+# THINKBOT_DEBIAN_MIRROR.
+bootstrap() {
+    local tarball="$1" rootfs
+    if command -v mmdebstrap >/dev/null; then
+        log "base: mmdebstrap $DEBIAN_SUITE ($DEBIAN_PACKAGES), once per month"
+        # --mode=auto: root here; unshare (no root) where user namespaces allow it.
+        mmdebstrap --mode=auto --variant=minbase --include="$DEBIAN_PACKAGES" --format=tar \
+            "$DEBIAN_SUITE" "$tarball.part" ${THINKBOT_DEBIAN_MIRROR:+"$THINKBOT_DEBIAN_MIRROR"} \
+            >"$CACHE/bootstrap.log" 2>&1 \
+            || { tail -20 "$CACHE/bootstrap.log" >&2; rm -f "$tarball.part"; die "mmdebstrap failed"; }
+        mv "$tarball.part" "$tarball"
+        return
+    fi
+    command -v debootstrap >/dev/null \
+        || die "no base image: $OFFICIAL_BASE cannot be pulled and neither mmdebstrap nor debootstrap is installed (Debian packages mmdebstrap, debootstrap)" 3
+    [[ "$(id -u)" == 0 ]] || die "debootstrap needs root; or install mmdebstrap, or pass BASE_IMAGE=python:3.11-slim (or any image with Python 3.11 and its venv module)" 3
+    log "base: debootstrap $DEBIAN_SUITE ($DEBIAN_PACKAGES), once per month (~5 min)"
+    rootfs="$(mktemp -d "$CACHE/rootfs.XXXXXX")"
+    mkdir -p "$CACHE/debs"
+    debootstrap --variant=minbase --include="$DEBIAN_PACKAGES" --cache-dir="$CACHE/debs" \
+        "$DEBIAN_SUITE" "$rootfs" ${THINKBOT_DEBIAN_MIRROR:+"$THINKBOT_DEBIAN_MIRROR"} \
+        >"$CACHE/bootstrap.log" 2>&1 \
+        || { tail -20 "$CACHE/bootstrap.log" >&2; rm -rf "$rootfs"; die "debootstrap failed"; }
+    rm -rf "$rootfs"/var/cache/apt/archives/*.deb "$rootfs"/var/lib/apt/lists/*
+    tar -C "$rootfs" --numeric-owner -cf "$tarball.part" .
+    mv "$tarball.part" "$tarball"
+    rm -rf "$rootfs"
+}
+
 debian_base() {
     # Keyed by what goes into it and the month, so it is rebuilt when the package list
     # changes and picks up Debian's security updates at least monthly.
-    local key tag tarball rootfs
+    local key tag tarball
     key="$(printf '%s\n' "$DEBIAN_SUITE" "$DEBIAN_PACKAGES" "$(date -u +%Y-%m)" | sha256sum | cut -c1-12)"
     tag="localhost/thinkbot-base:$DEBIAN_SUITE-$key"
     if image_exists "$tag"; then
@@ -130,21 +162,7 @@ debian_base() {
     fi
     tarball="$CACHE/base-$DEBIAN_SUITE-$key.tar"
     if [[ ! -s "$tarball" ]]; then
-        command -v debootstrap >/dev/null \
-            || die "no base image: $OFFICIAL_BASE cannot be pulled and debootstrap is missing (Debian package debootstrap)" 3
-        [[ "$(id -u)" == 0 ]] || die "debootstrap needs root; or pass BASE_IMAGE=<an image with Python 3.11>" 3
-        log "base: debootstrap $DEBIAN_SUITE ($DEBIAN_PACKAGES), once per month (~3 min)"
-        rootfs="$(mktemp -d "$CACHE/rootfs.XXXXXX")"
-        mkdir -p "$CACHE/debs"
-        # The mirror is the host's own (debootstrap's default, or THINKBOT_DEBIAN_MIRROR).
-        debootstrap --variant=minbase --include="$DEBIAN_PACKAGES" --cache-dir="$CACHE/debs" \
-            "$DEBIAN_SUITE" "$rootfs" ${THINKBOT_DEBIAN_MIRROR:+"$THINKBOT_DEBIAN_MIRROR"} \
-            >"$CACHE/debootstrap.log" 2>&1 \
-            || { tail -20 "$CACHE/debootstrap.log" >&2; rm -rf "$rootfs"; die "debootstrap failed"; }
-        rm -rf "$rootfs"/var/cache/apt/archives/*.deb "$rootfs"/var/lib/apt/lists/*
-        tar -C "$rootfs" --numeric-owner -cf "$tarball.part" .
-        mv "$tarball.part" "$tarball"
-        rm -rf "$rootfs"
+        bootstrap "$tarball"
     fi
     log "base: importing $tarball as $tag"
     "${ENGINE[@]}" import -q --change 'CMD ["/bin/bash"]' "$tarball" "$tag" >/dev/null
@@ -168,17 +186,25 @@ base_image() {
 
 # ---- build and smoke --------------------------------------------------------------------
 build() {
-    local base started old new
+    local base started built old new
     started=$SECONDS
     old="$(image_id "$IMAGE")"
-    wheelhouse
+    # The wheelhouse and the base are independent and both mostly wait on downloads: made
+    # side by side, a cold build waits for the longer of the two, not their sum.
+    local wheels
+    ( wheelhouse && log "wheelhouse: ready in $((SECONDS - started)) s" ) &
+    wheels=$!
     base="$(base_image)"
+    log "base: ready in $((SECONDS - started)) s"
+    wait "$wheels" || die "the wheelhouse failed"
     log "build: $IMAGE from $base with $(engine_name)${STORAGE_DRIVER:+ ($STORAGE_DRIVER storage)}, offline"
     # OFFLINE=1: pip installs with --no-index from the wheelhouse and nothing runs apt, so
     # the build fetches nothing; docker also cuts the network to prove it (podman's chroot
     # isolation can only share the host's).
     local flags=(--build-arg "BASE_IMAGE=$base" --build-arg OFFLINE=1 -t "$IMAGE")
     if [[ "$(engine_name)" == docker ]]; then
+        # RUN --mount (the Dockerfile bind-mounts wheels and sources) needs BuildKit.
+        export DOCKER_BUILDKIT=1
         flags+=(--network none)
     else
         # chroot isolation runs RUN steps without an OCI runtime or a daemon; the docker
@@ -188,13 +214,14 @@ build() {
         # shellcheck disable=SC2046
         flags+=($(run_flags | sed 's/ --no-healthcheck//'))
     fi
+    built=$SECONDS
     "${ENGINE[@]}" build "${flags[@]}" . >"$CACHE/build.log" 2>&1 \
         || { tail -30 "$CACHE/build.log" >&2; die "image build failed (full log: $CACHE/build.log)"; }
     # The image this tag named before holds a full copy of the venv: drop it (the layer
     # cache of the dependency install is kept).
     new="$(image_id "$IMAGE")"
     if [[ -n "$old" && "$old" != "$new" ]]; then "${ENGINE[@]}" rmi "$old" >/dev/null 2>&1 || true; fi
-    log "build: done in $((SECONDS - started)) s"
+    log "build: done in $((SECONDS - started)) s (the image build itself $((SECONDS - built)) s)"
 }
 
 SMOKE_NAME="thinkbot-smoke-$$"

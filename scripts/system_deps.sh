@@ -11,7 +11,7 @@ SYSTEM_DEPS=(
     "chromium chromium tests/test_viewer_browser.py (the episode viewer) and tests/test_service_docs_browser.py (/docs offline), via Playwright"
     "podman podman container engine for scripts/container.sh (no daemon; docker needs dockerd)"
     "runc runc OCI runtime podman can use under cgroup v1/v2 hybrid, where crun cannot"
-    "debootstrap debootstrap Debian base image for scripts/container.sh when none can be pulled"
+    "mmdebstrap mmdebstrap Debian base image for scripts/container.sh when none can be pulled (faster than debootstrap, which it falls back to)"
 )
 
 missing=()

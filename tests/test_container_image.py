@@ -19,8 +19,8 @@ NO_ENGINE = 3  # scripts/container.sh's exit status when no engine can be used h
 
 
 @pytest.mark.slow
-# Cold (no cached base, wheels or layers): debootstrap and a full build, ~15 min on a busy
-# 2-core host; warm, ~3 to 5 min.
+# Cold (no cached base, wheels or layers): 9 min on this 2-core host at load 12 to 15 (README
+# "Container" has the stages); warm, about 4 min.
 @pytest.mark.timeout(1800)
 def test_the_image_builds_offline_and_answers_without_network(tmp_path: Path) -> None:
     env = {**os.environ, "THINKBOT_IMAGE": "thinkbot:ci-smoke"}
