@@ -218,3 +218,44 @@ def live_server() -> Iterator[str]:
     """``thinkbot serve`` as its own process on 127.0.0.1; yields the base URL."""
     with serve_process(SERVE_ARGS) as base_url:
         yield base_url
+
+
+# Headless chromium flags that work in this sandboxed, offline container as root.
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+@pytest.fixture(scope="session")
+def launch_chromium() -> Callable[..., AbstractContextManager[Any]]:
+    """Debian's chromium under Playwright: ``with launch_chromium(**options) as context`` gives
+    a persistent context on a fresh profile. Skips, naming what to install, when either is
+    missing: the browser tests (docs page, viewer) share this one way to start it."""
+    import shutil
+
+    chromium = shutil.which("chromium") or "/usr/bin/chromium"
+    if not Path(chromium).exists():
+        pytest.skip("needs Debian's chromium: apt-get install chromium (scripts/system_deps.sh)")
+    sync_api = pytest.importorskip(
+        "playwright.sync_api", reason="needs playwright: pip install -e '.[dev]'"
+    )
+
+    @contextmanager
+    def launch(**options: Any) -> Iterator[Any]:
+        with tempfile.TemporaryDirectory() as profile, sync_api.sync_playwright() as pw:
+            context = pw.chromium.launch_persistent_context(
+                profile, executable_path=chromium, headless=True, args=CHROMIUM_FLAGS, **options
+            )
+            try:
+                yield context
+            finally:
+                context.close()
+
+    return launch

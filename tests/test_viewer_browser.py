@@ -8,8 +8,8 @@ Screenshots are kept under build/viewer-screenshots/ (the path is printed).
 
 from __future__ import annotations
 
-import shutil
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any
 
@@ -23,25 +23,6 @@ from thinkbot.agent.executor import Executor
 from thinkbot.agent.trace import Trace, write_trace
 from thinkbot.cli.service_runner import in_process
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-sync_api = pytest.importorskip("playwright.sync_api", reason="pip install playwright (dev extra)")
-if not Path(CHROMIUM).exists():
-    pytest.skip(
-        "no chromium: install the Debian package 'chromium' (scripts/system_deps.sh does)",
-        allow_module_level=True,
-    )
-
-# Flags that keep a headless chromium quiet and offline on a CI machine as root.
-FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 SHOTS = Path(__file__).resolve().parent.parent / "build" / "viewer-screenshots"
 HARD = next(gridhome_episodes("valid_seen", 1, hard=True, start=2))  # tomato in the fridge
 PLAIN = next(gridhome_episodes("valid_seen", 1, start=1))
@@ -61,18 +42,9 @@ def traces(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Trace]]
 
 
 @pytest.fixture(scope="module")
-def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
-    profile = tmp_path_factory.mktemp("chromium-profile")  # a fresh user-data-dir
-    with sync_api.sync_playwright() as pw:
-        context = pw.chromium.launch_persistent_context(
-            str(profile),
-            executable_path=CHROMIUM,
-            args=FLAGS,
-            headless=True,
-            viewport={"width": 1600, "height": 1200},
-        )
+def browser(launch_chromium: Callable[..., AbstractContextManager[Any]]) -> Iterator[Any]:
+    with launch_chromium(viewport={"width": 1600, "height": 1200}) as context:
         yield context
-        context.close()
 
 
 class Page:
