@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.subgoals import heat_chain
 from thinkbot.alfred.reader import (
     AlfredSource,
     GridFrame,
@@ -99,16 +100,7 @@ def test_gold_subgoals_heat_sliced(source: AlfredSource) -> None:
         [("PutObject", "ButterKnife", "SinkBasin")],
         [("PickupObject", "AppleSliced", None)],
         [("GotoLocation", "Microwave", None)],
-        [
-            ("OpenObject", "Microwave", None),
-            ("PutObject", "AppleSliced", "Microwave"),
-            ("CloseObject", "Microwave", None),
-            ("ToggleObjectOn", "Microwave", None),
-            ("ToggleObjectOff", "Microwave", None),
-            ("OpenObject", "Microwave", None),
-            ("PickupObject", "AppleSliced", None),
-            ("CloseObject", "Microwave", None),
-        ],
+        heat_chain("AppleSliced"),
         [("GotoLocation", "CounterTop", None)],
         [("PutObject", "AppleSliced", "CounterTop")],
         [],

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from thinkbot.client.schema import CompleteRequest, ObjectClass
+from tests.subgoals import Step, cool_chain, done_subgoals, observed_at, triples
+from thinkbot.client.schema import CompleteRequest, ObjectClass, SubGoal
 from thinkbot.models.completer.goal import Goal, GoalState
 from thinkbot.models.completer.knowledge import KnowledgeCompleter
 
@@ -70,25 +71,13 @@ def _readme_request() -> dict[str, object]:
     return json.loads(body.group(1))
 
 
-def _chain(answer_subgoals: list[object]) -> list[tuple[str, str, str | None]]:
-    return [
-        (sg.action.value, sg.object.value, sg.receptacle.value if sg.receptacle else None)  # type: ignore[attr-defined]
-        for sg in answer_subgoals
-    ]
-
-
 def test_readme_chilled_mug_recovers_the_fridge_chain_before_the_put() -> None:
     request = CompleteRequest.model_validate(_readme_request())
     assert "chilled" in request.task and request.current_step == 1
     answer = KnowledgeCompleter().answer(request)
-    assert _chain(answer.subgoals) == [
+    assert triples(answer.subgoals) == [
         ("GotoLocation", "Fridge", None),
-        ("OpenObject", "Fridge", None),
-        ("PutObject", "Mug", "Fridge"),
-        ("CloseObject", "Fridge", None),
-        ("OpenObject", "Fridge", None),
-        ("PickupObject", "Mug", None),
-        ("CloseObject", "Fridge", None),
+        *cool_chain("Mug"),
         ("GotoLocation", "DiningTable", None),
         ("PutObject", "Mug", "DiningTable"),
     ]
@@ -108,9 +97,9 @@ def test_readme_chilled_mug_recovers_the_fridge_chain_before_the_put() -> None:
 @pytest.mark.parametrize(
     "task", ["Put a cold mug on the dining table.", "Chill a mug and put it on the dining table."]
 )
-def test_other_words_for_cold_recover_the_same_chain(task: str) -> None:
+def test_other_words_for_cold_recover_the_sametriples(task: str) -> None:
     request = CompleteRequest.model_validate({**_readme_request(), "task": task})
-    got = _chain(KnowledgeCompleter().answer(request).subgoals)
+    got = triples(KnowledgeCompleter().answer(request).subgoals)
     assert got[0] == ("GotoLocation", "Fridge", None) and got[-1] == (
         "PutObject",
         "Mug",
@@ -130,7 +119,7 @@ def test_a_later_step_that_cools_keeps_the_chain_for_itself() -> None:
             ],
         }
     )
-    got = _chain(KnowledgeCompleter().answer(request).subgoals)
+    got = triples(KnowledgeCompleter().answer(request).subgoals)
     assert got == [("PutObject", "Mug", "DiningTable")]
 
 
@@ -138,46 +127,48 @@ def _ask(
     task: str,
     steps: list[str],
     current: int,
-    done: list[dict[str, str]],
+    done: list[SubGoal],
     seen: dict[str, tuple[int, int]],
-) -> list[tuple[str, str, str | None]]:
-    request = CompleteRequest.model_validate(
-        {
-            "task": task,
-            "instructions": steps,
-            "current_step": current,
-            "completed": done,
-            "observed": [{"object": k, "x": x, "y": y} for k, (x, y) in seen.items()],
-        }
+) -> list[Step]:
+    request = CompleteRequest(
+        task=task,
+        instructions=steps,
+        current_step=current,
+        completed=done,
+        observed=observed_at(seen),
     )
-    return _chain(KnowledgeCompleter().answer(request).subgoals)
+    return triples(KnowledgeCompleter().answer(request).subgoals)
 
 
-def test_goal_only_steps_use_the_knife_and_hold_up_to_the_lamp() -> None:
-    kitchen = {"Tomato": (3, 3), "CounterTop": (3, 4), "Knife": (5, 4), "Fridge": (8, 1)}
-    got = _ask(
-        "Put a slice of tomato in the fridge.",
-        ["Go to the counter.", "Take the knife.", "Use the knife on the tomato."],
-        2,
-        [
-            {"action": "GotoLocation", "object": "CounterTop"},
-            {"action": "PickupObject", "object": "Knife"},
-        ],
-        kitchen,
-    )
-    assert got == [("SliceObject", "Tomato", None)]
-    room = {"Book": (2, 2), "Desk": (2, 3), "DeskLamp": (4, 3)}
-    got = _ask(
-        "Pick up the book and turn on the desk lamp.",
-        ["Take the book.", "Go to the lamp.", "Hold the book up to the desk lamp."],
-        2,
-        [
-            {"action": "PickupObject", "object": "Book"},
-            {"action": "GotoLocation", "object": "DeskLamp"},
-        ],
-        room,
-    )
-    assert got == [("ToggleObjectOn", "DeskLamp", None)]
+# Goal-only steps name the tool or the lamp and never the state: the plan reads it from the task.
+@pytest.mark.parametrize(
+    ("task", "steps", "done", "seen", "expected"),
+    [
+        (
+            "Put a slice of tomato in the fridge.",
+            ["Go to the counter.", "Take the knife.", "Use the knife on the tomato."],
+            done_subgoals(("GotoLocation", "CounterTop"), ("PickupObject", "Knife")),
+            {"Tomato": (3, 3), "CounterTop": (3, 4), "Knife": (5, 4), "Fridge": (8, 1)},
+            [("SliceObject", "Tomato", None)],
+        ),
+        (
+            "Pick up the book and turn on the desk lamp.",
+            ["Take the book.", "Go to the lamp.", "Hold the book up to the desk lamp."],
+            done_subgoals(("PickupObject", "Book"), ("GotoLocation", "DeskLamp")),
+            {"Book": (2, 2), "Desk": (2, 3), "DeskLamp": (4, 3)},
+            [("ToggleObjectOn", "DeskLamp", None)],
+        ),
+    ],
+    ids=["knife-slices", "lamp-lights"],
+)
+def test_goal_only_steps_use_the_knife_and_hold_up_to_the_lamp(
+    task: str,
+    steps: list[str],
+    done: list[SubGoal],
+    seen: dict[str, tuple[int, int]],
+    expected: list[Step],
+) -> None:
+    assert _ask(task, steps, 2, done, seen) == expected
 
 
 def test_head_noun_of_names_side_by_side() -> None:
@@ -192,7 +183,7 @@ def test_head_noun_of_names_side_by_side() -> None:
 def test_a_narrower_name_in_the_task_wins_over_the_steps_vaguer_one() -> None:
     bath = {"SoapBar": (2, 2), "SoapBottle": (2, 3), "SinkBasin": (2, 4), "Toilet": (6, 6)}
     steps = ["Go to the sink.", "Pick up the soap from the sink."]
-    done = [{"action": "GotoLocation", "object": "SinkBasin"}]
+    done = done_subgoals(("GotoLocation", "SinkBasin"))
     got = _ask("Put two bars of soap on the toilet.", steps, 1, done, bath)
     assert got == [("PickupObject", "SoapBar", None)]
     got = _ask("Put two soap bottles on the toilet.", steps, 1, done, bath)
@@ -205,7 +196,7 @@ def test_the_cabinet_under_the_sink_is_the_place_and_a_missing_desk_is_the_table
         "Put a spray bottle into a cabinet under the sink.",
         ["Carry the bottle to the sink.", "Put the bottle in the cabinet under the sink."],
         0,
-        [{"action": "PickupObject", "object": "SprayBottle"}],
+        done_subgoals(("PickupObject", "SprayBottle")),
         bath,
     )
     assert got == [("GotoLocation", "Cabinet", None)]

@@ -6,12 +6,11 @@ import json
 
 import pytest
 
+from tests.subgoals import KITCHEN, done_subgoals, observed_at, triples
 from thinkbot.client.schema import (
     Action,
     CompleteRequest,
     ObjectClass,
-    ObservedObject,
-    SubGoal,
 )
 from thinkbot.models.completer.guard import AnswerError, RawAnswer, check, parse_answer, unchecked
 
@@ -21,19 +20,12 @@ A, C = Action, ObjectClass
 def _request(
     done: list[tuple[str, str]] | None = None, step: str = "Take the mug."
 ) -> CompleteRequest:
-    seen = {
-        "Fridge": (12, 3),
-        "CounterTop": (7, 5),
-        "Cabinet": (3, 2),
-        "Sofa": (1, 1),
-        "Apple": (7, 4),
-    }
     return CompleteRequest(
         task="Put a chilled mug on the table.",
         instructions=["Go to the fridge.", step],
         current_step=1,
-        completed=[SubGoal(action=A(a), object=C(o)) for a, o in (done or [])],
-        observed=[ObservedObject(object=C(n), x=x, y=y) for n, (x, y) in seen.items()],
+        completed=done_subgoals(*(done or [])),
+        observed=observed_at({**KITCHEN, "Sofa": (1, 1)}),
     )
 
 
@@ -47,20 +39,13 @@ def _items(*triples: tuple[str, str] | tuple[str, str, str]) -> RawAnswer:
     return RawAnswer(thought_chain="...", items=items)
 
 
-def _got(result_subgoals: list[SubGoal]) -> list[tuple[str, str, str | None]]:
-    return [
-        (s.action.value, s.object.value, s.receptacle.value if s.receptacle else None)
-        for s in result_subgoals
-    ]
-
-
 def test_a_valid_plan_passes_unchanged() -> None:
     result = check(
         _request([("GotoLocation", "Fridge")]),
         _items(("OpenObject", "Fridge"), ("PickupObject", "Mug"), ("CloseObject", "Fridge")),
     )
     assert result.problems == [] and result.repairs == []
-    assert _got(result.subgoals) == [
+    assert triples(result.subgoals) == [
         ("OpenObject", "Fridge", None),
         ("PickupObject", "Mug", None),
         ("CloseObject", "Fridge", None),
@@ -72,7 +57,7 @@ def test_a_valid_plan_passes_unchanged() -> None:
 def test_invented_objects_are_dropped() -> None:
     # A Toilet in this kitchen is neither observed, named, nor plausibly hidden.
     result = check(_request(), _items(("GotoLocation", "Toilet"), ("PickupObject", "Mug")))
-    assert _got(result.subgoals) == [("PickupObject", "Mug", None)]
+    assert triples(result.subgoals) == [("PickupObject", "Mug", None)]
     assert any("Toilet" in p and "neither observed" in p for p in result.problems)
 
 
@@ -81,7 +66,7 @@ def test_names_outside_the_vocabulary_are_dropped_or_repaired() -> None:
         _request(),
         _items(("open", "refrigerator"), ("Teleport", "Fridge"), ("PickupObject", "Unicorn")),
     )
-    assert _got(result.subgoals) == [("OpenObject", "Fridge", None)]
+    assert triples(result.subgoals) == [("OpenObject", "Fridge", None)]
     assert any("refrigerator" in r for r in result.repairs)
     assert any("Teleport" in p for p in result.problems)
     assert any("Unicorn" in p for p in result.problems)
@@ -116,7 +101,10 @@ def test_preconditions_follow_the_plan_itself() -> None:
             ("PickupObject", "Apple"),
         ),
     )
-    assert _got(result.subgoals) == [("OpenObject", "Fridge", None), ("PickupObject", "Mug", None)]
+    assert triples(result.subgoals) == [
+        ("OpenObject", "Fridge", None),
+        ("PickupObject", "Mug", None),
+    ]
     assert any("already open" in p for p in result.problems)
     assert any("hands are full" in p for p in result.problems)
 
@@ -126,7 +114,7 @@ def test_put_is_repaired_to_the_held_object_and_a_closed_receptacle_is_opened() 
         _request([("GotoLocation", "CounterTop"), ("PickupObject", "Apple")], "Chill the apple."),
         _items(("PutObject", "Fridge")),
     )
-    assert _got(result.subgoals) == [
+    assert triples(result.subgoals) == [
         ("OpenObject", "Fridge", None),
         ("PutObject", "Apple", "Fridge"),
     ]
@@ -152,7 +140,7 @@ def test_unchecked_keeps_only_exact_vocabulary() -> None:
         ),
     )
     # Guard off: the impossible pickup stays, the misspelt action cannot be represented.
-    assert _got(unchecked(raw)) == [
+    assert triples(unchecked(raw)) == [
         ("OpenObject", "Fridge", None),
         ("PickupObject", "CounterTop", None),
     ]

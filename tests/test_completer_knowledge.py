@@ -6,6 +6,17 @@ import asyncio
 
 import pytest
 
+from tests.subgoals import (
+    KITCHEN,
+    Step,
+    cool_chain,
+    done_subgoals,
+    heat_chain,
+    observed_at,
+    put_inside,
+    take_out,
+    triples,
+)
 from thinkbot.client.schema import (
     Action,
     CompleteOptions,
@@ -24,33 +35,6 @@ from thinkbot.models.completer.parser import Verb, parse_step
 A = Action
 C = ObjectClass
 
-KITCHEN = {
-    "Fridge": (12, 3),
-    "Microwave": (9, 2),
-    "Cabinet": (3, 2),
-    "Drawer": (5, 6),
-    "CounterTop": (7, 5),
-    "SinkBasin": (6, 2),
-    "Faucet": (6, 1),
-    "DiningTable": (4, 9),
-    "GarbageCan": (1, 9),
-    "Bread": (7, 6),
-    "Apple": (7, 4),
-}
-
-
-def _observed(names: dict[str, tuple[int, int]]) -> list[ObservedObject]:
-    return [ObservedObject(object=C(n), x=x, y=y) for n, (x, y) in names.items()]
-
-
-def _done(*pairs: tuple[str, str] | tuple[str, str, str]) -> list[SubGoal]:
-    out = []
-    for p in pairs:
-        out.append(
-            SubGoal(action=A(p[0]), object=C(p[1]), receptacle=C(p[2]) if len(p) > 2 else None)
-        )
-    return out
-
 
 def plan(
     steps: list[str],
@@ -64,13 +48,9 @@ def plan(
         instructions=steps,
         current_step=current,
         completed=done or [],
-        observed=_observed(KITCHEN if observed is None else observed),
+        observed=observed_at(KITCHEN if observed is None else observed),
     )
-    answer = KnowledgeCompleter().answer(request)
-    return [
-        (sg.action.value, sg.object.value, sg.receptacle.value if sg.receptacle else None)
-        for sg in answer.subgoals
-    ]
+    return triples(KnowledgeCompleter().answer(request).subgoals)
 
 
 # ------------------------------------------------------------------ closed containers
@@ -93,20 +73,18 @@ def test_recovers_open_and_close_around_a_pickup_from_a_closed_container(
     got = plan(
         [f"Go to the {container.lower()}.", f"Take the {obj.lower()}."],
         1,
-        _done(("GotoLocation", container)),
+        done_subgoals(("GotoLocation", container)),
         observed=seen,
     )
-    assert got == [
-        ("OpenObject", container, None),
-        ("PickupObject", obj, None),
-        ("CloseObject", container, None),
-    ]
+    assert got == take_out(obj, container)
 
 
 def test_no_open_when_the_container_was_opened_and_the_object_lies_outside() -> None:
     # The apple is observed on the counter and the agent stands at the counter.
     got = plan(
-        ["Walk to the counter.", "Pick up the apple."], 1, _done(("GotoLocation", "CounterTop"))
+        ["Walk to the counter.", "Pick up the apple."],
+        1,
+        done_subgoals(("GotoLocation", "CounterTop")),
     )
     assert got == [("PickupObject", "Apple", None)]
 
@@ -115,7 +93,7 @@ def test_an_opened_container_is_not_opened_twice_but_closed_after() -> None:
     got = plan(
         ["Open the fridge.", "Take the egg and close the door."],
         1,
-        _done(("GotoLocation", "Fridge"), ("OpenObject", "Fridge")),
+        done_subgoals(("GotoLocation", "Fridge"), ("OpenObject", "Fridge")),
     )
     assert got == [("PickupObject", "Egg", None), ("CloseObject", "Fridge", None)]
 
@@ -124,7 +102,7 @@ def test_unobserved_object_goes_to_the_plausible_closed_container_first() -> Non
     # Nothing says where the mug is; mugs are kept in cabinets, and a cabinet is observed.
     answer = KnowledgeCompleter().answer(
         CompleteRequest(
-            task="Get a mug.", instructions=["Take a mug."], observed=_observed(KITCHEN)
+            task="Get a mug.", instructions=["Take a mug."], observed=observed_at(KITCHEN)
         )
     )
     got = [(sg.action, sg.object) for sg in answer.subgoals]
@@ -144,7 +122,7 @@ def test_put_into_a_closed_container_opens_and_closes_it() -> None:
     got = plan(
         ["Take the apple.", "Walk to the fridge.", "Put the apple in the fridge."],
         2,
-        _done(("PickupObject", "Apple"), ("GotoLocation", "Fridge")),
+        done_subgoals(("PickupObject", "Apple"), ("GotoLocation", "Fridge")),
     )
     assert got == [
         ("OpenObject", "Fridge", None),
@@ -155,90 +133,72 @@ def test_put_into_a_closed_container_opens_and_closes_it() -> None:
 
 def test_goto_step_goes_to_the_receptacle_of_the_next_interaction() -> None:
     steps = ["Turn around and walk over there.", "Put the apple in the trash."]
-    got = plan(steps, 0, _done(("PickupObject", "Apple")))
+    got = plan(steps, 0, done_subgoals(("PickupObject", "Apple")))
     assert got == [("GotoLocation", "GarbageCan", None)]
 
 
 # ------------------------------------------------------------------ the expert's chains
 
 
-def test_heat_chain() -> None:
-    got = plan(
-        ["Go to the microwave.", "Heat the apple in the microwave."],
-        1,
-        _done(("PickupObject", "Apple"), ("GotoLocation", "Microwave")),
-        task="Put a heated apple on the table.",
-    )
-    assert got == [
-        ("OpenObject", "Microwave", None),
-        ("PutObject", "Apple", "Microwave"),
-        ("CloseObject", "Microwave", None),
-        ("ToggleObjectOn", "Microwave", None),
-        ("ToggleObjectOff", "Microwave", None),
-        ("OpenObject", "Microwave", None),
-        ("PickupObject", "Apple", None),
-        ("CloseObject", "Microwave", None),
-    ]
-
-
-def test_cool_chain_from_the_goal_words_alone() -> None:
-    # The step only says "put it in the fridge"; the goal says chilled: a cooling chain.
-    got = plan(
-        ["Go to the fridge.", "Put the mug in the fridge, then take it out."],
-        1,
-        _done(("PickupObject", "Mug"), ("GotoLocation", "Fridge")),
-        task="Put a chilled mug on the table.",
-    )
-    assert got == [
-        ("OpenObject", "Fridge", None),
-        ("PutObject", "Mug", "Fridge"),
-        ("CloseObject", "Fridge", None),
-        ("OpenObject", "Fridge", None),
-        ("PickupObject", "Mug", None),
-        ("CloseObject", "Fridge", None),
-    ]
-
-
-def test_putting_in_the_fridge_without_a_cooling_goal_is_a_placement() -> None:
-    got = plan(
-        ["Go to the fridge.", "Put the mug in the fridge."],
-        1,
-        _done(("PickupObject", "Mug"), ("GotoLocation", "Fridge")),
-        task="Put a mug in the fridge.",
-    )
-    assert got == [
-        ("OpenObject", "Fridge", None),
-        ("PutObject", "Mug", "Fridge"),
-        ("CloseObject", "Fridge", None),
-    ]
-
-
-def test_clean_chain() -> None:
-    got = plan(
-        ["Go to the sink.", "Rinse the plate in the sink."],
-        1,
-        _done(("PickupObject", "Plate"), ("GotoLocation", "SinkBasin")),
-        task="Put a clean plate on the table.",
-    )
-    assert got == [
-        ("PutObject", "Plate", "SinkBasin"),
-        ("ToggleObjectOn", "Faucet", None),
-        ("ToggleObjectOff", "Faucet", None),
-        ("PickupObject", "Plate", None),
-    ]
+# The goal words decide the chain: the same "put it in the fridge" step cools the mug only
+# when the task says chilled.
+@pytest.mark.parametrize(
+    ("task", "steps", "held", "at", "expected"),
+    [
+        (
+            "Put a heated apple on the table.",
+            ["Go to the microwave.", "Heat the apple in the microwave."],
+            "Apple",
+            "Microwave",
+            heat_chain("Apple"),
+        ),
+        (
+            "Put a chilled mug on the table.",
+            ["Go to the fridge.", "Put the mug in the fridge, then take it out."],
+            "Mug",
+            "Fridge",
+            cool_chain("Mug"),
+        ),
+        (
+            "Put a mug in the fridge.",
+            ["Go to the fridge.", "Put the mug in the fridge."],
+            "Mug",
+            "Fridge",
+            put_inside("Mug", "Fridge"),
+        ),
+        (
+            "Put a clean plate on the table.",
+            ["Go to the sink.", "Rinse the plate in the sink."],
+            "Plate",
+            "SinkBasin",
+            [
+                ("PutObject", "Plate", "SinkBasin"),
+                ("ToggleObjectOn", "Faucet", None),
+                ("ToggleObjectOff", "Faucet", None),
+                ("PickupObject", "Plate", None),
+            ],
+        ),
+    ],
+    ids=["heat", "cool-from-the-goal-words", "fridge-without-cooling-is-a-put", "clean"],
+)
+def test_chain_at_the_appliance(
+    task: str, steps: list[str], held: str, at: str, expected: list[Step]
+) -> None:
+    done = done_subgoals(("PickupObject", held), ("GotoLocation", at))
+    assert plan(steps, 1, done, task=task) == expected
 
 
 def test_slice_chain_takes_a_knife_first_when_none_is_held() -> None:
     seen = {**KITCHEN, "Knife": (7, 7)}
-    got = plan(["Slice the bread."], 0, _done(("GotoLocation", "Bread")), observed=seen)
+    got = plan(["Slice the bread."], 0, done_subgoals(("GotoLocation", "Bread")), observed=seen)
     assert got == [("PickupObject", "Knife", None), ("SliceObject", "Bread", None)]
 
 
 def test_slice_with_a_held_knife_then_take_a_piece() -> None:
-    done = _done(("PickupObject", "Knife"), ("GotoLocation", "Bread"))
+    done = done_subgoals(("PickupObject", "Knife"), ("GotoLocation", "Bread"))
     assert plan(["Cut the bread."], 0, done) == [("SliceObject", "Bread", None)]
-    done += _done(("SliceObject", "Bread"), ("PutObject", "Knife", "CounterTop"))
-    done += _done(("GotoLocation", "CounterTop"))
+    done += done_subgoals(("SliceObject", "Bread"), ("PutObject", "Knife", "CounterTop"))
+    done += done_subgoals(("GotoLocation", "CounterTop"))
     got = plan(["Cut the bread.", "Pick up a slice of bread."], 1, done)
     assert got == [("PickupObject", "BreadSliced", None)]
 
@@ -246,9 +206,9 @@ def test_slice_with_a_held_knife_then_take_a_piece() -> None:
 def test_light_chain_holds_the_object_and_switches_the_lamp_on() -> None:
     bedroom = {"Desk": (3, 3), "DeskLamp": (3, 2), "AlarmClock": (8, 8), "Dresser": (8, 9)}
     steps = ["Pick up the clock.", "Walk to the desk.", "Turn on the lamp."]
-    done = _done(("GotoLocation", "Dresser"), ("PickupObject", "AlarmClock"))
+    done = done_subgoals(("GotoLocation", "Dresser"), ("PickupObject", "AlarmClock"))
     assert plan(steps, 1, done, observed=bedroom) == [("GotoLocation", "DeskLamp", None)]
-    done += _done(("GotoLocation", "DeskLamp"))
+    done += done_subgoals(("GotoLocation", "DeskLamp"))
     assert plan(steps, 2, done, observed=bedroom) == [("ToggleObjectOn", "DeskLamp", None)]
 
 
@@ -279,7 +239,7 @@ def test_synonyms_name_the_receptacle(phrase: str, cls: str) -> None:
 
 def test_knife_means_butter_knife_when_only_a_butter_knife_is_observed() -> None:
     only_butter = {**KITCHEN, "ButterKnife": (7, 5)}
-    done = _done(("GotoLocation", "CounterTop"))
+    done = done_subgoals(("GotoLocation", "CounterTop"))
     assert plan(["Pick up the knife."], 0, done, observed=only_butter) == [
         ("PickupObject", "ButterKnife", None)
     ]
@@ -297,15 +257,19 @@ def test_landmarks_are_not_places() -> None:
 # ------------------------------------------------------------------ literal, routing, cache
 
 
-def test_literal_backend_takes_the_step_as_stated() -> None:
-    request = CompleteRequest(
+def _take_the_mug_at_the_fridge() -> CompleteRequest:
+    """A step whose one stated action is the pickup: what each backend then does differs."""
+    return CompleteRequest(
         task="Get a mug.",
         instructions=["Go to the fridge.", "Take the mug."],
         current_step=1,
-        completed=_done(("GotoLocation", "Fridge")),
-        observed=_observed(KITCHEN),
+        completed=done_subgoals(("GotoLocation", "Fridge")),
+        observed=observed_at(KITCHEN),
     )
-    answer = LiteralCompleter().answer(request)
+
+
+def test_literal_backend_takes_the_step_as_stated() -> None:
+    answer = LiteralCompleter().answer(_take_the_mug_at_the_fridge())
     assert answer.backend == "literal"
     assert [(sg.action, sg.object, sg.recovered) for sg in answer.subgoals] == [
         (A.PICKUP, C.Mug, False)
@@ -314,13 +278,7 @@ def test_literal_backend_takes_the_step_as_stated() -> None:
 
 def test_router_defaults_to_knowledge_and_caches_identical_requests() -> None:
     completer = build_completer(CompleterConfig(cache_size=4), LLMConfig())
-    request = CompleteRequest(
-        task="Get a mug.",
-        instructions=["Go to the fridge.", "Take the mug."],
-        current_step=1,
-        completed=_done(("GotoLocation", "Fridge")),
-        observed=_observed(KITCHEN),
-    )
+    request = _take_the_mug_at_the_fridge()
 
     async def run() -> None:
         first = await completer.complete(request)
@@ -421,7 +379,7 @@ def test_a_cabinet_opened_empty_is_not_proposed_again() -> None:
     # The plain progress (no cells) keeps proposing the class as before.
     plain = [
         SubGoal(action=A.GOTO, object=C.Cabinet),
-        *_done(("OpenObject", "Cabinet"), ("CloseObject", "Cabinet")),
+        *done_subgoals(("OpenObject", "Cabinet"), ("CloseObject", "Cabinet")),
     ]
     assert [sg.object for sg in _answer(steps, plain, seen) if sg.action is A.OPEN] == [C.Cabinet]
 
@@ -472,7 +430,7 @@ def test_the_cabinet_stood_at_is_closed_though_another_is_open() -> None:
     opens = [sg for sg in out if sg.action is A.OPEN]
     assert opens and opens[0].object is C.Cabinet, out
     # Without cells the class-level view stays: one cabinet is open, none to open.
-    plain = [*_done(("OpenObject", "Cabinet")), SubGoal(action=A.GOTO, object=C.Cabinet)]
+    plain = [*done_subgoals(("OpenObject", "Cabinet")), SubGoal(action=A.GOTO, object=C.Cabinet)]
     assert not [sg for sg in _answer(steps, plain, seen) if sg.action is A.OPEN]
 
 
@@ -480,7 +438,7 @@ def test_a_chain_step_reached_before_the_pickup_takes_the_object_then_does_the_c
     """ "Clean the cup and take it back" while the cup is still to be found (the last
     step looked in the wrong place): take it first, then the whole cleaning chain."""
     steps = ["Go to the sink.", "Clean the cup under the faucet and take it back."]
-    out = plan(steps, 1, _done(("GotoLocation", "SinkBasin")), task="Put a clean cup away.")
+    out = plan(steps, 1, done_subgoals(("GotoLocation", "SinkBasin")), task="Put a clean cup away.")
     acts = [(a, o) for a, o, _ in out]
     assert ("PickupObject", "Cup") in acts, out
     start = acts.index(("PickupObject", "Cup"))
