@@ -29,7 +29,6 @@ import io
 import json
 import os
 import shutil
-import socket
 import subprocess
 import sys
 import tempfile
@@ -41,6 +40,7 @@ import httpx
 import numpy as np
 import torch
 from bench_localizer import TEXT, measure_in_process, synthetic_map
+from serve_local import free_port, start_server
 
 from thinkbot.client.maps import encode_map
 from thinkbot.client.schema import LocalizeRequest, ObjectClass
@@ -51,13 +51,6 @@ from thinkbot.models.localizer.text import TextEncoder
 ROOT = Path(__file__).resolve().parent.parent
 CONCURRENCY = (1, 8, 32, 64)
 BASE_REQUESTS = {1: 300, 8: 800, 32: 1600, 64: 2000}
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
 
 
 def rss_mb(pid: int) -> float:
@@ -107,23 +100,6 @@ def run_hey(url: str, body: Path, concurrency: int, requests: int) -> dict[str, 
     }
 
 
-def start_server(port: int, env: dict[str, str]) -> subprocess.Popen[bytes]:
-    cmd = [sys.executable, "-c", "from thinkbot.cli.app import main; main()", "serve",
-           "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning"]  # fmt: skip
-    server = subprocess.Popen(cmd, cwd=ROOT, env=env)
-    deadline = time.monotonic() + 240
-    while True:
-        try:
-            if httpx.get(f"http://127.0.0.1:{port}/readyz", timeout=2).status_code == 200:
-                return server
-        except httpx.TransportError:
-            pass
-        if time.monotonic() > deadline or server.poll() is not None:
-            server.kill()
-            raise RuntimeError("thinkbot serve did not become ready")
-        time.sleep(0.3)
-
-
 def _check_ok(url: str, body: bytes) -> None:
     answer = httpx.post(url, content=body, headers={"content-type": "application/json"})
     if answer.status_code != 200:
@@ -161,7 +137,7 @@ def main() -> None:
         "THINKBOT_LOCALIZER__THREADS": str(args.threads),
         "THINKBOT_LOCALIZER__BATCH_INVARIANT": "false" if args.stacked else "true",
     }
-    port = _free_port()
+    port = free_port()
     url = f"http://127.0.0.1:{port}/localize"
     server = start_server(port, env)
     try:

@@ -19,7 +19,6 @@ import argparse
 import json
 import os
 import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -30,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from serve_local import THINKBOT, free_port
 
 from thinkbot.client import (
     APIConnectionError,
@@ -45,14 +45,6 @@ ROOT = Path(__file__).resolve().parent.parent
 CATEGORIES = ["obstacle", "explored", "agent", "visited", "Fridge", "Mug", "CounterTop",
               "Cabinet", "Sink", "Microwave", "Toaster", "Apple", "Bread", "Knife", "Cup",
               "Pan"]  # fmt: skip
-THINKBOT = [sys.executable, "-c", "from thinkbot.cli.app import main; main()"]
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
 
 
 def _wait_ready(client: ThinkBotClient, server: subprocess.Popen[bytes]) -> None:
@@ -68,7 +60,7 @@ def _wait_ready(client: ThinkBotClient, server: subprocess.Popen[bytes]) -> None
 
 
 def _replica_row(workers: int, seconds: float, threads: int) -> dict[str, Any]:
-    port = _free_port()
+    port = free_port()
     server = subprocess.Popen(
         [*THINKBOT, "serve", "--port", str(port), "--workers", str(workers),
          "--log-level", "warning"],

@@ -10,16 +10,13 @@ answered (the numbers belong to those implementations).
 from __future__ import annotations
 
 import argparse
-import socket
 import statistics
-import subprocess
-import sys
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import numpy as np
+from serve_local import free_port, start_server
 
 from thinkbot.client import (
     CompleteRequest,
@@ -27,7 +24,6 @@ from thinkbot.client import (
     ObjectClass,
     RetryPolicy,
     ThinkBotClient,
-    ThinkBotError,
     encode_map,
 )
 
@@ -51,13 +47,6 @@ CATEGORIES = [
 ]
 
 
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
-
-
 def _pct(samples: list[float], q: float) -> float:
     ordered = sorted(samples)
     return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
@@ -77,32 +66,10 @@ def main() -> None:
     parser.add_argument("--concurrency", type=int, default=4)
     args = parser.parse_args()
 
-    port = _free_port()
-    cmd = [
-        sys.executable,
-        "-c",
-        "from thinkbot.cli.app import main; main()",
-        "serve",
-        "--host",
-        "127.0.0.1",
-        "--port",
-        str(port),
-        "--log-level",
-        "warning",
-    ]
-    server = subprocess.Popen(cmd, cwd=Path(__file__).resolve().parent.parent)
+    port = free_port()
+    server = start_server(port)
     try:
         client = ThinkBotClient(f"http://127.0.0.1:{port}", retry=RetryPolicy(max_retries=0))
-        deadline = time.monotonic() + 180
-        while True:
-            try:
-                client.readyz()
-                break
-            except ThinkBotError:
-                if time.monotonic() > deadline or server.poll() is not None:
-                    raise
-                time.sleep(0.2)
-
         rng = np.random.default_rng(0)
         grid = (rng.random((len(CATEGORIES), args.size, args.size)) > 0.9).astype(np.float32)
         localize = LocalizeRequest(

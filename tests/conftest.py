@@ -138,6 +138,17 @@ def free_port() -> int:
         return port
 
 
+def stop_process(proc: subprocess.Popen[bytes], timeout_s: float = 15.0) -> None:
+    """Stops a server the tests started: SIGTERM, then SIGKILL if it has not exited after
+    ``timeout_s``; always reaped, so no zombie outlives the test."""
+    proc.terminate()
+    try:
+        proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
 def stop_process_group(proc: subprocess.Popen[bytes]) -> None:
     """Stops a process started with ``start_new_session=True`` and everything it started
     (uvicorn's workers, a Ray node's daemons): SIGTERM to its group, SIGKILL after 30 s."""
@@ -183,12 +194,7 @@ def serve_process(args: list[str], settings: dict[str, str] | None = None) -> It
             wait_ready(get)
         yield base_url
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop_process(proc)
         log.close()
 
 

@@ -11,8 +11,6 @@ import asyncio
 import contextlib
 import importlib.util
 import json
-import socket
-import subprocess
 import threading
 import time
 from collections.abc import Iterator
@@ -21,14 +19,13 @@ from typing import Any, ClassVar
 
 import pytest
 
+from tests.conftest import free_port, stop_process
+from tests.subgoals import done_subgoals, observed_at
 from thinkbot.client.schema import (
     CompleteOptions,
     CompleterBackend,
     CompleteRequest,
     CompleteResponse,
-    ObjectClass,
-    ObservedObject,
-    SubGoal,
 )
 from thinkbot.models.completer import CompleterConfig, LLMConfig, build_completer
 from thinkbot.models.completer.guard import RawAnswer, check
@@ -59,8 +56,8 @@ def _request(backend: CompleterBackend, guard: bool = True) -> CompleteRequest:
         task="Put a chilled mug on the table.",
         instructions=["Walk to the fridge.", "Take the mug.", "Put the mug on the table."],
         current_step=1,
-        completed=[SubGoal(action="GotoLocation", object="Fridge")],
-        observed=[ObservedObject(object=ObjectClass(n), x=x, y=y) for n, (x, y) in seen.items()],
+        completed=done_subgoals(("GotoLocation", "Fridge")),
+        observed=observed_at(seen),
         options=CompleteOptions(backend=backend, guard=guard),
     )
 
@@ -75,12 +72,6 @@ def _complete_once(completer: Any, request: CompleteRequest) -> CompleteResponse
             await completer.aclose()
 
     return asyncio.run(run())
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 # ------------------------------------------------------------------ real llama.cpp server
@@ -101,11 +92,7 @@ def llama_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     try:
         yield base
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        stop_process(proc)
 
 
 def _spy_raw(completer: object, backend: CompleterBackend) -> list[str]:
@@ -304,7 +291,7 @@ def test_an_answer_that_skips_the_stated_action_falls_back(faulty_server: str) -
 
 
 def test_refused_connection_falls_back(faulty_server: str) -> None:
-    answer, _ = _ask(f"http://127.0.0.1:{_free_port()}/v1")
+    answer, _ = _ask(f"http://127.0.0.1:{free_port()}/v1")
     assert answer.fallback.used and "request failed" in (answer.fallback.reason or "")
 
 
