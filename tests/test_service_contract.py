@@ -145,23 +145,41 @@ def small_limits(make_client: MakeClient) -> TestClient:
     return make_client(Settings(limits=limits))
 
 
+# Each limit of ``small_limits``, one past it, on the route that reads it; the detail names it.
 @pytest.mark.parametrize(
-    ("body", "needle"),
+    ("route", "body", "needle"),
     [
-        ({"task": "x" * 51}, "task holds 51 characters; the limit is 50"),
-        ({"task": "x", "instructions": ["go"] * 4}, "instructions holds 4 items; the limit is 3"),
-        ({"task": "x", "instructions": ["y" * 51]}, "instructions[0] holds 51 characters"),
-        ({"task": "x", "observed": [{"object": "Mug", "x": 1, "y": 1}] * 4}, "observed holds 4"),
+        ("/complete", {"task": "x" * 51}, "task holds 51 characters; the limit is 50"),
         (
+            "/complete",
+            {"task": "x", "instructions": ["go"] * 4},
+            "instructions holds 4 items; the limit is 3",
+        ),
+        (
+            "/complete",
+            {"task": "x", "instructions": ["y" * 51]},
+            "instructions[0] holds 51 characters",
+        ),
+        (
+            "/complete",
+            {"task": "x", "observed": [{"object": "Mug", "x": 1, "y": 1}] * 4},
+            "observed holds 4",
+        ),
+        (
+            "/complete",
             {"task": "x", "completed": [{"action": "PickupObject", "object": "Mug"}] * 4},
             "completed holds 4",
         ),
+        ("/localize", map_body(h=17, w=4), "map.height is 17; the limit is 16"),
+        ("/localize", map_body(h=4, w=17), "map.width is 17; the limit is 16"),
+        ("/localize", map_body(h=4, w=4, text="x" * 51), "text is 51; the limit is 50"),
+        ("/localize", map_body(h=4, w=4, instruction="x" * 51), "instruction is 51"),
     ],
 )
-def test_complete_limits_are_413(
-    small_limits: TestClient, body: dict[str, Any], needle: str
+def test_limits_are_413(
+    small_limits: TestClient, route: str, body: dict[str, Any], needle: str
 ) -> None:
-    p = problem(small_limits.post("/complete", json=body), 413, "payload-too-large")
+    p = problem(small_limits.post(route, json=body), 413, "payload-too-large")
     assert needle in p.detail
 
 
@@ -285,22 +303,6 @@ def test_agent_off_the_map(client: TestClient) -> None:
     body = map_body(agent={"x": 10, "y": 0})
     p = problem(client.post("/localize", json=body), 422, "validation-error")
     assert "outside the 10x12 map" in p.detail
-
-
-@pytest.mark.parametrize(
-    ("body", "needle"),
-    [
-        (map_body(h=17, w=4), "map.height is 17; the limit is 16"),
-        (map_body(h=4, w=17), "map.width is 17; the limit is 16"),
-        (map_body(h=4, w=4, text="x" * 51), "text is 51; the limit is 50"),
-        (map_body(h=4, w=4, instruction="x" * 51), "instruction is 51"),
-    ],
-)
-def test_localize_limits_are_413(
-    small_limits: TestClient, body: dict[str, Any], needle: str
-) -> None:
-    p = problem(small_limits.post("/localize", json=body), 413, "payload-too-large")
-    assert needle in p.detail
 
 
 def test_too_many_channels_is_413(small_limits: TestClient) -> None:
