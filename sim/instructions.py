@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import random
 import re
+import string
+from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -128,37 +130,135 @@ def _goto(
     return _cap(f"{turn} and {tail}." if turn else f"{tail}.")
 
 
-def _goal_only_step(h: HighAction, obj: str, task: TaskSpec, rng: random.Random) -> str | None:
-    """A transformation step that names only the put, the tool or the place (goal-only
-    mode), or ``None`` for the actions written as in the full mode."""
-    appliance = {"HeatObject": "Microwave", "CoolObject": "Fridge", "CleanObject": "SinkBasin"}
-    if h.action in appliance:
-        where = name(appliance[h.action], rng)
-        return _cap(
-            rng.choice(
-                (
-                    f"put the {obj} in the {where}.",
-                    f"place the {obj} inside the {where}.",
-                    f"set the {obj} in the {where}.",
-                )
-            )
-        )
-    if h.action == "SliceObject":
-        knife = name("Knife", rng)
-        return _cap(
-            rng.choice(
-                (f"use the {knife} on the {obj}.", f"use the {knife} on the {obj} where it lies.")
-            )
-        )
-    if h.action == "ToggleObject":
-        lamp = name(h.target_cls, rng)
-        held = name(task.object_target, rng)
-        return _cap(
-            rng.choice(
-                (f"hold the {held} up to the {lamp}.", f"stand with the {held} at the {lamp}.")
-            )
-        )
-    return None
+class _English(string.Formatter):
+    """``str.format`` with two specs of English: ``{x:a}`` puts "a" or "an" before ``x``,
+    ``{x:pl}`` makes ``x`` plural. The phrase tables say "{obj:a}" where the code would
+    call ``_a(obj)``, so a sentence reads as written."""
+
+    def format_field(self, value: object, format_spec: str) -> str:
+        if format_spec == "a":
+            return _a(str(value))
+        if format_spec == "pl":
+            return _plural(str(value))
+        return str(super().format_field(value, format_spec))
+
+
+_ENGLISH = _English()
+
+# Stand-ins for a class a phrasing names that comes from the step or the task, not the table.
+_TARGET = "<the step's target>"
+_TASK_OBJECT = "<the task's object>"
+_TOGGLE_TARGET = "<the task's lamp>"
+_MRECEP = "<the task's movable receptacle>"
+
+
+@dataclass(frozen=True)
+class _Phrasing:
+    """One way a step or a goal is written: the sentences to draw from and what they name
+    besides the object, as ``(field, class)`` pairs (a class name or a stand-in above).
+
+    The names are drawn in the order given, then the sentence: that order is part of what a
+    seed writes, so reordering a phrasing's names changes every annotation after it.
+    """
+
+    sentences: tuple[str, ...]
+    names: tuple[tuple[str, str], ...] = ()
+
+    def write(
+        self, rng: random.Random, classes: Mapping[str, str] | None = None, **fields: str
+    ) -> str:
+        """A sentence, capitalized, with ``fields`` and a drawn name for each of ``names``
+        (``classes`` resolves the stand-ins)."""
+        resolved = classes or {}
+        named = {field: name(resolved.get(cls, cls), rng) for field, cls in self.names}
+        return _cap(_ENGLISH.format(rng.choice(self.sentences), **fields, **named))
+
+
+# Picking up and putting down read the same in both modes.
+_PICKUP = _Phrasing(("pick up the {obj}.", "take the {obj}.", "grab {obj:a}."))
+_PICKUP_FROM = _Phrasing(
+    (
+        "pick up the {obj} {frm} the {rec}.",
+        "take the {obj} {frm} the {rec}.",
+        "grab the {obj} {frm} the {rec}.",
+    )
+)
+_PUT = _Phrasing(
+    (
+        "put the {obj} {prep} the {rec}.",
+        "place the {obj} {prep} the {rec}.",
+        "set the {obj} down {prep} the {rec}.",
+        "leave the {obj} {prep} the {rec}.",
+    )
+)
+# Goal-only: heating, cooling and cleaning are only a put into the appliance.
+_PUT_INTO = (
+    "put the {obj} in the {where}.",
+    "place the {obj} inside the {where}.",
+    "set the {obj} in the {where}.",
+)
+
+# The transformation steps, each in both modes: ``full`` names the transformation as ALFRED's
+# annotators do; ``goal-only`` names only the put, the tool or the place (InstructionMode).
+_TRANSFORMATIONS: dict[str, dict[InstructionMode, _Phrasing]] = {
+    "HeatObject": {
+        InstructionMode.FULL: _Phrasing(
+            (
+                "heat the {obj} in the {oven}.",
+                "warm the {obj} up in the {oven}, then take it out.",
+                "cook the {obj} in the {oven} and take it back.",
+            ),
+            (("oven", "Microwave"),),
+        ),
+        InstructionMode.GOAL_ONLY: _Phrasing(_PUT_INTO, (("where", "Microwave"),)),
+    },
+    "CoolObject": {
+        InstructionMode.FULL: _Phrasing(
+            (
+                "chill the {obj} in the {fridge}.",
+                "cool the {obj} in the {fridge}, then take it out.",
+                "put the {obj} in the {fridge} to cool it and take it back.",
+            ),
+            (("fridge", "Fridge"),),
+        ),
+        InstructionMode.GOAL_ONLY: _Phrasing(_PUT_INTO, (("where", "Fridge"),)),
+    },
+    "CleanObject": {
+        InstructionMode.FULL: _Phrasing(
+            (
+                "rinse the {obj} in the {sink}.",
+                "wash the {obj} off in the {sink}.",
+                "clean the {obj} under the {faucet} and take it back.",
+            ),
+            (("sink", "SinkBasin"), ("faucet", "Faucet")),
+        ),
+        InstructionMode.GOAL_ONLY: _Phrasing(_PUT_INTO, (("where", "SinkBasin"),)),
+    },
+    "SliceObject": {
+        InstructionMode.FULL: _Phrasing(
+            (
+                "slice the {obj} with the {knife}.",
+                "cut the {obj} into slices.",
+                "use the {knife} to slice the {obj}.",
+            ),
+            (("knife", "Knife"),),
+        ),
+        InstructionMode.GOAL_ONLY: _Phrasing(
+            ("use the {knife} on the {obj}.", "use the {knife} on the {obj} where it lies."),
+            (("knife", "Knife"),),
+        ),
+    },
+    "ToggleObject": {
+        InstructionMode.FULL: _Phrasing(
+            ("turn on the {lamp}.", "switch the {lamp} on.", "turn the {lamp} on."),
+            (("lamp", _TARGET),),
+        ),
+        InstructionMode.GOAL_ONLY: _Phrasing(
+            ("hold the {held} up to the {lamp}.", "stand with the {held} at the {lamp}."),
+            (("lamp", _TARGET), ("held", _TASK_OBJECT)),
+        ),
+    },
+}
 
 
 def _step(
@@ -179,143 +279,89 @@ def _step(
     if h.action == "NoOp":
         return None
     obj = _obj(h.target_cls, sliced, rng)
-    if mode is InstructionMode.GOAL_ONLY:
-        sparse = _goal_only_step(h, obj, task, rng)
-        if sparse is not None:
-            return sparse
+    transformation = _TRANSFORMATIONS.get(h.action)
+    classes = {_TARGET: h.target_cls, _TASK_OBJECT: task.object_target}
+    if transformation is not None and mode is InstructionMode.GOAL_ONLY:
+        return transformation[mode].write(rng, classes, obj=obj)
+    # Drawn for every step written in full, even one whose sentence has no receptacle.
     rec = name(h.receptacle_cls, rng) if h.receptacle_cls else ""
     if h.action == "PickupObject":
         hidden = h.target_id is not None and state.hidden(h.target_id)
         if hidden or not rec or rng.random() < 0.25:
-            return _cap(rng.choice((f"pick up the {obj}.", f"take the {obj}.", f"grab {_a(obj)}.")))
+            return _PICKUP.write(rng, obj=obj)
         frm = "from" if h.receptacle_cls in _INSIDE else rng.choice(("from", "off"))
-        return _cap(
-            rng.choice(
-                (
-                    f"pick up the {obj} {frm} the {rec}.",
-                    f"take the {obj} {frm} the {rec}.",
-                    f"grab the {obj} {frm} the {rec}.",
-                )
-            )
-        )
+        return _PICKUP_FROM.write(rng, obj=obj, frm=frm, rec=rec)
     if h.action == "PutObject":
-        p = _prep(h.receptacle_cls or "")
-        return _cap(
-            rng.choice(
-                (
-                    f"put the {obj} {p} the {rec}.",
-                    f"place the {obj} {p} the {rec}.",
-                    f"set the {obj} down {p} the {rec}.",
-                    f"leave the {obj} {p} the {rec}.",
-                )
-            )
-        )
-    if h.action == "HeatObject":
-        oven = name("Microwave", rng)
-        return _cap(
-            rng.choice(
-                (
-                    f"heat the {obj} in the {oven}.",
-                    f"warm the {obj} up in the {oven}, then take it out.",
-                    f"cook the {obj} in the {oven} and take it back.",
-                )
-            )
-        )
-    if h.action == "CoolObject":
-        fridge = name("Fridge", rng)
-        return _cap(
-            rng.choice(
-                (
-                    f"chill the {obj} in the {fridge}.",
-                    f"cool the {obj} in the {fridge}, then take it out.",
-                    f"put the {obj} in the {fridge} to cool it and take it back.",
-                )
-            )
-        )
-    if h.action == "CleanObject":
-        sink = name("SinkBasin", rng)
-        return _cap(
-            rng.choice(
-                (
-                    f"rinse the {obj} in the {sink}.",
-                    f"wash the {obj} off in the {sink}.",
-                    f"clean the {obj} under the {name('Faucet', rng)} and take it back.",
-                )
-            )
-        )
-    if h.action == "SliceObject":
-        knife = name("Knife", rng)
-        return _cap(
-            rng.choice(
-                (
-                    f"slice the {obj} with the {knife}.",
-                    f"cut the {obj} into slices.",
-                    f"use the {knife} to slice the {obj}.",
-                )
-            )
-        )
-    if h.action == "ToggleObject":
-        lamp = name(h.target_cls, rng)
-        return _cap(
-            rng.choice((f"turn on the {lamp}.", f"switch the {lamp} on.", f"turn the {lamp} on."))
-        )
+        return _PUT.write(rng, obj=obj, prep=_prep(h.receptacle_cls or ""), rec=rec)
+    if transformation is not None:
+        return transformation[InstructionMode.FULL].write(rng, classes, obj=obj)
     raise ValueError(f"no template for high action {h.action!r}")
+
+
+# The task sentence of each task type; ``{o}`` is the object, ``{p}`` the place it goes, ``{pr}``
+# "in" or "on" as the place takes it.
+_GOALS: dict[str, _Phrasing] = {
+    "pick_and_place_simple": _Phrasing(
+        (
+            "put {o:a} {pr} the {p}.",
+            "place the {o} {pr} the {p}.",
+            "move {o:a} to the {p}.",
+            "take the {o} and put it {pr} the {p}.",
+        )
+    ),
+    "look_at_obj_in_light": _Phrasing(
+        (
+            "examine {o:a} under the light of the {lamp}.",
+            "look at the {o} by the {lamp}.",
+            "pick up the {o} and turn on the {lamp}.",
+            "hold the {o} under the {lamp}.",
+        ),
+        (("lamp", _TOGGLE_TARGET),),
+    ),
+    "pick_clean_then_place_in_recep": _Phrasing(
+        (
+            "put a clean {o} {pr} the {p}.",
+            "rinse {o:a} and place it {pr} the {p}.",
+            "wash the {o}, then put it {pr} the {p}.",
+        )
+    ),
+    "pick_heat_then_place_in_recep": _Phrasing(
+        (
+            "put a heated {o} {pr} the {p}.",
+            "warm up {o:a} and put it {pr} the {p}.",
+            "put a hot {o} {pr} the {p}.",
+        )
+    ),
+    "pick_cool_then_place_in_recep": _Phrasing(
+        (
+            "put a chilled {o} {pr} the {p}.",
+            "cool {o:a} and put it {pr} the {p}.",
+            "place a cold {o} {pr} the {p}.",
+        )
+    ),
+    "pick_two_obj_and_place": _Phrasing(
+        (
+            "put two {o:pl} {pr} the {p}.",
+            "place a pair of {o:pl} {pr} the {p}.",
+            "move two {o:pl} to the {p}.",
+        )
+    ),
+    "pick_and_place_with_movable_recep": _Phrasing(
+        (
+            "put {m:a} with {o:a} in it {pr} the {p}.",
+            "place the {o} in {m:a} and move it to the {p}.",
+            "carry {o:a} in {m:a} to the {p}.",
+        ),
+        (("m", _MRECEP),),
+    ),
+}
 
 
 def goal_text(task: TaskSpec, rng: random.Random) -> str:
     o = _obj(task.object_target, task.object_sliced, rng)
     p = name(task.parent_target, rng) if task.parent_target else ""
-    pr = _prep(task.parent_target)
-    tt = task.task_type
-    opts: tuple[str, ...]
-    if tt == "pick_and_place_simple":
-        opts = (
-            f"put {_a(o)} {pr} the {p}.",
-            f"place the {o} {pr} the {p}.",
-            f"move {_a(o)} to the {p}.",
-            f"take the {o} and put it {pr} the {p}.",
-        )
-    elif tt == "look_at_obj_in_light":
-        lamp = name(task.toggle_target, rng)
-        opts = (
-            f"examine {_a(o)} under the light of the {lamp}.",
-            f"look at the {o} by the {lamp}.",
-            f"pick up the {o} and turn on the {lamp}.",
-            f"hold the {o} under the {lamp}.",
-        )
-    elif tt == "pick_clean_then_place_in_recep":
-        opts = (
-            f"put a clean {o} {pr} the {p}.",
-            f"rinse {_a(o)} and place it {pr} the {p}.",
-            f"wash the {o}, then put it {pr} the {p}.",
-        )
-    elif tt == "pick_heat_then_place_in_recep":
-        opts = (
-            f"put a heated {o} {pr} the {p}.",
-            f"warm up {_a(o)} and put it {pr} the {p}.",
-            f"put a hot {o} {pr} the {p}.",
-        )
-    elif tt == "pick_cool_then_place_in_recep":
-        opts = (
-            f"put a chilled {o} {pr} the {p}.",
-            f"cool {_a(o)} and put it {pr} the {p}.",
-            f"place a cold {o} {pr} the {p}.",
-        )
-    elif tt == "pick_two_obj_and_place":
-        os_ = _plural(o)
-        opts = (
-            f"put two {os_} {pr} the {p}.",
-            f"place a pair of {os_} {pr} the {p}.",
-            f"move two {os_} to the {p}.",
-        )
-    else:
-        m = name(task.mrecep_target, rng)
-        opts = (
-            f"put {_a(m)} with {_a(o)} in it {pr} the {p}.",
-            f"place the {o} in {_a(m)} and move it to the {p}.",
-            f"carry {_a(o)} in {_a(m)} to the {p}.",
-        )
-    return _cap(rng.choice(opts))
+    classes = {_TOGGLE_TARGET: task.toggle_target, _MRECEP: task.mrecep_target}
+    return _GOALS[task.task_type].write(rng, classes, o=o, p=p, pr=_prep(task.parent_target))
 
 
 def write_instructions(
