@@ -51,6 +51,15 @@ APPLIANCES: Final = (C.Microwave, C.Fridge, C.SinkBasin, C.BathtubBasin, C.Sink,
 STAND_INS: Final[dict[C, tuple[C, ...]]] = {
     C.TVStand: (C.Dresser,),  # a TV often stands on a dresser
     C.Desk: (C.DiningTable, C.SideTable, C.Dresser),  # the table people work at
+    # Furniture with drawers, doors or shelves goes by each other's names.
+    C.Dresser: (C.SideTable, C.Desk, C.CounterTop),
+    C.SideTable: (C.Dresser, C.Shelf, C.DiningTable),
+    C.Cabinet: (C.Shelf, C.Dresser, C.CounterTop, C.SideTable),
+    C.Drawer: (C.Dresser, C.SideTable, C.Cabinet),
+    C.CounterTop: (C.Shelf, C.Dresser),
+    C.Shelf: (C.Desk, C.CounterTop, C.SideTable),
+    C.TowelHolder: (C.HandTowelHolder,),
+    C.HandTowelHolder: (C.TowelHolder,),
 }
 """What a name may mean when the class it names is not observed: a stand-in, only where
 the observations tie it to the step (the object to take lies on it). Without that tie an

@@ -11,7 +11,7 @@ from dataclasses import replace
 
 from thinkbot.client.schema import Action, ObjectClass
 from thinkbot.models.completer.goal import GoalState
-from thinkbot.models.completer.knowledge_base import SLICED, Cap, has
+from thinkbot.models.completer.knowledge_base import SLICED, STAND_INS, Cap, has
 from thinkbot.models.completer.parser import ParsedStep, Verb
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.hiding import closed_container_holding, likely_container
@@ -126,6 +126,21 @@ class Put(Skill):
 
     def stand_before(self, draft: PlanDraft, walk: Walk) -> ObjectClass | None:
         """The put's receptacle, as the walk and the put step name it together."""
+        place = self._named_place(draft, walk)
+        if place is None or draft.seen.seen(place) or has(place, Cap.PICKUP):
+            return place
+        # No such furniture is observed: people call furniture by each other's names
+        # ("the TV stand" for the dresser the TV stands on).
+        for other in STAND_INS.get(place, ()):
+            if draft.seen.seen(other):
+                draft.think(
+                    f"No {place.value} is observed; the {draft.seen.located(other)} is "
+                    f"what the step calls the {place.value}."
+                )
+                return other
+        return place
+
+    def _named_place(self, draft: PlanDraft, walk: Walk) -> ObjectClass | None:
         seen = draft.seen
         named_in_walk = walk.named
         there = receptacles_named(walk.then, walk.progress.holding, seen)

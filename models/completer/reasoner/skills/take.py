@@ -12,7 +12,7 @@ from dataclasses import replace
 from typing import Final
 
 from thinkbot.client.schema import Action, ObjectClass
-from thinkbot.models.completer.knowledge_base import BESIDE_COUNTER, SLICED, Cap, has
+from thinkbot.models.completer.knowledge_base import BESIDE_COUNTER, SLICED, STAND_INS, Cap, has
 from thinkbot.models.completer.parser import ParsedStep, Verb
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.hiding import closed_container_holding, likely_container
@@ -69,10 +69,10 @@ class Take(Skill):
         if named_next:
             what = obj.value if obj else "object"
             draft.think(f"The next step says the {what} is at the {named_next[0].value}.")
-            return named_next[0]
+            return _where_seen(draft, obj, named_next[0])
         here = fixed_places_named(draft, walk.step, obj, obj)
         if here:
-            place = here[0]
+            place = _where_seen(draft, obj, here[0])
             # "the sink basin", not "sink"
             said_exactly = camel_words(place.value) in " ".join(walk.step.words)
             if (
@@ -98,6 +98,23 @@ class Take(Skill):
             return obj
         box = likely_container(draft, obj, walk.step)
         return box if box is not None else obj
+
+
+def _where_seen(draft: PlanDraft, obj: ObjectClass | None, place: ObjectClass) -> ObjectClass:
+    """The place a step names, unless no such place is observed and the object is, on a
+    piece of furniture people call by that name (``STAND_INS``): then that is the place the
+    words meant ("the desk" for the table the mug stands on, "the cabinet" for a shelf)."""
+    seen = draft.seen
+    if obj is None or seen.seen(place) or not seen.seen(obj):
+        return place
+    rec = seen.nearest_receptacle(obj)
+    if rec is None or rec not in STAND_INS.get(place, ()):
+        return place
+    draft.think(
+        f"No {place.value} is observed, and the {obj.value} is observed on the "
+        f"{seen.located(rec)}: that is the place the step means."
+    )
+    return rec
 
 
 def take_object(
