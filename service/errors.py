@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from http import HTTPStatus
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -35,28 +35,40 @@ __all__ = [
 
 PROBLEM_MEDIA_TYPE = "application/problem+json"
 _log = logging.getLogger("thinkbot.service")
+_E = TypeVar("_E", bound=Exception)
 
-_TITLES: dict[str, str] = {
-    "validation-error": "The request does not match the schema",
-    "map-shape-mismatch": "The map data does not match its declared shape or encoding",
-    "payload-too-large": "The request exceeds a service limit",
-    "unauthorized": "Missing or wrong API key",
-    "not-found": "No such route",
-    "method-not-allowed": "Method not allowed on this route",
-    "not-ready": "The models are not loaded yet",
-    "internal-error": "The service failed on this request",
-    "bad-request": "The request could not be read",
-    "timeout": "A model did not answer in time",
-    "model-unavailable": "The requested model is not installed on this server",
-    "overloaded": "The service is at capacity; retry after the Retry-After delay",
+# Every problem type the service sends: its HTTP status and its title. The one table the
+# exceptions, the HTTP fallbacks and the OpenAPI ``responses`` all read.
+_PROBLEMS: dict[ProblemType, tuple[int, str]] = {
+    "validation-error": (422, "The request does not match the schema"),
+    "map-shape-mismatch": (422, "The map data does not match its declared shape or encoding"),
+    "payload-too-large": (413, "The request exceeds a service limit"),
+    "unauthorized": (401, "Missing or wrong API key"),
+    "not-found": (404, "No such route"),
+    "method-not-allowed": (405, "Method not allowed on this route"),
+    "not-ready": (503, "The models are not loaded yet"),
+    "internal-error": (500, "The service failed on this request"),
+    "bad-request": (400, "The request could not be read"),
+    "timeout": (504, "A model did not answer in time"),
+    "model-unavailable": (503, "The requested model is not installed on this server"),
+    "overloaded": (503, "The service is at capacity; retry after the Retry-After delay"),
 }
 
 
 class ProblemError(Exception):
-    """An error with a stable slug; raised anywhere, rendered by ``install_error_handlers``."""
+    """An error with a stable slug; raised anywhere, rendered by ``install_error_handlers``.
+
+    A subclass names its slug in its header (``class NotReady(ProblemError, slug="not-ready")``,
+    so none can be declared without one); its ``status`` is the slug's row of ``_PROBLEMS``.
+    """
 
     status: ClassVar[int] = 500
     slug: ClassVar[ProblemType] = "internal-error"
+
+    def __init_subclass__(cls, *, slug: ProblemType) -> None:
+        super().__init_subclass__()
+        cls.slug = slug
+        cls.status = _PROBLEMS[slug][0]
 
     def __init__(
         self,
@@ -71,51 +83,40 @@ class ProblemError(Exception):
         self.headers = dict(headers or {})
 
 
-class ValidationProblem(ProblemError):
-    status = 422
-    slug = "validation-error"
+class ValidationProblem(ProblemError, slug="validation-error"):
+    """The request parsed but breaks a rule the schema cannot say (422)."""
 
 
-class MapShapeMismatch(ProblemError):
-    status = 422
-    slug = "map-shape-mismatch"
+class MapShapeMismatch(ProblemError, slug="map-shape-mismatch"):
+    """The map's data does not decode to its declared shape (422)."""
 
 
-class PayloadTooLarge(ProblemError):
-    status = 413
-    slug = "payload-too-large"
+class PayloadTooLarge(ProblemError, slug="payload-too-large"):
+    """Past one of the service's limits: body, map size, text, list (413)."""
 
 
-class Unauthorized(ProblemError):
-    status = 401
-    slug = "unauthorized"
+class Unauthorized(ProblemError, slug="unauthorized"):
+    """The API key is missing or wrong (401)."""
 
 
-class NotReady(ProblemError):
-    status = 503
-    slug = "not-ready"
+class NotReady(ProblemError, slug="not-ready"):
+    """The models are still loading, or loading them failed (503)."""
 
 
-class InternalError(ProblemError):
-    status = 500
-    slug = "internal-error"
+class InternalError(ProblemError, slug="internal-error"):
+    """The service failed on a valid request: a model raised, or answered off contract (500)."""
 
 
-class ModelUnavailable(ProblemError):
-    status = 503
-    slug = "model-unavailable"
+class ModelUnavailable(ProblemError, slug="model-unavailable"):
+    """The asked-for model is not installed here (503)."""
 
 
-class Overloaded(ProblemError):
-    """The model's queue is full (service/backpressure.py); sent with ``Retry-After``."""
-
-    status = 503
-    slug = "overloaded"
+class Overloaded(ProblemError, slug="overloaded"):
+    """The model's queue is full (service/backpressure.py); sent with ``Retry-After`` (503)."""
 
 
-class ModelTimeout(ProblemError):
-    status = 504
-    slug = "timeout"
+class ModelTimeout(ProblemError, slug="timeout"):
+    """A model did not answer within its deadline (504)."""
 
 
 def problem_body(
@@ -128,7 +129,7 @@ def problem_body(
     """The serialized problem document (also used by the ASGI middlewares)."""
     problem = Problem(
         type=slug,
-        title=_TITLES.get(slug, HTTPStatus(status).phrase),
+        title=_PROBLEMS[slug][1],
         status=status,
         detail=detail,
         request_id=request_id,
@@ -168,15 +169,11 @@ def _validation_detail(errors: list[FieldError]) -> str:
     return f"{where}: {first.msg}{more}"
 
 
-async def _on_problem(request: Request, exc: Exception) -> Response:
-    if not isinstance(exc, ProblemError):
-        raise TypeError(f"handler registered for ProblemError got {type(exc).__name__}")
+def _on_problem(request: Request, exc: ProblemError) -> Response:
     return _response(request, exc.status, exc.slug, exc.detail, exc.errors, exc.headers)
 
 
-async def _on_validation(request: Request, exc: Exception) -> Response:
-    if not isinstance(exc, RequestValidationError):
-        raise TypeError(f"handler registered for RequestValidationError got {type(exc).__name__}")
+def _on_validation(request: Request, exc: RequestValidationError) -> Response:
     errors = [
         FieldError(loc=_loc(e.get("loc", ())), msg=str(e.get("msg", "")), type=str(e.get("type")))
         for e in exc.errors()
@@ -197,9 +194,7 @@ _HTTP_SLUGS: dict[int, ProblemType] = {
 }
 
 
-async def _on_http(request: Request, exc: Exception) -> Response:
-    if not isinstance(exc, StarletteHTTPException):
-        raise TypeError(f"handler registered for HTTPException got {type(exc).__name__}")
+def _on_http(request: Request, exc: StarletteHTTPException) -> Response:
     fallback: ProblemType = "internal-error" if exc.status_code >= 500 else "bad-request"
     slug = _HTTP_SLUGS.get(exc.status_code, fallback)
     detail = exc.detail if isinstance(exc.detail, str) else HTTPStatus(exc.status_code).phrase
@@ -210,45 +205,37 @@ async def _on_http(request: Request, exc: Exception) -> Response:
     return _response(request, exc.status_code, slug, detail, headers=exc.headers)
 
 
+def _handle(app: FastAPI, kind: type[_E], render: Callable[[Request, _E], Response]) -> None:
+    """Registers ``render`` for ``kind``. Starlette types a handler's exception as any
+    ``Exception``, so the check that it got a ``kind`` is made here, once for all three."""
+
+    async def handler(request: Request, exc: Exception) -> Response:
+        if not isinstance(exc, kind):
+            raise TypeError(f"handler registered for {kind.__name__} got {type(exc).__name__}")
+        return render(request, exc)
+
+    app.add_exception_handler(kind, handler)
+
+
 def install_error_handlers(app: FastAPI) -> None:
     """Every non-2xx the app raises becomes problem+json. Exceptions nothing handles are
     answered by ``RequestContextMiddleware`` (service/middleware.py) with a 500 problem."""
-    app.add_exception_handler(ProblemError, _on_problem)
-    app.add_exception_handler(RequestValidationError, _on_validation)
-    app.add_exception_handler(StarletteHTTPException, _on_http)
+    _handle(app, ProblemError, _on_problem)
+    _handle(app, RequestValidationError, _on_validation)
+    _handle(app, StarletteHTTPException, _on_http)
 
 
 def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
     """OpenAPI ``responses`` for a route: each status documented as a problem+json."""
     docs: dict[int | str, dict[str, Any]] = {}
     for status in statuses:
-        slugs = [s for s, t in _TITLES.items() if _status_of(s) == status]
+        slugs = [slug for slug, (of, _) in _PROBLEMS.items() if of == status]
         docs[status] = {
             "model": Problem,
             "description": f"{HTTPStatus(status).phrase}: type " + " or ".join(slugs),
             "content": {PROBLEM_MEDIA_TYPE: {}},
         }
     return docs
-
-
-_SLUG_STATUS: dict[str, int] = {
-    "validation-error": 422,
-    "map-shape-mismatch": 422,
-    "payload-too-large": 413,
-    "unauthorized": 401,
-    "not-found": 404,
-    "method-not-allowed": 405,
-    "not-ready": 503,
-    "internal-error": 500,
-    "bad-request": 400,
-    "timeout": 504,
-    "model-unavailable": 503,
-    "overloaded": 503,
-}
-
-
-def _status_of(slug: str) -> int:
-    return _SLUG_STATUS[slug]
 
 
 def log_exception(request_id: str | None, exc: BaseException) -> None:

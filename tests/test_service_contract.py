@@ -439,7 +439,9 @@ def test_every_problem_slug_has_a_title_and_a_status() -> None:
     from thinkbot.service import errors
 
     slugs = set(get_args(ProblemType))
-    assert slugs == set(errors._TITLES) == set(errors._SLUG_STATUS)
-    for cls in errors.ProblemError.__subclasses__():
-        assert cls.slug in slugs
-        assert errors._SLUG_STATUS[cls.slug] == cls.status, cls.__name__
+    assert slugs == set(errors._PROBLEMS)
+    kinds = [cls.slug for cls in errors.ProblemError.__subclasses__()]
+    assert len(kinds) == len(set(kinds)), "two exception classes share a slug"
+    # A plain HTTP error is sent as the problem type of its status.
+    for status, slug in errors._HTTP_SLUGS.items():
+        assert errors._PROBLEMS[slug][0] == status, slug
