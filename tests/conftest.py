@@ -92,6 +92,20 @@ def repo_root() -> Path:
     return REPO_ROOT
 
 
+def run_on_alfred(command: list[str], alfred_dir: Path, json_out: Path, *options: str) -> Any:
+    """``thinkbot COMMAND --alfred DIR --split valid_seen OPTIONS --json OUT`` in process, as
+    the CLI tests of the ALFRED commands (eval, bench completer, sim alfred-replay) run them;
+    asserts it exits 0 and returns typer's result for its output."""
+    from typer.testing import CliRunner
+
+    from thinkbot.cli.app import app
+
+    alfred = ["--alfred", str(alfred_dir), "--split", "valid_seen"]
+    result = CliRunner().invoke(app, [*command, *alfred, *options, "--json", str(json_out)])
+    assert result.exit_code == 0, result.output
+    return result
+
+
 def wait_ready(get: Callable[[str], Any], timeout_s: float = 120.0) -> None:
     """Polls ``/readyz`` until 200: the app loads its models in the background."""
     deadline = time.monotonic() + timeout_s

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from tests.conftest import run_on_alfred
 from thinkbot.agent.ablations import ABLATIONS, LocationSource, get_ablation
 from thinkbot.agent.episodes import EvalEpisode
 from thinkbot.agent.evaluation import document, evaluate, summary, validate_document
@@ -77,23 +78,9 @@ def test_eval_command_writes_the_documented_json(tmp_path: Path, alfred_dir: Pat
     from thinkbot.cli.app import app
 
     out = tmp_path / "eval.json"
-    result = CliRunner().invoke(
-        app,
-        [
-            "eval",
-            "--alfred",
-            str(alfred_dir),
-            "--split",
-            "valid_seen",
-            "--episodes",
-            "3",
-            "--ablation",
-            "gt-location",
-            "--json",
-            str(out),
-        ],
+    result = run_on_alfred(
+        ["eval"], alfred_dir, out, "--episodes", "3", "--ablation", "gt-location"
     )
-    assert result.exit_code == 0, result.output
     doc = json.loads(out.read_text())
     validate_document(doc)
     rows = doc["episodes"]

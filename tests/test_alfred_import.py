@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from tests.conftest import run_on_alfred
 from thinkbot.alfred.importer import (
     AlfredImportError,
     expert_walk,
@@ -216,22 +217,7 @@ def test_cli_alfred_replay(alfred_dir: Path, tmp_path: Path) -> None:
     from thinkbot.cli.app import app
 
     out = tmp_path / "r.json"
-    res = CliRunner().invoke(
-        app,
-        [
-            "sim",
-            "alfred-replay",
-            "--alfred",
-            str(alfred_dir),
-            "--split",
-            "valid_seen",
-            "--limit",
-            "12",
-            "--json",
-            str(out),
-        ],
-    )
-    assert res.exit_code == 0, res.output
+    run_on_alfred(["sim", "alfred-replay"], alfred_dir, out, "--limit", "12")
     report = json.loads(out.read_text())
     s = report["summary"]
     assert s["trajectories"] == 12

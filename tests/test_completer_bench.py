@@ -8,6 +8,7 @@ from pathlib import Path
 
 from typer.testing import CliRunner
 
+from tests.conftest import run_on_alfred
 from thinkbot.cli.app import app
 from thinkbot.client.schema import CompleterBackend
 from thinkbot.lab.completer_benchmark import alfred_episodes, gridhome_episodes, run_sync
@@ -87,24 +88,9 @@ def test_gridhome_protocol_runs_and_recovers_opens() -> None:
 
 def test_cli_writes_the_summary(tmp_path: Path, alfred_dir: Path) -> None:
     out = tmp_path / "bench.json"
-    result = CliRunner().invoke(
-        app,
-        [
-            "bench",
-            "completer",
-            "--alfred",
-            str(alfred_dir),
-            "--split",
-            "valid_seen",
-            "--backend",
-            "knowledge",
-            "--limit",
-            "12",
-            "--json",
-            str(out),
-        ],
+    run_on_alfred(
+        ["bench", "completer"], alfred_dir, out, "--backend", "knowledge", "--limit", "12"
     )
-    assert result.exit_code == 0, result.output
     data = json.loads(out.read_text())
     assert set(data["summary"]) >= KEYS
     assert data["summary"]["annotations"] == 12
