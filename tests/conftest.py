@@ -87,6 +87,18 @@ def alfred_tarball(alfred_dir: Path) -> Path:
     return found[0]
 
 
+@pytest.fixture
+def one_torch_thread() -> Iterator[None]:
+    """Tiny models gain nothing from threads, and on a busy shared CPU they lose a lot: the
+    localizer tests run theirs on one torch thread and restore the count after."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     return REPO_ROOT

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -41,13 +40,8 @@ from thinkbot.models.localizer.network import BASE_CHANNELS, LocalizerNet, Local
 CATS = [*BASE_CHANNELS, "Fridge", "CounterTop", "Mug"]
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread() -> Iterator[None]:
-    """Tiny models gain nothing from threads, and on a busy shared CPU they lose a lot."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+# The tiny models here run on one torch thread (conftest's one_torch_thread says why).
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def kitchen_map(h: int = 10, w: int = 12) -> np.ndarray:
