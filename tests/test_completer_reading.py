@@ -29,3 +29,24 @@ def test_a_put_place_not_observed_is_the_furniture_called_by_its_name() -> None:
     # With a TV stand in sight, it is the TV stand.
     got = _ask("Put a watch on the TV stand.", steps, 0, done, {**room, "TVStand": (5, 5)})
     assert got == [("GotoLocation", "TVStand", None)]
+
+
+def test_a_walk_that_searches_looks_in_a_closed_container_not_at_the_egg_in_sight() -> None:
+    kitchen = {"Egg": (2, 2), "SinkBasin": (2, 3), "Fridge": (8, 1), "GarbageCan": (9, 9)}
+    steps = ["Turn around and go find an egg.", "Take the egg."]
+    got = _ask("Put a hot egg in the trash bin.", steps, 0, [], kitchen)
+    assert got == [("GotoLocation", "Fridge", None)]
+    steps = ["Turn around and walk to the sink.", "Take the egg."]
+    got = _ask("Put a hot egg in the trash bin.", steps, 0, [], kitchen)
+    assert got == [("GotoLocation", "SinkBasin", None)]
+
+
+def test_holding_an_object_under_a_lamp_is_looking_at_it_in_the_light() -> None:
+    room = {"CD": (2, 2), "Desk": (2, 3), "DeskLamp": (4, 3)}
+    steps = ["Take the CD.", "Head to the lamp.", "Hold the disc up to the desk lamp."]
+    done = [
+        {"action": "PickupObject", "object": "CD"},
+        {"action": "GotoLocation", "object": "DeskLamp"},
+    ]
+    got = _ask("Hold the disc under the table lamp.", steps, 2, done, room)
+    assert got == [("ToggleObjectOn", "DeskLamp", None)]

@@ -49,6 +49,7 @@ _STATE_WORDS: Final[dict[GoalState, re.Pattern[str]]] = {
         r"(examine|examining|inspect|look|looking|view|read|check|observe|study|see)"
     ),
 }
+_HOLD_WORDS: Final = frozenset({"hold", "holding", "holds"})
 _TWO_WORDS: Final = frozenset({"two", "both", "pair", "couple"})
 _CHANGES: Final = frozenset({GoalState.HEATED, GoalState.COOLED, GoalState.CLEANED})
 
@@ -92,6 +93,8 @@ class Goal:
             said.pop(GoalState.LIT, None)
         elif lamp and Verb.TOGGLE_ON in parsed.verbs:
             said.setdefault(GoalState.LIT, len(words))  # "take the pen and turn on the lamp"
+        elif lamp and _HOLD_WORDS & set(words):
+            said.setdefault(GoalState.LIT, len(words))  # "hold the disc under the lamp"
         movable = [m for m in parsed.mentions if any(has(c, Cap.PICKUP) for c in m.candidates)]
         vessel: Mention | None = None
         if len(movable) >= 2:

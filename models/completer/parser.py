@@ -104,6 +104,7 @@ _VERB_WORDS: dict[Verb, frozenset[str]] = {
     Verb.COOL: frozenset(["cool", "chill", "refrigerate", "freeze"]),
     Verb.CLEAN: frozenset(["clean", "wash", "rinse", "scrub"]),
 }
+_SEARCH_WORDS = frozenset(["find", "search", "searching", "seek", "locate"])
 _SWITCH_WORDS = frozenset(["turn", "switch", "flip", "click", "power", "press", "light"])
 _SLICE_NOUN_BEFORE = frozenset(
     [
@@ -143,6 +144,16 @@ class ParsedStep:
 
     def has_word(self, *stems: str) -> bool:
         return any(w.startswith(s) for w in self.words for s in stems)
+
+    @property
+    def searches(self) -> bool:
+        """ "Go find an egg", "search for a plate", "look for the tomato": the step looks
+        for something not in sight, so not for one already observed."""
+        w = self.words
+        return any(
+            word in _SEARCH_WORDS or (word == "look" and w[i + 1 : i + 2] == ("for",))
+            for i, word in enumerate(w)
+        )
 
 
 def words_of(text: str) -> tuple[str, ...]:

@@ -90,6 +90,14 @@ class Take(Skill):
             return place
         if obj is None:
             return None
+        if walk.step.searches and obj not in walk.progress.sliced:
+            box = likely_container(draft, obj, walk.step)
+            if box is not None:
+                draft.think(
+                    f"The walk searches for the {obj.value}: not one in sight, so I look "
+                    f"in the {box.value}."
+                )
+                return box
         if seen.seen(obj):
             rec = seen.nearest_receptacle(obj)
             if rec is not None:
