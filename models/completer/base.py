@@ -41,6 +41,13 @@ class Completer(Protocol):
     async def aclose(self) -> None: ...
 
 
+def current_step_text(request: CompleteRequest) -> str:
+    """The step a request asks about: ``instructions[current_step]``, the last one when the
+    index runs past them, and the task sentence itself when there are no instructions."""
+    steps = request.instructions or [request.task]
+    return steps[min(request.current_step, len(steps) - 1)]
+
+
 class InProcessCompleter:
     """A completer that answers synchronously in process and holds nothing to close: the
     knowledge reasoner and the ablations. Subclasses give ``answer``; ``complete`` is it."""

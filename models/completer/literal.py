@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 
 from thinkbot.client.schema import Action, CompleteRequest, CompleteResponse, SubGoal
-from thinkbot.models.completer.base import InProcessCompleter
+from thinkbot.models.completer.base import InProcessCompleter, current_step_text
 from thinkbot.models.completer.knowledge_base import Cap, has
 from thinkbot.models.completer.parser import Verb, parse_step
 
@@ -39,8 +39,7 @@ class LiteralCompleter(InProcessCompleter):
 
     def answer(self, request: CompleteRequest) -> CompleteResponse:
         start = time.perf_counter()
-        steps = request.instructions or [request.task]
-        text = steps[min(request.current_step, len(steps) - 1)]
+        text = current_step_text(request)
         step = parse_step(text)
         subgoals: list[SubGoal] = []
         verb = next((v for v in _ORDER if v in step.verbs), None)

@@ -23,7 +23,7 @@ from typing import Any
 import httpx
 
 from thinkbot.client.schema import CompleteRequest, CompleteResponse, Fallback
-from thinkbot.models.completer.base import CompleterConfig, LLMConfig
+from thinkbot.models.completer.base import CompleterConfig, LLMConfig, current_step_text
 from thinkbot.models.completer.guard import AnswerError, check, parse_answer, unchecked
 from thinkbot.models.completer.knowledge import KnowledgeCompleter
 from thinkbot.models.completer.prompt import build_messages, response_schema
@@ -88,8 +88,7 @@ class _LLMCompleter:
             # than spend its deadline waiting, and the next ones get them.
             self.examples.load_in_background()
             return []
-        steps = request.instructions or [request.task]
-        step = steps[min(request.current_step, len(steps) - 1)]
+        step = current_step_text(request)
         # The encoder runs on a worker thread: the event loop keeps serving meanwhile.
         found = await asyncio.to_thread(self.examples.nearest, step, self.k)
         # Most similar last: a small model copies the example nearest to the question.

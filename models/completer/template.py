@@ -24,7 +24,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from thinkbot.client.schema import Action, CompleteRequest, CompleteResponse, ObjectClass, SubGoal
-from thinkbot.models.completer.base import InProcessCompleter
+from thinkbot.models.completer.base import InProcessCompleter, current_step_text
 from thinkbot.models.completer.knowledge_base import GOAL_WORDS, SLICED, Cap, has
 from thinkbot.models.completer.parser import Mention, ParsedStep, Verb, parse_step, words_of
 from thinkbot.models.completer.subgoal_text import subgoal_text
@@ -121,21 +121,23 @@ class _Plan:
         if closes:
             self.add(Action.CLOSE, recep)
 
+    def take_out(self, obj: ObjectClass, appliance: ObjectClass) -> None:
+        """Back out of a closed appliance: open it, pick the object up, close it again."""
+        self.add(Action.OPEN, appliance)
+        self.add(Action.PICKUP, obj)
+        self.add(Action.CLOSE, appliance)
+
     def heat(self, obj: ObjectClass, heater: ObjectClass) -> None:
         self.take(obj)
         self.put_in(obj, heater)
         self.add(Action.TOGGLE_ON, heater)
         self.add(Action.TOGGLE_OFF, heater)
-        self.add(Action.OPEN, heater)
-        self.add(Action.PICKUP, obj)
-        self.add(Action.CLOSE, heater)
+        self.take_out(obj, heater)
 
     def cool(self, obj: ObjectClass, cooler: ObjectClass) -> None:
         self.take(obj)
         self.put_in(obj, cooler)
-        self.add(Action.OPEN, cooler)
-        self.add(Action.PICKUP, obj)
-        self.add(Action.CLOSE, cooler)
+        self.take_out(obj, cooler)
 
     def clean(self, obj: ObjectClass, washer: ObjectClass) -> None:
         self.take(obj)
@@ -246,8 +248,7 @@ class TemplateCompleter(InProcessCompleter):
 
     def answer(self, request: CompleteRequest) -> CompleteResponse:
         start = time.perf_counter()
-        steps = request.instructions or [request.task]
-        text = steps[min(request.current_step, len(steps) - 1)]
+        text = current_step_text(request)
         kind = TaskKind.of(request.task)
         plan = _Plan(list(request.completed), text)
         for clause in _clauses(text):
