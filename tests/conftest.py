@@ -104,6 +104,25 @@ def repo_root() -> Path:
     return REPO_ROOT
 
 
+def last_line_per_hash_seed(
+    code: str, seeds: tuple[str, ...], timeout_s: float = 300.0
+) -> set[str]:
+    """The last line ``python -c code`` prints, once per ``PYTHONHASHSEED`` in ``seeds``:
+    one element when nothing the code prints follows a set's iteration order."""
+    lines = set()
+    for seed in seeds:
+        out = subprocess.run(
+            [sys.executable, "-c", code],
+            env={**os.environ, "PYTHONHASHSEED": seed},
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+        )
+        assert out.returncode == 0, out.stderr[-2000:]
+        lines.add(out.stdout.strip().splitlines()[-1])
+    return lines
+
+
 def run_on_alfred(command: list[str], alfred_dir: Path, json_out: Path, *options: str) -> Any:
     """``thinkbot COMMAND --alfred DIR --split valid_seen OPTIONS --json OUT`` in process, as
     the CLI tests of the ALFRED commands (eval, bench completer, sim alfred-replay) run them;

@@ -5,9 +5,11 @@ batcher has company), gives byte-identical JSON lines."""
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 
 import pytest
 
+from tests.conftest import last_line_per_hash_seed
 from thinkbot.agent.ablations import get_ablation
 from thinkbot.agent.episodes import EvalEpisode, gridhome_episodes
 from thinkbot.agent.evaluation import evaluate
@@ -16,6 +18,16 @@ from thinkbot.client import ThinkBotClient
 
 # GridHome valid_seen episodes that ask /localize several times each.
 PICKED = (3, 5, 10)
+
+
+def run_at_once(target: Callable[[int], None], n: int) -> None:
+    """``target(0)`` .. ``target(n - 1)``, each on its own thread, all started before any
+    is joined: the requests they send reach the service together."""
+    threads = [threading.Thread(target=target, args=(i,)) for i in range(n)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
 
 
 def _episodes() -> list[EvalEpisode]:
@@ -47,11 +59,7 @@ def test_an_episode_gives_the_same_row_alone_twice_in_a_batch_and_over_http() ->
                 lines[i] = _line(c, eps[i])
 
         # The other episodes run at the same time against the same service.
-        threads = [threading.Thread(target=run, args=(i,)) for i in range(len(eps))]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
+        run_at_once(run, len(eps))
     assert lines[len(eps) - 1] == alone
 
 
@@ -106,11 +114,7 @@ def test_a_localize_answer_does_not_depend_on_concurrent_requests() -> None:
                     barrier.wait()
                     out[i] = answer(c, requests[i])
 
-            threads = [threading.Thread(target=send, args=(i,)) for i in range(len(requests))]
-            for t in threads:
-                t.start()
-            for t in threads:
-                t.join()
+            run_at_once(send, len(requests))
             assert out[0] == alone
 
 
@@ -120,10 +124,6 @@ def test_an_episode_gives_the_same_row_under_any_string_hash_seed() -> None:
     agent decides may follow a set's iteration order. GridHome valid_seen episode 5 closes
     three containers it opened in vain; in hash order its path was 136, 146 or 152 steps
     depending on PYTHONHASHSEED (0, 3, 1)."""
-    import os
-    import subprocess
-    import sys
-
     script = (
         "from thinkbot.agent.ablations import get_ablation; "
         "from thinkbot.agent.episodes import gridhome_episodes; "
@@ -133,13 +133,6 @@ def test_an_episode_gives_the_same_row_under_any_string_hash_seed() -> None:
         "    ep = next(gridhome_episodes('valid_seen', 1, start=5))\n"
         "    print(evaluate(c, get_ablation('full'), [ep])[0].row.line())"
     )
-    lines = set()
-    for seed in ("0", "3"):
-        env = {**os.environ, "PYTHONHASHSEED": seed}
-        out = subprocess.run(
-            [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300
-        )
-        assert out.returncode == 0, out.stderr[-2000:]
-        lines.add(out.stdout.strip().splitlines()[-1])
+    lines = last_line_per_hash_seed(script, ("0", "3"))
     assert len(lines) == 1, lines
     assert '"path_len":152' in lines.pop()

@@ -6,6 +6,7 @@ import re
 
 import pytest
 
+from tests.conftest import last_line_per_hash_seed
 from thinkbot.sim.dynamics import step
 from thinkbot.sim.expert import expert_plan
 from thinkbot.sim.instructions import FORBIDDEN
@@ -179,10 +180,6 @@ def test_expert_fills_a_box_and_carries_it() -> None:
 
 def test_episodes_do_not_depend_on_the_hash_seed() -> None:
     """Set iteration order changes with PYTHONHASHSEED; episodes must not."""
-    import os
-    import subprocess
-    import sys
-
     code = (
         "import hashlib\n"
         "from thinkbot.sim.splits import make_episode, SPLITS\n"
@@ -194,14 +191,7 @@ def test_episodes_do_not_depend_on_the_hash_seed() -> None:
         "                       ep.task, ep.plan.low_actions, ep.annotations)).encode())\n"
         "print(h.hexdigest())\n"
     )
-    digests = set()
-    for seed in ("1", "2"):
-        env = {**os.environ, "PYTHONHASHSEED": seed}
-        out = subprocess.run(
-            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
-        )
-        digests.add(out.stdout.strip())
-    assert len(digests) == 1
+    assert len(last_line_per_hash_seed(code, ("1", "2"))) == 1
 
 
 def test_target_already_on_goal_receptacle_is_still_cooled() -> None:
