@@ -102,6 +102,11 @@ def create_app(
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         loading = asyncio.create_task(holder.load(settings), name="thinkbot-load-models")
+        if settings.load_before_serving:
+            # uvicorn accepts connections only after the lifespan starts up, so a replica
+            # that shares its socket joins once it can answer (a restarted one included);
+            # alone, the service listens at once and says 503 not-ready while it loads.
+            await asyncio.shield(loading)
         try:
             yield
         finally:

@@ -84,6 +84,11 @@ class Settings(BaseSettings):
         description="When set, every route but /healthz and /readyz needs 'Authorization: "
         "Bearer <key>'.",
     )
+    load_before_serving: bool = Field(
+        default=False,
+        description="Load the models before accepting connections (`thinkbot serve --workers "
+        "N` sets it: replicas on one socket cannot route around one that is still loading).",
+    )
     completer: CompleterConfig = Field(default_factory=CompleterConfig)
     llm: LLMConfig = Field(default_factory=LLMConfig)
     localizer: LocalizerConfig = Field(default_factory=LocalizerConfig)

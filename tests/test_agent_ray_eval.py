@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import secrets
 import signal
 import subprocess
 import sys
@@ -46,12 +47,18 @@ def test_a_line_cut_short_by_a_kill_is_dropped(tmp_path: Path) -> None:
 
 
 @pytest.fixture
-def ray_cluster() -> Iterator[str]:
+def ray_cluster(monkeypatch: pytest.MonkeyPatch) -> Iterator[str]:
     """A head and a second node, 1 CPU and a 100 MB object store each, on 127.0.0.1. Each
     node is a `ray start --block` in its own process group, stopped by that group (never
-    `ray stop`, which would stop every Ray on this shared machine)."""
+    `ray stop`, which would stop every Ray on this shared machine).
+
+    Recent Ray (2.5x and later) turns token authentication on by default, and a head without
+    a token refuses to start; the cluster gets a fresh token of its own through
+    RAY_AUTH_TOKEN, which every process of the test inherits (nodes, probes and the eval
+    driver), as a real cluster's machines would share theirs. Older Ray ignores it."""
     if importlib.util.find_spec("ray") is None or not RAY.exists():
         pytest.skip("Ray is not installed: pip install 'thinkbot[ray]'")
+    monkeypatch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))
     port = free_port()
     address = f"127.0.0.1:{port}"
     # Ray puts sockets under its temp dir, and a socket path may be at most 107 bytes.

@@ -164,6 +164,27 @@ def test_readyz_is_503_until_the_models_are_loaded(monkeypatch: pytest.MonkeyPat
         assert client.post("/localize", json=_localize_body()).status_code == 200
 
 
+def test_a_replica_that_loads_before_serving_starts_up_ready(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """THINKBOT_LOAD_BEFORE_SERVING (what `thinkbot serve --workers N` sets): the lifespan
+    start-up, and so uvicorn's accept, waits for the slow build; the first request is served."""
+    built = threading.Event()
+
+    def slow_build(config: Any) -> Any:
+        time.sleep(0.5)
+        localizer = build_localizer(config)
+        built.set()
+        return localizer
+
+    monkeypatch.setattr(service_state, "build_localizer", slow_build)
+    monkeypatch.setenv("THINKBOT_LOAD_BEFORE_SERVING", "true")
+    with TestClient(create_app(Settings())) as client:
+        assert built.is_set()
+        assert client.get("/readyz").status_code == 200
+        assert client.post("/localize", json=_localize_body()).status_code == 200
+
+
 def test_a_failed_load_is_reported_by_both_probes(monkeypatch: pytest.MonkeyPatch) -> None:
     def broken_build(config: Any) -> Any:
         raise FileNotFoundError("weights/full/model.safetensors")

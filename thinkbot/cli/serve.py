@@ -20,6 +20,7 @@ import typer
 # builds its own models (nothing is shared between processes) from the same THINKBOT_*.
 APP_FACTORY = "thinkbot.service.app:create_app"
 THREADS_VARIABLE = "THINKBOT_LOCALIZER__THREADS"
+LOAD_VARIABLE = "THINKBOT_LOAD_BEFORE_SERVING"
 
 
 def worker_threads(cores: int, workers: int) -> int:
@@ -60,6 +61,10 @@ def register(app: typer.Typer) -> None:
         if workers > 1 and os.environ.get(THREADS_VARIABLE, "").strip() in ("", "0"):
             # Inherited by the workers' Settings(); an explicit value always wins.
             os.environ[THREADS_VARIABLE] = str(worker_threads(os.cpu_count() or 1, workers))
+        if workers > 1:
+            # The socket is shared: a replica that answered 503 not-ready while it (re)loads
+            # would take its share of requests, and the kernel cannot route around it.
+            os.environ.setdefault(LOAD_VARIABLE, "true")
         try:
             settings = Settings()  # validated once here, before any worker starts
         except ValidationError as exc:
