@@ -50,3 +50,33 @@ def test_holding_an_object_under_a_lamp_is_looking_at_it_in_the_light() -> None:
     ]
     got = _ask("Hold the disc under the table lamp.", steps, 2, done, room)
     assert got == [("ToggleObjectOn", "DeskLamp", None)]
+
+
+def test_what_a_knife_or_spoon_is_like_names_which_one() -> None:
+    kitchen = {"Knife": (2, 2), "ButterKnife": (2, 2), "Ladle": (3, 2), "Spoon": (3, 2)}
+    kitchen |= {"CounterTop": (2, 3)}
+    done = [{"action": "GotoLocation", "object": "CounterTop"}]
+    got = _ask("Put a knife in the sink.", ["Pick up the sharp knife."], 0, done, kitchen)
+    assert got == [("PickupObject", "Knife", None)]
+    got = _ask("Put the big spoon in the sink.", ["Pick up the large spoon."], 0, done, kitchen)
+    assert got == [("PickupObject", "Ladle", None)]
+
+
+def test_a_towel_is_the_hand_towel_when_both_hang_there() -> None:
+    bath = {"Towel": (2, 2), "HandTowel": (2, 2), "TowelHolder": (2, 3), "BathtubBasin": (8, 8)}
+    done = [{"action": "GotoLocation", "object": "TowelHolder"}]
+    got = _ask("Put a towel in the tub.", ["Take the towel."], 0, done, bath)
+    assert got == [("PickupObject", "HandTowel", None)]
+
+
+def test_taking_the_pot_out_of_the_fridge_left_open_closes_the_fridge() -> None:
+    kitchen = {"Pot": (2, 6), "Fridge": (2, 6), "DishSponge": (5, 5), "SinkBasin": (9, 9)}
+    done = [
+        {"action": "PickupObject", "object": "DishSponge"},
+        {"action": "GotoLocation", "object": "Pot"},
+        {"action": "OpenObject", "object": "Fridge"},
+        {"action": "PutObject", "object": "DishSponge", "receptacle": "Pot"},
+    ]
+    steps = ["Put the sponge in the pot in the fridge.", "Pick up the pot with the sponge in it."]
+    got = _ask("Put a pot with a sponge in the sink.", steps, 1, done, kitchen)
+    assert got == [("PickupObject", "Pot", None), ("CloseObject", "Fridge", None)]

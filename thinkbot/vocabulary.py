@@ -423,6 +423,22 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "recycling bin": (C.GarbageCan,),
     "knife": (C.Knife, C.ButterKnife),
     "butter knife": (C.ButterKnife,),
+    # What a knife or spoon is like says which one (ALFRED train: "sharp knife" 74 Knife
+    # and 0 ButterKnife, "large spoon" 25 Ladle and 0 Spoon); colours are the scene's.
+    "sharp knife": (C.Knife,),
+    "large knife": (C.Knife,),
+    "big knife": (C.Knife,),
+    "long knife": (C.Knife,),
+    "handled knife": (C.Knife,),
+    "kitchen knife": (C.Knife,),
+    "chef knife": (C.Knife,),
+    "carving knife": (C.Knife,),
+    "serrated knife": (C.Knife,),
+    "large spoon": (C.Ladle, C.Spoon),
+    "big spoon": (C.Ladle, C.Spoon),
+    "serving spoon": (C.Ladle, C.Spoon),
+    "soup spoon": (C.Ladle, C.Spoon),
+    "measuring spoon": (C.Ladle, C.Spoon),
     "counter": (C.CounterTop,),
     "counter top": (C.CounterTop,),
     "kitchen counter": (C.CounterTop,),
@@ -530,7 +546,9 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "toilet paper hanger": (C.ToiletPaperHanger,),
     "paper towel": (C.PaperTowelRoll,),
     "paper towels": (C.PaperTowelRoll,),
-    "towel": (C.Towel, C.HandTowel),
+    # ALFRED's tasks take a HandTowel every time one is called a towel (350 of 350 in
+    # train); the bath Towel stays on its holder.
+    "towel": (C.HandTowel, C.Towel),
     "hand towel": (C.HandTowel, C.Towel),
     "towel rack": (C.TowelHolder, C.HandTowelHolder),
     "towel bar": (C.TowelHolder, C.HandTowelHolder),

@@ -125,6 +125,25 @@ def _where_seen(draft: PlanDraft, obj: ObjectClass | None, place: ObjectClass) -
     return rec
 
 
+def _said_in(step: ParsedStep, container: ObjectClass) -> bool:
+    """Whether the step says the object is in ``container`` ("the pot in the fridge"):
+    then it is taken out of it, however near the fridge's outside it was seen."""
+    return any(m.inside and container in m.candidates for m in step.mentions)
+
+
+def _open_around(step: ParsedStep, progress: Progress) -> ObjectClass | None:
+    """The container still open that the object is in: the one the step names ("the pot
+    in the fridge"), or the only one open when I stand at a movable receptacle (the pot
+    I just put the sponge in, inside the fridge)."""
+    named = [c for c in progress.open_now if _said_in(step, c)]
+    if named:
+        return named[0]
+    at = progress.at
+    if at is not None and has(at, Cap.PICKUP) and len(progress.open_now) == 1:
+        return next(iter(progress.open_now))
+    return None
+
+
 def take_object(
     draft: PlanDraft,
     obj: ObjectClass,
@@ -145,9 +164,15 @@ def take_object(
     if has(obj, Cap.STARTS_OPEN) and obj not in progress.closed_once:
         draft.think(f"A {obj.value} stands open; it must be closed before it is carried.")
         draft.add(Action.CLOSE, obj, stated=Verb.CLOSE in step.verbs)
-    elif at is not None and progress.is_open(at) and not seen.near(obj, at):
+    elif at is not None and progress.is_open(at) and (not seen.near(obj, at) or _said_in(step, at)):
         draft.think(f"The {at.value} is still open: I take the {obj.value} and close it.")
         close_after = at
+    elif (around := _open_around(step, progress)) is not None:
+        draft.think(
+            f"The {around.value} is still open and the {obj.value} is in it: I take it and "
+            f"close the {around.value}."
+        )
+        close_after = around
     else:
         box = close_after = closed_container_holding(draft, obj, progress, step)
         if box is not None and (box is not at or draft.container_cell) and at is not obj:
