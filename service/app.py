@@ -20,6 +20,7 @@ from thinkbot.service.deps import Gates
 from thinkbot.service.errors import PROBLEM_MEDIA_TYPE, install_error_handlers
 from thinkbot.service.metrics import Metrics
 from thinkbot.service.middleware import (
+    AdmissionMiddleware,
     ApiKeyMiddleware,
     BodyLimitMiddleware,
     RequestContextMiddleware,
@@ -143,9 +144,14 @@ def create_app(
     install_error_handlers(app)
 
     key = settings.api_key.get_secret_value() if settings.api_key is not None else None
-    # Added inner to outer: the request context wraps everything, so even a 401 or 413
-    # from the other two carries an x-request-id and is counted.
+    # Added inner to outer: the request context wraps everything, so even a 401, 503
+    # overloaded or 413 from the others carries an x-request-id and is counted; the key is
+    # checked before admission, and admission before the body is read.
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.limits.max_body_bytes)
+    gates = app.state.gates
+    app.add_middleware(
+        AdmissionMiddleware, gates={"/localize": gates.localize, "/complete": gates.complete}
+    )
     app.add_middleware(ApiKeyMiddleware, api_key=key)
     paths = frozenset(getattr(r, "path", "") for r in app.routes)
     app.add_middleware(RequestContextMiddleware, metrics=app.state.metrics, known_paths=paths)

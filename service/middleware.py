@@ -1,8 +1,10 @@
-"""Pure ASGI middlewares: request id + metrics + last-resort 500, API key, body limit.
+"""Pure ASGI middlewares: request id + metrics + last-resort 500, API key, admission
+(backpressure), body limit.
 
 They are plain ASGI (not ``BaseHTTPMiddleware``) so a body over the limit is refused while
-it streams in, before FastAPI buffers or parses it, and so that an exception escaping a
-route becomes a problem+json answer instead of a dropped connection.
+it streams in, before FastAPI buffers or parses it, so a request the model's queue cannot
+take is refused before its body is read or any route code runs, and so that an exception
+escaping a route becomes a problem+json answer instead of a dropped connection.
 """
 
 from __future__ import annotations
@@ -11,16 +13,22 @@ import hmac
 import re
 import time
 import uuid
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from thinkbot.client.schema import ProblemType
-from thinkbot.service.errors import PROBLEM_MEDIA_TYPE, log_exception, problem_body
+from thinkbot.service.backpressure import AdmissionGate
+from thinkbot.service.errors import PROBLEM_MEDIA_TYPE, Overloaded, log_exception, problem_body
 from thinkbot.service.metrics import Metrics
 
-__all__ = ["ApiKeyMiddleware", "BodyLimitMiddleware", "RequestContextMiddleware"]
+__all__ = [
+    "AdmissionMiddleware",
+    "ApiKeyMiddleware",
+    "BodyLimitMiddleware",
+    "RequestContextMiddleware",
+]
 
 # A caller's id is echoed only when it is short and plain, so it is safe in logs and headers.
 _SANE_REQUEST_ID = re.compile(r"[A-Za-z0-9._:\-]{1,128}")
@@ -156,6 +164,52 @@ class ApiKeyMiddleware:
             )
             return
         await self.app(scope, receive, send)
+
+
+class AdmissionMiddleware:
+    """The admission gates (service/backpressure.py) in front of the model routes.
+
+    A ``POST`` to a gated path is admitted or refused here, before its body is read and
+    before FastAPI routes it: a refused request is answered at once with 503 ``overloaded``
+    and ``Retry-After``, at the cost of a header scan (py-spy of a shedding server at
+    concurrency 64: refusing inside the route, after the body, the dependencies and the
+    exception handlers, cost about 1 ms of event-loop time and GIL per refusal, taken
+    from the forwards the admitted requests wait for). An admitted request is released
+    when its response is sent; it teaches the gate the model's pace only when it
+    succeeded (a fast 4xx says nothing about the model's cost).
+    """
+
+    def __init__(self, app: ASGIApp, gates: Mapping[str, AdmissionGate]) -> None:
+        self.app = app
+        self.gates = dict(gates)  # path -> the gate of its POST route
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        gate = None
+        if scope["type"] == "http" and scope.get("method") == "POST":
+            gate = self.gates.get(scope.get("path", ""))
+        if gate is None:
+            await self.app(scope, receive, send)
+            return
+        try:
+            ticket = gate.admit()
+        except Overloaded as exc:
+            headers = [(k.encode("latin-1"), v.encode("latin-1")) for k, v in exc.headers.items()]
+            await send_problem(scope, send, exc.status, exc.slug, exc.detail, headers)
+            return
+        status = 0
+
+        async def send_seen(message: Message) -> None:
+            nonlocal status
+            if message["type"] == "http.response.start":
+                status = message["status"]
+            await send(message)
+
+        ok = False
+        try:
+            await self.app(scope, receive, send_seen)
+            ok = 200 <= status < 400
+        finally:
+            gate.release(ticket, ok)
 
 
 class BodyLimitMiddleware:

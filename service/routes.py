@@ -19,7 +19,6 @@ from thinkbot.service.complete import run_complete
 from thinkbot.service.deps import (
     RETRY_AFTER_S,
     CompleterDep,
-    GatesDep,
     HolderDep,
     LimitsDep,
     LocalizerDep,
@@ -52,14 +51,12 @@ def _json(model: BaseModel) -> Response:
     openapi_extra=json_body_doc(CompleteRequest),
 )
 async def complete(
-    raw: Request, completer: CompleterDep, settings: SettingsDep, metrics: MetricsDep,
-    gates: GatesDep,
-) -> Response:  # fmt: skip
-    with gates.complete.admitted():  # before parsing: a shed request costs next to nothing
-        request = await read_body(raw, CompleteRequest)
-        response = await run_complete(
-            completer, request, settings.limits, settings.completer.deadline_s
-        )
+    raw: Request, completer: CompleterDep, settings: SettingsDep, metrics: MetricsDep
+) -> Response:
+    # Admitted by AdmissionMiddleware (the completer's gate) before the body was read.
+    request = await read_body(raw, CompleteRequest)
+    limits, deadline_s = settings.limits, settings.completer.deadline_s
+    response = await run_complete(completer, request, limits, deadline_s)
     metrics.completer_responses.labels(backend=response.backend).inc()
     if response.fallback.used:
         metrics.completer_fallbacks.labels(backend=response.backend).inc()
@@ -77,13 +74,12 @@ async def complete(
     openapi_extra=json_body_doc(LocalizeRequest),
 )
 async def localize(
-    raw: Request, localizer: LocalizerDep, limits: LimitsDep, metrics: MetricsDep,
-    gates: GatesDep,
-) -> Response:  # fmt: skip
-    with gates.localize.admitted():  # before parsing: a shed request costs next to nothing
-        request = await read_body(raw, LocalizeRequest)
-        # CPU-bound (map decoding and the network): off the event loop.
-        response = await run_in_threadpool(run_localize, localizer, request, limits)
+    raw: Request, localizer: LocalizerDep, limits: LimitsDep, metrics: MetricsDep
+) -> Response:
+    # Admitted by AdmissionMiddleware (the localizer's gate) before the body was read.
+    request = await read_body(raw, LocalizeRequest)
+    # CPU-bound (map decoding and the network): off the event loop.
+    response = await run_in_threadpool(run_localize, localizer, request, limits)
     metrics.localizer_responses.labels(model=response.model).inc()
     return _json(response)
 
