@@ -14,10 +14,11 @@ In one run, so every figure shares the machine's state:
    load, after the table and after the soak, and the error count (anything but 200 or 503
    overloaded, and every transport error hey saw);
 4. the ratios the issue asks for: HTTP at concurrency 64 over the in-process batched rate
-   (target >= 0.8), HTTP p50 at concurrency 1 over the in-process ``localize`` call
-   (target <= 1.3), the batched forward's efficiency (target >= 0.40 of matmul), the
-   ``localize`` call above its forward (target <= 2 ms), and accepted p99 at concurrency 64
-   (target <= 250 ms).
+   (the faster of the eager and the compiled forward at batch 16; target >= 0.8), HTTP p50
+   at concurrency 1 over the in-process ``localize`` call (target <= 1.3), the batched
+   forward's efficiency (the served, compiled forward; target >= 0.40 of matmul; the eager
+   one's is printed beside it), the ``localize`` call above the forward it runs (target
+   <= 2 ms), and accepted p99 at concurrency 64 (target <= 250 ms).
 The CPU is shared: compare ratios between runs, and report the load average printed with them.
 """
 
@@ -165,13 +166,16 @@ def main() -> None:
     }
 
     by_c = {row["concurrency"]: row for row in table}
-    batched = in_process["batch16_fused_maps_per_s"]
+    # The in-process batched rate: the faster of the eager and the compiled (served) forward
+    # at batch 16, stacked (what batch_invariant=false would run).
+    batched = max(in_process["batch16_fused_maps_per_s"], in_process["batch16_compiled_maps_per_s"])
     ratios = {
         "http_c64_over_in_process_batched": round(by_c[64]["ok_per_s"] / batched, 3),
         "http_c1_p50_over_localize_call": round(
             by_c[1]["p50_ms"] / in_process["localize_call_p50_ms"], 3
         ),
-        "forward_batched_efficiency_vs_matmul": in_process["efficiency_fused_16"],
+        "forward_batched_efficiency_vs_matmul": in_process["efficiency_compiled_16"],
+        "forward_batched_efficiency_vs_matmul_eager": in_process["efficiency_fused_16"],
         "localize_call_minus_forward_ms": in_process["localize_minus_forward_ms"],
         "c64_accepted_p99_ms": by_c[64]["p99_ms"],
     }

@@ -7,11 +7,14 @@ Measures, in one run so the numbers share the machine's state:
 - FLOPs per forward (``torch.utils.flop_counter`` on the module, multiply-add = 2 FLOPs):
   the network's arithmetic as specified, the numerator of every efficiency below;
 - p50 latency of one 1 x C x 64 x 64 map, text features cached, for the module forward
-  (``LocalizerNet.__call__``, the baseline row) and the serving forward (``fused_forward``);
-- throughput at batch 16 (maps per second) for both, and the efficiency
-  (module FLOPs / time) / matmul rate; the issue's target is >= 0.40 for the batched forward;
+  (``LocalizerNet.__call__``, the baseline row), the eager ``fused_forward`` and the
+  compiled one the service runs (``compiled_fused_forward``: the same bits);
+- throughput at batch 16 (maps per second) for all three, and the efficiency
+  (module FLOPs / time) / matmul rate; the issue's target is >= 0.40 for the batched forward,
+  checked on the serving (compiled) forward;
 - p50 of the whole in-process ``localize`` call (batcher hand-off, peaks, heatmap encoding)
-  and how far it sits above the serving forward (target: at most 2 ms).
+  and how far it sits above the forward it runs, the compiled one (target: at most 2 ms;
+  ``localize_minus_fused_ms`` is the same against the eager forward, the earlier row).
 The CPU is shared, so the ratios are the figures to compare between runs, not the times.
 """
 
@@ -33,7 +36,7 @@ from torch.utils.flop_counter import FlopCounterMode
 from thinkbot.client.maps import decode_map, encode_map
 from thinkbot.client.schema import LocalizeRequest, ObjectClass
 from thinkbot.models.localizer.factory import SHIPPED_WEIGHTS
-from thinkbot.models.localizer.fused_forward import fused_forward
+from thinkbot.models.localizer.fused_forward import compiled_fused_forward, fused_forward
 from thinkbot.models.localizer.inference import NetworkLocalizer
 from thinkbot.models.localizer.network import LocalizerNet, load_model
 from thinkbot.models.localizer.text import TextEncoder, pad_text
@@ -84,17 +87,24 @@ def paired_times_ms(
 ) -> tuple[list[float], list[float]]:
     """Times ``first`` and ``second`` alternately, so a shared CPU's drifting load falls on
     both alike (timing one after the other put a 2x load swing between them here)."""
+    a, b = interleaved_times_ms([first, second], n, warmup)
+    return a, b
+
+
+def interleaved_times_ms(
+    calls: list[Callable[[], object]], n: int, warmup: int = 3
+) -> list[list[float]]:
+    """``paired_times_ms`` for any number of calls: each round times every call once."""
     for _ in range(warmup):
-        first()
-        second()
-    a: list[float] = []
-    b: list[float] = []
+        for call in calls:
+            call()
+    out: list[list[float]] = [[] for _ in calls]
     for _ in range(n):
-        for call, out in ((first, a), (second, b)):
+        for call, samples in zip(calls, out, strict=True):
             t = time.perf_counter()
             call()
-            out.append((time.perf_counter() - t) * 1000.0)
-    return a, b
+            samples.append((time.perf_counter() - t) * 1000.0)
+    return out
 
 
 def _p50(samples: list[float]) -> float:
@@ -118,24 +128,36 @@ def measure_in_process(
             np.stack([synthetic_map(model.config.channels, x1.shape[-1], rng) for _ in range(16)])
         )
         t16, m16, g16 = text.repeat(16, 1, 1), mask.repeat(16, 1), target.repeat(16)
+        compiled = compiled_fused_forward(model)
+        if compiled is None:
+            raise RuntimeError(f"model {model.config.name!r}: no compiled forward for its config")
         with torch.inference_mode():
             with FlopCounterMode(display=False) as counter:
                 model(x1, text, mask, target)
             flops = counter.get_total_flops()
-            module_1, fused_1 = paired_times_ms(
-                lambda: model(x1, text, mask, target),
-                lambda: fused_forward(model, x1, text, mask, target),
+            module_1, fused_1, compiled_1 = interleaved_times_ms(
+                [
+                    lambda: model(x1, text, mask, target),
+                    lambda: fused_forward(model, x1, text, mask, target),
+                    lambda: compiled(x1, text, mask, target),
+                ],
                 n,
             )
-            module_16, fused_16 = paired_times_ms(
-                lambda: model(x16, t16, m16, g16),
-                lambda: fused_forward(model, x16, t16, m16, g16),
+            module_16, fused_16, compiled_16 = interleaved_times_ms(
+                [
+                    lambda: model(x16, t16, m16, g16),
+                    lambda: fused_forward(model, x16, t16, m16, g16),
+                    lambda: compiled(x16, t16, m16, g16),
+                ],
                 max(n // 8, 10),
             )
-            # The whole call against the forward it wraps, alternately too.
-            call, forward_1 = paired_times_ms(
-                lambda: loc.localize(request, grid),
-                lambda: fused_forward(model, x1, text, mask, target),
+            # The whole call against the forward it wraps (and the eager one), alternately too.
+            call, forward_1, eager_1 = interleaved_times_ms(
+                [
+                    lambda: loc.localize(request, grid),
+                    lambda: compiled(x1, text, mask, target),
+                    lambda: fused_forward(model, x1, text, mask, target),
+                ],
                 max(n // 2, 20),
             )
     finally:
@@ -147,20 +169,26 @@ def measure_in_process(
         return round(gf * batch / (ms_per_batch / 1000.0) / gemm, 3)
 
     fused_16_ms = statistics.median(fused_16)
+    compiled_16_ms = statistics.median(compiled_16)
     return {
         "threads": torch.get_num_threads(),
         "matmul_gflops": round(gemm, 1),
         "gflop_per_forward": round(gf, 4),
         "forward_module_1_p50_ms": _p50(module_1),
         "forward_fused_1_p50_ms": _p50(fused_1),
+        "forward_compiled_1_p50_ms": _p50(compiled_1),
         "batch16_module_maps_per_s": round(16 / (statistics.median(module_16) / 1000.0), 1),
         "batch16_fused_maps_per_s": round(16 / (fused_16_ms / 1000.0), 1),
+        "batch16_compiled_maps_per_s": round(16 / (compiled_16_ms / 1000.0), 1),
         "efficiency_module_1": efficiency(statistics.median(module_1), 1),
         "efficiency_fused_1": efficiency(statistics.median(fused_1), 1),
+        "efficiency_compiled_1": efficiency(statistics.median(compiled_1), 1),
         "efficiency_module_16": efficiency(statistics.median(module_16), 16),
         "efficiency_fused_16": efficiency(fused_16_ms, 16),
+        "efficiency_compiled_16": efficiency(compiled_16_ms, 16),
         "localize_call_p50_ms": _p50(call),
         "localize_minus_forward_ms": round(_p50(call) - _p50(forward_1), 3),
+        "localize_minus_fused_ms": round(_p50(call) - _p50(eager_1), 3),
     }
 
 
@@ -187,7 +215,7 @@ def main() -> None:
         "load_average_1m": round(os.getloadavg()[0], 2),  # a busy shared CPU inflates times
         **figures,
         "targets": {
-            "efficiency_fused_16 >= 0.40": figures["efficiency_fused_16"] >= 0.40,
+            "efficiency_compiled_16 >= 0.40": figures["efficiency_compiled_16"] >= 0.40,
             "localize_minus_forward_ms <= 2": figures["localize_minus_forward_ms"] <= 2.0,
         },
     }

@@ -1,12 +1,13 @@
 """``fused_forward`` computes the network's own function: equal to ``LocalizerNet.forward``
-on random networks of every configuration, map size and target case."""
+on random networks of every configuration, map size and target case; its compiled form
+(``compiled_fused_forward``, what the service runs) gives the same bits."""
 
 from __future__ import annotations
 
 import pytest
 import torch
 
-from thinkbot.models.localizer.fused_forward import fused_forward
+from thinkbot.models.localizer.fused_forward import compiled_fused_forward, fused_forward
 from thinkbot.models.localizer.network import BASE_CHANNELS, LocalizerNet, LocalizerNetConfig
 
 CLASSES = ["Fridge", "CounterTop", "Mug", "Cabinet", "SinkBasin", "Apple"]
@@ -76,3 +77,32 @@ def test_fused_forward_checks_shapes_as_the_module_does() -> None:
         fused_forward(net, torch.zeros(2, 10, 8, 8), torch.zeros(1, 2, 384))
     with pytest.raises(ValueError, match="exceeds"):
         fused_forward(net, torch.zeros(1, 10, 4, 600), torch.zeros(1, 2, 384))
+
+
+@pytest.mark.parametrize("overrides", [{}, {"use_graph": False}], ids=["full", "no-graph"])
+def test_the_compiled_forward_gives_the_same_bits(overrides: dict[str, object]) -> None:
+    net = _net(4, **overrides)
+    compiled = compiled_fused_forward(net)
+    assert compiled is not None
+    assert compiled_fused_forward(net) is not None  # compiled once, then kept
+    text = torch.randn(3, 5, 384)
+    mask = torch.tensor([[1, 1, 1, 1, 1], [1, 1, 0, 0, 0], [1, 0, 0, 0, 0]], dtype=torch.bool)
+    with torch.inference_mode():
+        for h, w in [(16, 16), (13, 10), (1, 7)]:
+            for b in (1, 3):
+                grid = _maps(b, h, w, seed=h * 10 + w + b)
+                for target in (torch.tensor([4, -1, 9][:b]), torch.tensor([-1, -1, -1][:b])):
+                    want = fused_forward(net, grid, text[:b], mask[:b], target)
+                    got = compiled(grid, text[:b], mask[:b], target)
+                    assert torch.equal(got, want), float((got - want).abs().max())
+        empty = torch.zeros(2, 4 + len(CLASSES), 8, 8)  # no active channel at all
+        target = torch.tensor([5, -1])
+        want = fused_forward(net, empty, text[:2], mask[:2], target)
+        assert torch.equal(compiled(empty, text[:2], mask[:2], target), want)
+        with pytest.raises(ValueError, match="grid must be"):
+            compiled(torch.zeros(1, 3, 8, 8), text[:1], mask[:1], target[:1])
+
+
+@pytest.mark.parametrize("overrides", [{"early_fusion": False}, {"use_target": False}])
+def test_configurations_the_compiled_forward_does_not_cover(overrides: dict[str, object]) -> None:
+    assert compiled_fused_forward(_net(5, **overrides)) is None  # served by fused_forward

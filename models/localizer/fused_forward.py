@@ -21,9 +21,30 @@ GFLOP/s). Each has an exact rewrite:
 No parameter, state-dict key or trained value changes: the module stays the source of truth,
 and ``tests/test_localizer_fused.py`` holds the two forwards equal on random networks of
 every configuration (graph on/off, early fusion on/off, with and without a target).
+
+``compiled_fused_forward(net)`` is the same function as a TorchScript module, which the
+service runs. It calls the same ATen ops in the same order, so its logits are bit for bit
+those of ``fused_forward`` (the tests check ``torch.equal``), but the ~150 ops of a forward
+are dispatched from C++ with the GIL released for the whole call: measured here (64x64
+map, one thread, CPU time, 120 interleaved calls) 9.9 ms -> 8.0 ms p50, and the service's
+event loop (which needs the GIL to parse and answer requests, refused ones included) no
+longer takes turns with the forward at every op. It runs without the graph executor's
+optimization passes (``torch.jit.optimized_execution(False)``, a per-thread flag): they
+gained nothing measurable here (7.92 vs 7.96 ms p50), cost 0.65 s on the first call, and
+are the one place a fusion could change the arithmetic. ``torch.jit.script`` is deprecated
+in favour of ``torch.compile``/``torch.export``, but neither does this job: compile's
+fused kernels change the bits, and an exported program runs op by op from Python again. A
+torch that can no longer script the module gets None (and a log line), so the service
+falls back to the eager ``fused_forward``, same bits, slower.
 """
 
 from __future__ import annotations
+
+import logging
+import threading
+import warnings
+import weakref
+from collections.abc import Callable
 
 import torch
 import torch.nn.functional as F  # noqa: N812 (torch convention)
@@ -31,7 +52,12 @@ from torch import nn
 
 from thinkbot.models.localizer.network import BASE_CHANNELS, MAX_SIDE, STRIDE, LocalizerNet
 
-__all__ = ["fused_forward"]
+__all__ = ["compiled_fused_forward", "fused_forward"]
+
+_log = logging.getLogger(__name__)
+
+# The signature both forwards share: (grid, text, text_mask, target) -> logits (B, H, W).
+Forward = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 def _conv(module: nn.Module) -> nn.Conv2d:
@@ -160,6 +186,18 @@ def _head(net: LocalizerNet, z: torch.Tensor) -> torch.Tensor:
     return out
 
 
+def _check_inputs(net: LocalizerNet, grid: torch.Tensor, text: torch.Tensor) -> None:
+    """``LocalizerNet.forward``'s argument checks."""
+    cfg = net.config
+    if grid.dim() != 4 or grid.shape[1] != len(cfg.channels):
+        raise ValueError(f"grid must be (B, {len(cfg.channels)}, H, W), got {tuple(grid.shape)}")
+    if text.dim() != 3 or text.shape[0] != grid.shape[0]:
+        raise ValueError(f"text must be (B, L, {cfg.text_dim}), got {tuple(text.shape)}")
+    h0, w0 = grid.shape[-2:]
+    if max(h0, w0) > MAX_SIDE:
+        raise ValueError(f"map {h0}x{w0} exceeds the {MAX_SIDE} cells per side limit")
+
+
 def fused_forward(
     net: LocalizerNet,
     grid: torch.Tensor,
@@ -173,13 +211,8 @@ def fused_forward(
     through it is tested).
     """
     cfg = net.config
-    if grid.dim() != 4 or grid.shape[1] != len(cfg.channels):
-        raise ValueError(f"grid must be (B, {len(cfg.channels)}, H, W), got {tuple(grid.shape)}")
-    if text.dim() != 3 or text.shape[0] != grid.shape[0]:
-        raise ValueError(f"text must be (B, L, {cfg.text_dim}), got {tuple(text.shape)}")
+    _check_inputs(net, grid, text)
     b, _, h0, w0 = grid.shape
-    if max(h0, w0) > MAX_SIDE:
-        raise ValueError(f"map {h0}x{w0} exceeds the {MAX_SIDE} cells per side limit")
     if text_mask is None:
         text_mask = torch.ones(text.shape[:2], dtype=torch.bool, device=text.device)
     pad_h, pad_w = (-h0) % STRIDE, (-w0) % STRIDE
@@ -214,3 +247,178 @@ def fused_forward(
     z = net.up1(torch.cat([z, f1], dim=1))  # (B, mid, H/2, W/2)
     z = _up0(net, z, f0)  # (B, stem, H, W)
     return _head(net, z)[:, :h0, :w0]
+
+
+class _NoGraph(nn.Module):
+    """Stands in for the graph of a no-graph network (TorchScript needs a module there)."""
+
+    def forward(self, tokens: torch.Tensor, masks: torch.Tensor) -> torch.Tensor:
+        return tokens
+
+
+class _FusedModule(nn.Module):
+    """``fused_forward`` line for line, in the subset of Python TorchScript compiles.
+
+    It holds the network's own submodules (no copies: a weight read here is the trained
+    parameter) and reads every weight at call time, as ``fused_forward`` does. Only the
+    configurations the shipped models use: early fusion with the target (graph on or off);
+    ``compiled_fused_forward`` returns None for the others.
+    """
+
+    def __init__(self, net: LocalizerNet) -> None:
+        super().__init__()
+        cfg = net.config
+        self.channels = len(cfg.channels)
+        self.mixes = cfg.mixes
+        self.classes = len(cfg.graph_classes)
+        self.base = len(BASE_CHANNELS)
+        self.stride = STRIDE
+        self.has_graph = net.graph is not None
+        self.stem_in = _conv(net.stem[0])
+        self.stem_conv = net.stem[2]
+        self.channel_select = net.channel_select
+        self.target_select = net.target_select
+        self.down1 = net.down1
+        self.down2 = net.down2
+        self.graph = net.graph if net.graph is not None else _NoGraph()
+        self.text_proj = net.text_proj
+        self.target_token = net.target_token
+        self.norm_q = net.norm_q
+        self.attn = net.attn
+        self.fuse = net.fuse
+        self.up1 = net.up1
+        self.up0_conv = _conv(net.up0[0])
+        self.head = _conv(net.head)
+        for conv in (self.stem_in, self.up0_conv, self.head):
+            _bias(conv)  # fails here, not inside the compiled graph
+
+    def forward(
+        self, grid: torch.Tensor, text: torch.Tensor, text_mask: torch.Tensor, target: torch.Tensor
+    ) -> torch.Tensor:
+        b, c, h0, w0 = grid.shape
+        pad_h, pad_w = (-h0) % self.stride, (-w0) % self.stride
+        if pad_h != 0 or pad_w != 0:
+            grid = F.pad(grid, [0, pad_w, 0, pad_h])  # zeros: unexplored, no class
+        weights = text_mask.to(text.dtype).unsqueeze(-1)  # (B, L, 1)
+        pooled_text = (text * weights).sum(1) / weights.sum(1).clamp_min(1.0)  # (B, 384)
+
+        # _active_channels, then the stem (_stem_input_weight and _stem)
+        per_map = grid.reshape(b * c, -1).abs().amax(dim=1).view(b, c)
+        active = torch.nonzero(per_map.amax(dim=0) != 0).flatten()  # (A,)
+        dense = grid.index_select(1, active)  # (B, A, H, W)
+        weight = self.stem_in.weight[:, :, 0, 0]  # (S, C + extra)
+        m = self.mixes
+        logits = self.channel_select(pooled_text).view(b, m, c)  # (B, M, C)
+        known = (target >= 0).to(pooled_text.dtype)  # (B,)
+        t = target.clamp_min(0)
+        prior = self.target_select(t).view(b, m, c)  # (B, M, C)
+        logits = logits + prior * known[:, None, None]
+        onehot = F.one_hot(t, c).to(pooled_text.dtype) * known[:, None]  # (B, C)
+        select = torch.softmax(logits, dim=-1)  # (B, M, C)
+        folded = weight[:, :c].unsqueeze(0) + torch.matmul(weight[:, c : c + m], select)
+        folded = folded + weight[:, c + m][None, :, None] * onehot[:, None, :]  # (B, S, C)
+        bias = self.stem_in.bias
+        assert bias is not None  # checked in __init__; TorchScript needs it refined here
+        _, _, h, w = dense.shape
+        s = folded.shape[1]
+        if active.numel() == 0:
+            first = bias.view(1, s, 1).expand(b, s, h * w).contiguous()
+        else:
+            flat = dense.reshape(b, -1, h * w)  # (B, A, HW)
+            first = torch.baddbmm(bias.view(1, s, 1), folded.index_select(2, active), flat)
+        f0 = self.stem_conv(torch.relu_(first.view(b, s, h, w)))  # (B, stem, H, W)
+        f1 = self.down1(f0)  # (B, mid, H/2, W/2)
+        x = self.down2(f1)  # X't (B, d, h, w)
+        _, d, hq, wq = x.shape
+        tokens = x.flatten(2).transpose(1, 2)  # (B, N, d)
+        if self.has_graph:  # _class_masks
+            masks = dense.new_zeros(b, self.classes, hq, wq)
+            first_class = int((active < self.base).sum())
+            if first_class < active.numel():
+                pooled = F.avg_pool2d(dense[:, first_class:], self.stride)
+                masks.index_copy_(1, active[first_class:] - self.base, pooled)
+            tokens = self.graph(tokens, masks.flatten(2).transpose(1, 2))
+
+        xs = self.text_proj(text)  # (B, L, d)
+        token = self.target_token(target.clamp_min(0)).unsqueeze(1)  # (B, 1, d)
+        xs = torch.cat([xs, token], dim=1)
+        text_mask = torch.cat([text_mask, (target >= 0).unsqueeze(1)], dim=1)
+        attended, _ = self.attn(
+            self.norm_q(tokens), xs, xs, key_padding_mask=~text_mask, need_weights=False
+        )  # (B, N, d)
+        xt = tokens.transpose(1, 2).reshape(b, d, hq, wq)
+        ht = attended.transpose(1, 2).reshape(b, d, hq, wq)
+        z = self.fuse(torch.cat([xt, ht, xt * ht], dim=1))  # (B, d, h, w)
+        z = F.interpolate(z, scale_factor=2.0, mode="nearest")
+        z = self.up1(torch.cat([z, f1], dim=1))  # (B, mid, H/2, W/2)
+
+        # _up0
+        w0_ = self.up0_conv.weight[:, :, 0, 0]  # (S, mid + stem)
+        up0_bias = self.up0_conv.bias
+        assert up0_bias is not None
+        mid = z.shape[1]
+        _, sf, hf, wf = f0.shape
+        out = torch.matmul(w0_[:, mid:], f0.reshape(b, sf, hf * wf)).view(b, -1, hf, wf)
+        out += up0_bias.view(1, -1, 1, 1)
+        h2, w2 = z.shape[2], z.shape[3]
+        low = torch.matmul(w0_[:, :mid], z.reshape(b, mid, h2 * w2)).view(b, -1, h2, w2)
+        so = low.shape[1]
+        out.view(b, so, h2, 2, w2, 2).add_(low.view(b, so, h2, 1, w2, 1))
+        z = torch.relu_(out)  # (B, stem, H, W)
+
+        # _head
+        sz = z.shape[1]
+        taps = self.head.weight[0].permute(1, 2, 0).reshape(9, sz)  # (9, S)
+        planes = torch.matmul(taps, z.reshape(b, sz, hf * wf)).view(b, 3, 3, hf, wf)
+        planes = F.pad(planes, [1, 1, 1, 1])
+        head_bias = self.head.bias
+        assert head_bias is not None
+        res = head_bias.view(1, 1, 1).expand(b, hf, wf).clone()
+        for dy in range(3):
+            for dx in range(3):
+                res += planes[:, dy, dx, dy : dy + hf, dx : dx + wf]
+        return res[:, :h0, :w0]
+
+
+_compiled: weakref.WeakKeyDictionary[LocalizerNet, torch.jit.ScriptModule | None] = (
+    weakref.WeakKeyDictionary()
+)
+_compiled_lock = threading.Lock()
+
+
+def _script(module: _FusedModule) -> torch.jit.ScriptModule | None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # see the module docstring
+        try:
+            scripted: torch.jit.ScriptModule = torch.jit.script(module)
+        except Exception:  # a torch without TorchScript: the eager forward serves
+            _log.warning("TorchScript cannot compile the fused forward", exc_info=True)
+            return None
+    return scripted
+
+
+def compiled_fused_forward(net: LocalizerNet) -> Forward | None:
+    """``fused_forward(net, ...)`` compiled with TorchScript (compiled once per network and
+    kept while the network lives), or None for a configuration it does not cover (early
+    fusion off, no target, the painted graph prior). Takes ``(grid, text, text_mask,
+    target)`` with all four given (target -1 where unknown); checks them as
+    ``LocalizerNet.forward`` does."""
+    with _compiled_lock:
+        if net not in _compiled:
+            cfg = net.config
+            covered = cfg.early_fusion and cfg.use_target and not net.painted
+            _compiled[net] = _script(_FusedModule(net)) if covered else None
+        module = _compiled[net]
+    if module is None:
+        return None
+    scripted = module
+
+    def forward(
+        grid: torch.Tensor, text: torch.Tensor, text_mask: torch.Tensor, target: torch.Tensor
+    ) -> torch.Tensor:
+        _check_inputs(net, grid, text)
+        with torch.jit.optimized_execution(False):  # per thread: no fusion passes
+            out: torch.Tensor = scripted(grid, text, text_mask, target)
+        return out
+
+    return forward

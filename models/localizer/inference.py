@@ -5,8 +5,9 @@ job; whichever caller holds the leader lock runs every queued job (up to ``max_b
 waiting ``batch_wait_ms`` more only when that is configured) grouped by map shape, one
 forward pass per group under ``torch.inference_mode`` (``serving_forward``: for batches of
 40x40 cells or more ``fused_forward``, the network's own function in fewer, larger matrix
-products; the module's forward below that). A lone request so never waits for company,
-and under load the batches grow by themselves: jobs pile up while the previous forward runs.
+products, compiled with TorchScript to the same bits; the module's forward below that). A
+lone request so never waits for company, and under load the batches grow by themselves:
+jobs pile up while the previous forward runs.
 
 A stacked pass is not bit-identical to a single one (the kernels block the work differently
 by batch size, and ``fused_forward`` runs the union of the batch's non-zero channels), and
@@ -29,7 +30,7 @@ import torch
 
 from thinkbot.client.schema import LocalizeRequest, LocalizeResponse
 from thinkbot.models.localizer.common import make_response, map_channels
-from thinkbot.models.localizer.fused_forward import fused_forward
+from thinkbot.models.localizer.fused_forward import compiled_fused_forward, fused_forward
 from thinkbot.models.localizer.network import LocalizerNet
 from thinkbot.models.localizer.text import TextEncoder, pad_text
 
@@ -61,9 +62,16 @@ def serving_forward(
     text_mask: torch.Tensor,
     target: torch.Tensor,
 ) -> torch.Tensor:
-    """Logits (B, H, W) by whichever of the two equal forwards is faster for this batch."""
+    """Logits (B, H, W) by whichever of the two equal forwards is faster for this batch.
+
+    The fused one runs compiled (``compiled_fused_forward``: the same bits, compiled on the
+    first call for this network, about a second) where the network's configuration allows.
+    """
     b, _, h, w = grid.shape
     if b * h * w >= FUSED_MIN_CELLS:
+        compiled = compiled_fused_forward(model)
+        if compiled is not None:
+            return compiled(grid, text, text_mask, target)
         return fused_forward(model, grid, text, text_mask, target)
     out: torch.Tensor = model(grid, text, text_mask, target)
     return out
