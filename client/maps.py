@@ -45,11 +45,13 @@ def _check_unit_range(arr: np.ndarray, what: str, error: type[ValueError]) -> No
     """Values must be finite and in [0, 1]: they are probabilities or confidences."""
     if arr.size == 0:
         return
+    lo, hi = arr.min(), arr.max()  # one pass each; NaN makes both tests below fail
+    if lo >= 0.0 and hi <= 1.0:
+        return
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise error(f"{what} holds a non-finite value at index {tuple(int(i) for i in bad)}")
-    lo, hi = float(arr.min()), float(arr.max())
-    if lo < 0.0 or hi > 1.0:
+    if float(lo) < 0.0 or float(hi) > 1.0:
         bad_mask = (arr < 0.0) | (arr > 1.0)
         bad = np.argwhere(bad_mask)[0]
         value = float(arr[tuple(bad)])
@@ -154,6 +156,35 @@ def decode_map(semantic_map: SemanticMap) -> np.ndarray:
     )
 
 
+_F16_MIN_NORMAL = np.float32(2.0**-14)
+
+
+def _float16_bytes(arr: np.ndarray) -> bytes:
+    """``arr.astype("<f2").tobytes()`` for values in [0, 1], the same bits, faster.
+
+    numpy converts a value below float16's smallest normal (2**-14, 6.1e-5) on a slow path,
+    about 27x slower than the rest (110 us against 4 us for a 64x64 sigmoid heatmap, a third
+    of whose cells are that small). Those values are float16 subnormals, whose bit pattern
+    is the value in units of 2**-24 rounded half to even: ``rint(x * 2**24)`` (exact
+    scaling, then numpy's round-half-even), 1024 being the smallest normal's own pattern.
+    Checked against numpy's conversion on every float32 in [0, 1] once (0 mismatches in
+    1,065,353,217 values, 5 minutes); ``tests/test_client_maps.py`` checks each rounding
+    boundary of the subnormal range and a random sample of the rest.
+    """
+    flat = np.ascontiguousarray(arr, dtype=np.float32).ravel()
+    small = flat < _F16_MIN_NORMAL
+    if not small.any():
+        return flat.astype("<f2").tobytes()
+    bits = np.empty(flat.shape, dtype="<u2")
+    normal = ~small
+    bits[normal] = flat[normal].astype("<f2").view("<u2")
+    tiny = flat[small]
+    bits[small] = np.rint(tiny * np.float32(2.0**24)).astype("<u2") | (
+        np.signbit(tiny).astype("<u2") << 15  # -0.0 stays -0.0
+    )
+    return bits.tobytes()
+
+
 def encode_heatmap(
     heat: np.ndarray, encoding: HeatmapEncoding | str = HeatmapEncoding.FLOAT16_B64
 ) -> Heatmap:
@@ -168,7 +199,7 @@ def encode_heatmap(
     _check_unit_range(arr, "the heatmap", MapEncodeError)
     data: str | list[list[float]]
     if encoding is HeatmapEncoding.FLOAT16_B64:
-        data = base64.b64encode(arr.astype("<f2").tobytes()).decode("ascii")
+        data = base64.b64encode(_float16_bytes(arr)).decode("ascii")
     else:
         data = arr.astype(float).tolist()
     return Heatmap(height=h, width=w, encoding=encoding, data=data)

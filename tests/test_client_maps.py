@@ -151,6 +151,36 @@ def test_heatmap_round_trip(encoding: HeatmapEncoding) -> None:
     np.testing.assert_allclose(back, heat, atol=tolerance)
 
 
+def test_float16_heatmaps_are_numpys_float16_bits() -> None:
+    """The fast float16 path (values below 2**-14 as subnormal patterns) gives numpy's bits:
+    at every rounding boundary of the subnormal range, around the smallest normal, and on
+    random values across [0, 1] and below 2**-14."""
+    unit = np.float32(2.0**-24)  # the smallest float16 subnormal
+    k = np.arange(0, 1025, dtype=np.float32)
+    exact, halfway = k * unit, (k + np.float32(0.5)) * unit  # ties round to the even pattern
+    edges = np.concatenate([exact, halfway])
+    around = np.concatenate(
+        [edges, np.nextafter(edges, np.float32(0)), np.nextafter(edges, np.float32(1))]
+    )
+    rng = np.random.default_rng(7)
+    values = np.concatenate(
+        [
+            around,
+            rng.random(200_000, dtype=np.float32),
+            rng.random(200_000, dtype=np.float32) * np.float32(2.0**-14),
+            np.float32(2.0) ** -rng.uniform(0, 40, 100_000).astype(np.float32),
+            np.array([0.0, -0.0, 1.0, 2.0**-14, 2.0**-25, 2.0**-26], dtype=np.float32),
+        ]
+    ).astype(np.float32)
+    values = np.clip(values, np.float32(0), np.float32(1))
+    values[-5] = -0.0  # clip keeps a -0.0 it is given; make sure one is there
+    want = base64.b64encode(values.astype("<f2").tobytes()).decode("ascii")
+    assert encode_heatmap(values.reshape(1, -1)).data == want
+    normal_only = rng.random((6, 6), dtype=np.float32) * np.float32(0.5) + np.float32(0.5)
+    want = base64.b64encode(normal_only.astype("<f2").tobytes()).decode("ascii")
+    assert encode_heatmap(normal_only).data == want
+
+
 def test_heatmap_errors() -> None:
     h = encode_heatmap(np.zeros((3, 3), dtype=np.float32))
     with pytest.raises(MapDecodeError, match=r"holds 18 bytes.*float16-b64 of 4x3 needs 24"):

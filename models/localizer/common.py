@@ -121,7 +121,12 @@ def top_peaks(heat: np.ndarray, k: int) -> list[tuple[int, int, float]]:
     if k < 1:
         raise ValueError("k must be >= 1")
     h, w = heat.shape
-    v = np.nan_to_num(heat.astype(np.float64), nan=-np.inf)
+    if heat.dtype == np.float32 and bool(np.isfinite(heat).all()):
+        # Comparisons and ordering in float32 are those of its exact float64 widening: no
+        # copy is needed for the usual heatmap (the service's own, finite float32).
+        v = heat
+    else:
+        v = np.nan_to_num(heat.astype(np.float64), nan=-np.inf)
     padded = np.pad(v, 1, constant_values=-np.inf)
     beaten = np.zeros((h, w), dtype=bool)
     for dy in (-1, 0, 1):
@@ -144,7 +149,10 @@ def make_response(
     heat: np.ndarray, request: LocalizeRequest, model: str, start: float
 ) -> LocalizeResponse:
     """Packs an (H, W) heatmap in [0, 1] into the response; ``start`` from perf_counter."""
-    heat = np.clip(np.nan_to_num(heat.astype(np.float32)), 0.0, 1.0)
+    heat = np.asarray(heat, dtype=np.float32)
+    lo, hi = heat.min(), heat.max()  # NaN in either fails both tests below
+    if not (lo >= 0.0 and hi <= 1.0):  # a heatmap already in [0, 1] would come back as it is
+        heat = np.clip(np.nan_to_num(heat), 0.0, 1.0)
     peaks = top_peaks(heat, request.top_k)
     cells = [ScoredCell(x=x, y=y, score=s) for x, y, s in peaks]
     return LocalizeResponse(
