@@ -3,6 +3,8 @@ valid_seen found, on a small scene of its own; every test fails without its rule
 
 from __future__ import annotations
 
+import pytest
+
 from tests.test_completer_goal import _ask
 
 
@@ -80,3 +82,33 @@ def test_taking_the_pot_out_of_the_fridge_left_open_closes_the_fridge() -> None:
     steps = ["Put the sponge in the pot in the fridge.", "Pick up the pot with the sponge in it."]
     got = _ask("Put a pot with a sponge in the sink.", steps, 1, done, kitchen)
     assert got == [("PickupObject", "Pot", None), ("CloseObject", "Fridge", None)]
+
+
+@pytest.mark.parametrize(
+    ("step", "seen", "meant"),
+    [
+        # Only a ladle lies on the counter: "the spoon" is the ladle.
+        ("Pick up the spoon.", "Ladle", "Ladle"),
+        ("Pick up the glass vase.", "Glassbottle", "Glassbottle"),
+        ("Pick up the container.", "Bowl", "Bowl"),
+        ("Pick up the pump bottle.", "SoapBottle", "SoapBottle"),
+        ("Pick up the bottle of lotion.", "SoapBottle", "SoapBottle"),
+        ("Pick up the bottle of cleaning spray.", "SprayBottle", "SprayBottle"),
+    ],
+)
+def test_a_name_means_the_class_observed_where_i_stand(step: str, seen: str, meant: str) -> None:
+    room = {seen: (2, 2), "CounterTop": (2, 3), "SoapBar": (2, 2), "WineBottle": (2, 2)}
+    done = [{"action": "GotoLocation", "object": "CounterTop"}]
+    got = _ask("Put it in the sink.", [step], 0, done, room)
+    assert got == [("PickupObject", meant, None)]
+
+
+def test_an_island_is_the_dining_table_when_the_room_has_one() -> None:
+    kitchen = {"Apple": (2, 2), "DiningTable": (2, 3), "CounterTop": (8, 8), "Fridge": (9, 1)}
+    steps = ["Walk to the kitchen island.", "Put the apple on the island."]
+    done = [{"action": "PickupObject", "object": "Apple"}]
+    got = _ask("Put an apple on the island.", steps, 0, done, kitchen)
+    assert got == [("GotoLocation", "DiningTable", None)]
+    del kitchen["DiningTable"]
+    got = _ask("Put an apple on the island.", steps, 0, done, kitchen)
+    assert got == [("GotoLocation", "CounterTop", None)]

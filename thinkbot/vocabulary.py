@@ -425,24 +425,21 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "butter knife": (C.ButterKnife,),
     # What a knife or spoon is like says which one (ALFRED train: "sharp knife" 74 Knife
     # and 0 ButterKnife, "large spoon" 25 Ladle and 0 Spoon); colours are the scene's.
-    "sharp knife": (C.Knife,),
-    "large knife": (C.Knife,),
-    "big knife": (C.Knife,),
-    "long knife": (C.Knife,),
-    "handled knife": (C.Knife,),
-    "kitchen knife": (C.Knife,),
-    "chef knife": (C.Knife,),
-    "carving knife": (C.Knife,),
-    "serrated knife": (C.Knife,),
-    "large spoon": (C.Ladle, C.Spoon),
-    "big spoon": (C.Ladle, C.Spoon),
-    "serving spoon": (C.Ladle, C.Spoon),
-    "soup spoon": (C.Ladle, C.Spoon),
-    "measuring spoon": (C.Ladle, C.Spoon),
+    **dict.fromkeys(
+        [f"{like} knife" for like in ("sharp", "large", "big", "long", "handled", "kitchen")]
+        + ["chef knife", "carving knife", "serrated knife"],
+        (C.Knife,),
+    ),
+    **dict.fromkeys(
+        [f"{like} spoon" for like in ("large", "big", "serving", "soup", "measuring")],
+        (C.Ladle, C.Spoon),
+    ),
     "counter": (C.CounterTop,),
     "counter top": (C.CounterTop,),
     "kitchen counter": (C.CounterTop,),
-    "island": (C.CounterTop,),
+    # An island in a room with a dining table is that table (ALFRED train: 335 of 359
+    # gotos and puts when one is observed); else it is the counter.
+    "island": (C.DiningTable, C.CounterTop),
     "table": (C.DiningTable, C.SideTable, C.CoffeeTable, C.Desk, C.CounterTop),
     "kitchen table": (C.DiningTable, C.CounterTop),
     "dining table": (C.DiningTable, C.CounterTop),
@@ -538,6 +535,20 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "dispenser": (C.SoapBottle,),
     "dish soap": (C.SoapBottle,),
     "spray": (C.SprayBottle,),
+    "spoon": (C.Spoon, C.Ladle),
+    "cleaning spray": (C.SprayBottle,),
+    "bottle of spray": (C.SprayBottle,),
+    "bottle of cleaning spray": (C.SprayBottle,),
+    # A pump, lotion or perfume bottle is ALFRED's SoapBottle (train: 32, 113 and 11 takes).
+    "pump bottle": (C.SoapBottle,),
+    "lotion": (C.SoapBottle,),
+    "lotion bottle": (C.SoapBottle,),
+    "bottle of lotion": (C.SoapBottle,),
+    "perfume": (C.SoapBottle,),
+    "perfume bottle": (C.SoapBottle,),
+    # "The container" people take is a bowl when one is observed (train: 42 of 78 takes).
+    "container": (C.Bowl, C.Box, C.Pot, C.Cup, C.SoapBottle),
+    "vase": (C.Vase, C.Glassbottle),
     "toilet paper": (C.ToiletPaper,),
     "roll": (C.ToiletPaper, C.PaperTowelRoll),
     "toilet paper roll": (C.ToiletPaper,),

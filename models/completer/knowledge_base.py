@@ -64,8 +64,11 @@ STAND_INS: Final[dict[C, tuple[C, ...]]] = {
 """What a name may mean when the class it names is not observed: a stand-in, only where
 the observations tie it to the step (the object to take lies on it). Without that tie an
 agent that has not yet seen the desk walks to a table (GridHome valid_seen full SR 95.0
--> 92.5 with stand-ins taken on the name alone). Not "spoon" for a ladle: a spoon still
-unseen in a drawer is not the ladle on the counter."""
+-> 92.5 with stand-ins taken on the name alone). A walk before a put takes an observed
+stand-in when no instance of the named class is observed (no TV stand in the room: the
+dresser the TV stands on). "Spoon" for a ladle is not a stand-in but a name: ``PHRASES``
+lists the Ladle as its second candidate (ALFRED train: 214 of 738 "spoon" takes are a
+ladle), taken when a ladle and no spoon is observed."""
 
 LAST_RESORT: Final = frozenset({C.CounterTop})
 """Classes a name covers only when nothing else it names is observed: "table" is the
