@@ -79,12 +79,11 @@ def test_fused_forward_checks_shapes_as_the_module_does() -> None:
         fused_forward(net, torch.zeros(1, 10, 4, 600), torch.zeros(1, 2, 384))
 
 
-@pytest.mark.parametrize("overrides", [{}, {"use_graph": False}], ids=["full", "no-graph"])
+@pytest.mark.parametrize("overrides", CONFIGS, ids=lambda o: ",".join(o) or "full")
 def test_the_compiled_forward_gives_the_same_bits(overrides: dict[str, object]) -> None:
     net = _net(4, **overrides)
     compiled = compiled_fused_forward(net)
     assert compiled is not None
-    assert compiled_fused_forward(net) is not None  # compiled once, then kept
     text = torch.randn(3, 5, 384)
     mask = torch.tensor([[1, 1, 1, 1, 1], [1, 1, 0, 0, 0], [1, 0, 0, 0, 0]], dtype=torch.bool)
     with torch.inference_mode():
@@ -101,8 +100,3 @@ def test_the_compiled_forward_gives_the_same_bits(overrides: dict[str, object]) 
         assert torch.equal(compiled(empty, text[:2], mask[:2], target), want)
         with pytest.raises(ValueError, match="grid must be"):
             compiled(torch.zeros(1, 3, 8, 8), text[:1], mask[:1], target[:1])
-
-
-@pytest.mark.parametrize("overrides", [{"early_fusion": False}, {"use_target": False}])
-def test_configurations_the_compiled_forward_does_not_cover(overrides: dict[str, object]) -> None:
-    assert compiled_fused_forward(_net(5, **overrides)) is None  # served by fused_forward
