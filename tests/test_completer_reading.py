@@ -112,3 +112,46 @@ def test_an_island_is_the_dining_table_when_the_room_has_one() -> None:
     del kitchen["DiningTable"]
     got = _ask("Put an apple on the island.", steps, 0, done, kitchen)
     assert got == [("GotoLocation", "CounterTop", None)]
+
+
+def test_wetting_is_rinsing_and_a_wash_cloth_is_no_washing() -> None:
+    from thinkbot.models.completer.parser import Verb, parse_step
+
+    assert Verb.CLEAN in parse_step("Wet the sponge in the sink.").verbs
+    assert Verb.CLEAN in parse_step("Get the soap wet in the sink.").verbs
+    assert Verb.CLEAN not in parse_step("Place the wet soap on the toilet.").verbs
+    assert Verb.CLEAN not in parse_step("Pick up the purple wash cloth.").verbs
+    bath = {"Cloth": (2, 2), "CounterTop": (2, 3), "SinkBasin": (5, 5), "BathtubBasin": (9, 9)}
+    done = [{"action": "GotoLocation", "object": "CounterTop"}]
+    got = _ask("Put a clean cloth in the tub.", ["Pick up the wash cloth."], 0, done, bath)
+    assert got == [("PickupObject", "Cloth", None)]
+
+
+def test_turning_off_an_unlit_lamp_to_look_is_switching_it_on() -> None:
+    room = {"KeyChain": (2, 2), "Sofa": (2, 3), "FloorLamp": (3, 3)}
+    done = [{"action": "PickupObject", "object": "KeyChain"}]
+    steps = ["Take the keys.", "Turn off the floor lamp by the sofa."]
+    got = _ask("Examine the keys by the light of the floor lamp.", steps, 1, done, room)
+    assert got == [("ToggleObjectOn", "FloorLamp", None)]
+
+
+def test_a_last_put_into_an_appliance_delivers_and_a_next_take_keeps_it_open() -> None:
+    kitchen = {"Tomato": (2, 2), "CounterTop": (2, 3), "Microwave": (5, 5), "Fridge": (8, 8)}
+    done = [
+        {"action": "PickupObject", "object": "Tomato"},
+        {"action": "GotoLocation", "object": "Microwave"},
+    ]
+    steps = ["Take the tomato.", "Put the tomato in the microwave."]
+    got = _ask("Cook a tomato in the microwave.", steps, 1, done, kitchen)
+    assert got == [
+        ("OpenObject", "Microwave", None),
+        ("PutObject", "Tomato", "Microwave"),
+        ("CloseObject", "Microwave", None),
+    ]
+    done = [
+        {"action": "PickupObject", "object": "Lettuce"},
+        {"action": "GotoLocation", "object": "Fridge"},
+    ]
+    steps = ["Put the lettuce in the fridge.", "Take the knife from the fridge."]
+    got = _ask("Put lettuce and a knife in the fridge.", steps, 0, done, kitchen)
+    assert got == [("OpenObject", "Fridge", None), ("PutObject", "Lettuce", "Fridge")]

@@ -104,6 +104,24 @@ _VERB_WORDS: dict[Verb, frozenset[str]] = {
     Verb.COOL: frozenset(["cool", "chill", "refrigerate", "freeze"]),
     Verb.CLEAN: frozenset(["clean", "wash", "rinse", "scrub"]),
 }
+_WET_WORDS = frozenset(["wet", "soak", "dampen", "moisten"])
+
+
+def _wets(words: tuple[str, ...], i: int) -> bool:
+    """Whether the wet word at ``i`` is a verb ("wet the soap", "get it wet"), not the
+    state of a thing ("the wet soap")."""
+    before = words[i - 1] if i > 0 else ""
+    after = words[i + 1] if i + 1 < len(words) else ""
+    if before in ("the", "a", "an", "that", "this"):
+        return False  # "put the wet soap": an adjective
+    return (
+        i == 0
+        or before in ("and", "then", "to")
+        or after in ("the", "a", "it", "them")
+        or any(w in ("get", "make", "gets") for w in words[max(0, i - 5) : i])
+    )
+
+
 _SEARCH_WORDS = frozenset(["find", "search", "searching", "seek", "locate"])
 _SWITCH_WORDS = frozenset(["turn", "switch", "flip", "click", "power", "press", "light"])
 _SLICE_NOUN_BEFORE = frozenset(
@@ -271,9 +289,16 @@ def _heads(words: tuple[str, ...], found: list[Mention]) -> tuple[Mention, ...]:
     return tuple(out)
 
 
-def _verbs(words: tuple[str, ...]) -> frozenset[Verb]:
+def _verbs(words: tuple[str, ...], names: frozenset[int] = frozenset()) -> frozenset[Verb]:
+    """The verbs of a step; ``names`` are the positions of words inside a name of two or
+    more words ("wash cloth", "cleaning spray"), which are no verbs."""
     verbs: set[Verb] = set()
     for i, word in enumerate(words):
+        if i in names:
+            continue
+        if word in _WET_WORDS and _wets(words, i):
+            verbs.add(Verb.CLEAN)  # "wet the sponge", "get the soap wet": rinsing it
+            continue
         if word == "return" and i + 1 < len(words) and words[i + 1] in ("to", "back"):
             verbs.add(Verb.GOTO)  # "return to the stove" is a walk, not a put
             continue
@@ -305,7 +330,7 @@ def _verbs(words: tuple[str, ...]) -> frozenset[Verb]:
                 verbs.add(Verb.TOGGLE_OFF)
     # "turn" alone is a walk ("turn left"); "turn on" is not.
     walk_words = (_VERB_WORDS[Verb.GOTO] - {"turn"}) | {"left", "right", "around"}
-    if Verb.TOGGLE_ON in verbs and not walk_words & set(words):
+    if verbs & {Verb.TOGGLE_ON, Verb.TOGGLE_OFF} and not walk_words & set(words):
         verbs.discard(Verb.GOTO)
     return frozenset(verbs)
 
@@ -317,10 +342,17 @@ def parse_step(text: str) -> ParsedStep:
     slice_noun = any(w in ("slice", "slices", "sliced", "piece", "pieces") for w in words) and not (
         len(words) > 0 and words[0] in ("slice", "cut")
     )
+    mentions = find_mentions(words)
+    names = frozenset(
+        i
+        for m in mentions
+        if len(m.phrase.split()) > 1
+        for i in range(m.end - len(m.phrase.split()), m.end)
+    )
     return ParsedStep(
         text=text,
         words=words,
-        mentions=find_mentions(words),
-        verbs=_verbs(words),
+        mentions=mentions,
+        verbs=_verbs(words, names),
         mentions_slice=slice_noun,
     )

@@ -186,6 +186,21 @@ class RoundTripSkill(ApplianceSkill):
         # The state's own verb ("heat it", "chill it") states the switch when there is
         # one, else the put.
         by_verb = self.verb in said
+        dest = draft.goal.destination
+        if (
+            turn.nxt is None
+            and Verb.PUT in said
+            and not said & {self.verb, Verb.PICKUP}
+            and (dest is None or appliance in dest)
+        ):
+            # The last step puts it in the appliance the task ends at: it is delivered
+            # there, not taken back out.
+            draft.think(f"This is the last step: the {obj.value} stays in the {appliance.value}.")
+            if turn.progress.is_closed(appliance):
+                draft.add(Action.OPEN, appliance, stated=Verb.OPEN in said)
+            draft.add(Action.PUT, obj, appliance, stated=True)
+            draft.add(Action.CLOSE, appliance, stated=Verb.CLOSE in said)
+            return
         through_appliance(
             draft,
             turn.progress,

@@ -25,6 +25,14 @@ from thinkbot.models.completer.reasoner.skill import Rung, Skill, Turn, Walk
 from thinkbot.models.completer.reasoner.skills.take import take_object
 
 
+def _next_takes_from(nxt: ParsedStep | None, container: ObjectClass) -> bool:
+    """Whether the next step takes something out of ``container`` ("put the lettuce in
+    the fridge", then "grab the knife from the fridge"): it stays open for that."""
+    if nxt is None or Verb.PICKUP not in nxt.verbs or Verb.PUT in nxt.verbs:
+        return False
+    return any(m.inside and container in m.candidates for m in nxt.mentions)
+
+
 class Put(Skill):
     verb = Verb.PUT
     asks = "put what I hold somewhere"
@@ -53,9 +61,15 @@ class Put(Skill):
         progress = self._states_before_put(draft, held, target, progress)
         draft.think(f"I put the {held.value} in/on the {draft.seen.located(target)}.")
         if has(target, Cap.OPENABLE) and progress.is_closed(target):
-            draft.think(f"The {target.value} is closed: open it first, close it after.")
             draft.add(Action.OPEN, target, stated=Verb.OPEN in step.verbs)
             draft.add(Action.PUT, held, target, stated=True)
+            if _next_takes_from(turn.nxt, target) and Verb.CLOSE not in step.verbs:
+                draft.think(
+                    f"The {target.value} is closed: I open it first, and leave it open, as "
+                    "the next step takes from it."
+                )
+                return
+            draft.think(f"The {target.value} is closed: open it first, close it after.")
             draft.add(Action.CLOSE, target, stated=Verb.CLOSE in step.verbs)
             return
         if has(target, Cap.PICKUP):
