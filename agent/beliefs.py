@@ -12,6 +12,8 @@ from __future__ import annotations
 from collections.abc import Set
 from dataclasses import dataclass
 
+import numpy as np
+
 from thinkbot.agent.embodiment import ActionResult, BodySpec, Cell, CellKind, Observation
 from thinkbot.agent.mapper import Mapper
 from thinkbot.agent.navigation import GridPose
@@ -93,6 +95,9 @@ class Beliefs:
         self._emptied: dict[str, dict[str, None]] = {}
         self._opened_for: dict[str, set[str]] = {}  # wanted class -> containers opened for it
         self._searched: dict[str, list[Cell]] = {}  # class -> spots searched for it
+        # Cells seen from within close range (small things show only there): where a look
+        # for a small object has been done.
+        self.close_seen = np.zeros((spec.map_height, spec.map_width), dtype=bool)
 
     # -- what the senses say -----------------------------------------------------------------
 
@@ -101,7 +106,12 @@ class Beliefs:
         self.map.update(obs)
         self.pose = obs.pose
         self.holding, self.holding_cls = obs.holding, obs.holding_cls
+        r2 = self.spec.close_range_cells**2
+        px, py = obs.pose.x, obs.pose.y
+        h, w = self.close_seen.shape
         for c in obs.cells:
+            if (c.x - px) ** 2 + (c.y - py) ** 2 <= r2 and 0 <= c.x < w and 0 <= c.y < h:
+                self.close_seen[c.y, c.x] = True
             if c.kind == CellKind.FIXTURE and c.object_id is not None:
                 self._fixture_cells.setdefault(c.object_id, set()).add((c.x, c.y))
         self._in_view = {}
@@ -190,6 +200,15 @@ class Beliefs:
             and self.is_open(oid) is False
             and cell in self.known_cells(oid)
         ]
+
+    def closed_container_cells(self, exclude: Set[str]) -> set[Cell]:
+        """The known cells of every receptacle seen closed, but those in ``exclude``."""
+        return {
+            cell
+            for oid, cls in self._classes.items()
+            if oid not in exclude and affords(cls, Cap.RECEPTACLE) and self.is_open(oid) is False
+            for cell in self.known_cells(oid)
+        }
 
     def class_of(self, object_id: str) -> str | None:
         return self._classes.get(object_id)

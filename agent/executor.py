@@ -51,11 +51,16 @@ from thinkbot.agent.embodiment import (
 )
 from thinkbot.agent.navigation import (
     DELTAS,
+    HEADINGS,
     GridPose,
+    best_look,
+    cone_cells,
     frontier_cells,
     likeliest_per_step,
     path_distances,
     plan_path,
+    pose_distances,
+    view_gain,
 )
 from thinkbot.agent.subgoal_handlers import (
     HANDLERS,
@@ -93,6 +98,17 @@ MAX_ASKS_PER_STEP = 4  # /complete calls for one human step (the first ask + re-
 # 63.8 GridHome, 59.8 -> 61.6 ALFRED).
 SEARCH_RADIUS = 2
 WALK_OFFSET = 4.0
+# The look policy (``SEARCH_POLICY = "look"``): every reachable pose competes by the heat its
+# look would cover (``view_gain``: the cone ahead, ray-cast over the agent's own map, within
+# close range for a small thing, LOOK_RADIUS_LARGE cells for furniture) per action spent
+# getting there (+ LOOK_OFFSET); after each look the localizer is asked again (closed loop),
+# up to MAX_LOOKS looks for one object. Heat is dropped where the agent has already looked
+# (close up for a pickupable object), but on closed containers not yet opened for it.
+SEARCH_POLICY = "look"
+LOOK_OFFSET = 2.0
+LOOK_RADIUS_LARGE = 10
+MAX_LOOKS = 8
+LOOK_EXPLORE = 0.3  # share of the mass spread evenly over the unexplored cells
 MAX_FREE_ASKS_PER_STEP = 8  # re-asks that each ruled out one more container
 MAX_SEARCHES = 3  # search targets tried for one unseen object
 MAX_APPROACHES = 3  # walks toward one seen instance before trying another
@@ -207,6 +223,10 @@ class Episode:
         self.alarm: SightingAlarm | None = None  # set while a walk follows a stale-able guess
         self.last_target: str | None = None  # the instance the last sub-goal acted on
         self.scores: dict[Cell, float] = {}  # the last /localize top-k scores
+        self.failed_looks: set[GridPose] = set()  # look poses the walk could not reach
+        # Cells the looks for small things were meant to cover: what the camera did not
+        # show from there (a sight line the map did not know was blocked) is not tried again.
+        self.covered = np.zeros((body.spec.map_height, body.spec.map_width), dtype=bool)
         self.beliefs.take_in(body.observe())
         self._record()
         observer.on_start(body.world_record(), goal, self.steps, self.beliefs.map.explored)
@@ -441,7 +461,7 @@ class Episode:
                     return oid
                 tried.add(oid)
                 continue
-            if searches >= MAX_SEARCHES:
+            if searches >= (MAX_LOOKS if SEARCH_POLICY == "look" else MAX_SEARCHES):
                 raise NotFound(f"{cls} after {searches} searches")
             searches += 1
             target = self._search_target(text, base, instruction)
@@ -573,15 +593,23 @@ class Episode:
             return self._frontier_order()
         return self.localize(text, cls, instruction)
 
-    def _search_target(self, text: str, cls: str, instruction: str) -> tuple[Cell, Cell] | None:
-        """Where to look next: (the cell to stand at, the likeliest cell in view there)."""
+    def _search_target(
+        self, text: str, cls: str, instruction: str
+    ) -> tuple[Cell | GridPose, Cell] | None:
+        """Where to look next: (the cell to stand at and look around, or the pose to look
+        from; the likeliest cell in view there)."""
         searched = self.beliefs.searched(cls)
         self.scores = {}
         # The localizer reads the map, which shows the ones already delivered: not there.
         delivered = {c for oid in self.delivered() for c in self.beliefs.known_cells(oid)}
+        cells = self.location_cells(text, cls, instruction)
+        if SEARCH_POLICY == "look" and self.scores and self.heatmap is not None:
+            look = self._best_look(self.heatmap, cls, delivered)
+            if look is not None:
+                return look
         fresh = [
             cell
-            for cell in self.location_cells(text, cls, instruction)
+            for cell in cells
             if cell not in delivered
             and all(abs(cell[0] - sx) + abs(cell[1] - sy) > 1 for sx, sy in searched)
         ]
@@ -592,6 +620,39 @@ class Episode:
             if spot is not None:
                 return spot
         return fresh[0], fresh[0]
+
+    def _best_look(
+        self, heatmap: np.ndarray, cls: str, delivered: set[Cell]
+    ) -> tuple[GridPose, Cell] | None:
+        """The look policy (see ``SEARCH_POLICY``): the pose to look from and the likeliest
+        cell its look covers, or None when no look covers any heat left."""
+        small = affords(cls, Cap.PICKUP)
+        heat = heatmap.astype(np.float64).copy()
+        for x, y in delivered:
+            heat[y, x] = 0.0
+        if small:
+            looked = self.beliefs.close_seen | self.covered
+        else:
+            looked = self.beliefs.map.explored.copy()
+        if small:  # a closed container still may hold it, until opened in vain
+            for x, y in self.beliefs.closed_container_cells(self.beliefs.emptied_for(cls)):
+                looked[y, x] = False
+        heat[looked] = 0.0
+        blocked = self.beliefs.map.obstacle
+        unknown = ~self.beliefs.map.explored & ~looked
+        if LOOK_EXPLORE > 0 and heat.sum() > 0 and unknown.any():
+            heat = (1 - LOOK_EXPLORE) * heat / heat.sum() + LOOK_EXPLORE * unknown / unknown.sum()
+        radius = self.body.spec.close_range_cells if small else LOOK_RADIUS_LARGE
+        gain = view_gain(heat, blocked, radius)
+        for pose in self.failed_looks:
+            gain[HEADINGS.index(pose.heading), pose.y, pose.x] = 0.0
+        passable = self.beliefs.map.passable(optimistic=True)
+        pose = best_look(gain, pose_distances(self.pose, passable), LOOK_OFFSET)
+        if pose is None:
+            return None
+        covered = cone_cells(pose, blocked, radius)
+        focus = max(covered, key=lambda c: (heat[c[1], c[0]], c))
+        return pose, focus
 
     def _likeliest_spot(
         self, heatmap: np.ndarray, searched: list[Cell], delivered: set[Cell]
@@ -639,13 +700,15 @@ class Episode:
         mask[self.pose.y, self.pose.x] = True
         return mask
 
-    def _search_at(self, cell: Cell, focus: Cell, cls: str) -> None:
-        """Walks to (or next to) ``cell`` and looks around; stops once ``cls`` is seen.
+    def _search_at(self, where: Cell | GridPose, focus: Cell, cls: str) -> None:
+        """Walks to (or next to) a cell and looks around, or to a pose and looks from it;
+        stops once ``cls`` is seen.
 
         ``focus`` is the likeliest cell in view there: when it belongs to a closed
         container, the search ends standing at that container."""
+        cell = (where.x, where.y) if isinstance(where, GridPose) else where
         self.beliefs.note_searched(cls, cell)
-        self.note(f"search {cls} at {cell} (likeliest {focus}) from {(self.pose.x, self.pose.y)}")
+        self.note(f"search {cls} at {where} (likeliest {focus}) from {(self.pose.x, self.pose.y)}")
         x, y = cell
         before = len(self.beliefs.instances(cls))
 
@@ -663,11 +726,19 @@ class Episode:
                     near.add(GridPose(sx, sy, h))
             return near
 
-        self.walk(goals, stop=found)
-        for _ in range(3):  # the other three headings
-            if found():
-                return
-            self.act("RotateRight")
+        if isinstance(where, GridPose):
+            if not self.walk(lambda: {where}, stop=found) and not found():
+                self.failed_looks.add(where)
+            elif affords(cls, Cap.PICKUP):
+                radius = self.body.spec.close_range_cells
+                for cx, cy in cone_cells(where, self.beliefs.map.obstacle, radius):
+                    self.covered[cy, cx] = True
+        else:
+            self.walk(goals, stop=found)
+            for _ in range(3):  # the other three headings
+                if found():
+                    return
+                self.act("RotateRight")
         if found():
             return
         # Pointed into a closed container (the fridge the localizer, or the oracle, put

@@ -15,6 +15,7 @@ from __future__ import annotations
 import heapq
 from collections.abc import Iterable
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -172,6 +173,32 @@ def path_distances(start: tuple[int, int], passable: np.ndarray) -> np.ndarray:
     return dist
 
 
+def pose_distances(start: GridPose, passable: np.ndarray) -> np.ndarray:
+    """(4, H, W), headings in ``HEADINGS`` order: the fewest actions (turns and moves) from
+    ``start`` to each pose over passable cells; -1 where unreachable. The start's cell
+    counts as passable."""
+    h, w = passable.shape
+    dist = np.full((len(HEADINGS), h, w), -1, dtype=np.int32)
+    moves = [DELTAS[hd] for hd in HEADINGS]
+    i0 = HEADINGS.index(start.heading)
+    dist[i0, start.y, start.x] = 0
+    queue = [(i0, start.x, start.y)]
+    head = 0
+    while head < len(queue):
+        i, x, y = queue[head]
+        head += 1
+        d = dist[i, y, x] + 1
+        dx, dy = moves[i]
+        nx, ny = x + dx, y + dy
+        for j, cx, cy in ((i, nx, ny), ((i + 1) % 4, x, y), ((i + 3) % 4, x, y)):
+            if 0 <= cx < w and 0 <= cy < h and dist[j, cy, cx] < 0:
+                if (cx, cy) != (x, y) and not passable[cy, cx]:
+                    continue
+                dist[j, cy, cx] = d
+                queue.append((j, cx, cy))
+    return dist
+
+
 def window_mass(heat: np.ndarray, radius: int) -> np.ndarray:
     """(H, W): the sum of ``heat`` over the (2r+1)^2 square around each cell (zeros outside)."""
     if radius < 0:
@@ -207,3 +234,99 @@ def likeliest_per_step(
     window = heat[y0 : y + radius + 1, x0 : x + radius + 1]
     fy, fx = np.unravel_index(int(np.argmax(window)), window.shape)
     return (x, y), (x0 + int(fx), y0 + int(fy))
+
+
+@cache
+def _cone(heading: str, radius: int) -> list[tuple[int, int, tuple[tuple[int, int], ...]]]:
+    """(dx, dy, the cells strictly between) for every cell of the 90-degree cone ahead of
+    ``heading`` (forward distance f >= 1, lateral |l| <= f) within ``radius`` cells."""
+    fx, fy = DELTAS[heading]
+    sx, sy = -fy, fx  # the heading's sideways direction
+    out = []
+    for f in range(1, radius + 1):
+        for lat in range(-f, f + 1):
+            if f * f + lat * lat > radius * radius:
+                continue
+            n = max(f, abs(lat))
+            between = tuple(
+                dict.fromkeys(
+                    (
+                        round(f * t / n) * fx + round(lat * t / n) * sx,
+                        round(f * t / n) * fy + round(lat * t / n) * sy,
+                    )
+                    for t in range(1, n)
+                )
+            )
+            out.append((f * fx + lat * sx, f * fy + lat * sy, between))
+    return out
+
+
+def _shift(a: np.ndarray, dx: int, dy: int, fill: float | bool) -> np.ndarray:
+    """``out[y, x] = a[y + dy, x + dx]``, ``fill`` where that falls outside ``a``."""
+    h, w = a.shape
+    out = np.full_like(a, fill)
+    ys, ye = max(0, -dy), min(h, h - dy)
+    xs, xe = max(0, -dx), min(w, w - dx)
+    if ys < ye and xs < xe:
+        out[ys:ye, xs:xe] = a[ys + dy : ye + dy, xs + dx : xe + dx]
+    return out
+
+
+def view_gain(heat: np.ndarray, blocked: np.ndarray, radius: int) -> np.ndarray:
+    """(4, H, W), headings in ``HEADINGS`` order: the heat a look from each pose would
+    cover, summed over the cells of the 90-degree cone ahead within ``radius`` cells whose
+    line of sight crosses no ``blocked`` cell (the target cell itself may be blocked: a
+    counter is seen). Ray-cast over the agent's own map, as a robot does: unknown cells
+    do not block."""
+    if heat.shape != blocked.shape:
+        raise ValueError(f"heat {heat.shape} and blocked {blocked.shape} differ in shape")
+    if radius < 1:
+        raise ValueError(f"radius must be >= 1, got {radius}")
+    heat = heat.astype(np.float64)
+    clear_at: dict[tuple[int, int], np.ndarray] = {}  # offset -> 1.0 where not blocked there
+
+    def clear(dx: int, dy: int) -> np.ndarray:
+        if (dx, dy) not in clear_at:
+            clear_at[dx, dy] = (~_shift(blocked, dx, dy, True)).astype(np.float64)
+        return clear_at[dx, dy]
+
+    out = np.zeros((len(HEADINGS), *heat.shape))
+    for i, heading in enumerate(HEADINGS):
+        for dx, dy, between in _cone(heading, radius):
+            seen = _shift(heat, dx, dy, 0.0)
+            for bx, by in between:
+                seen *= clear(bx, by)
+            out[i] += seen
+    return out
+
+
+def best_look(gain: np.ndarray, dist: np.ndarray, walk_offset: float) -> GridPose | None:
+    """The pose whose look covers the most heat per action spent getting there, or None
+    when no reachable pose covers any. ``gain`` is ``view_gain``'s output, ``dist``
+    ``pose_distances``' (-1 = unreachable); the current pose (0 actions) is not a look."""
+    if walk_offset <= 0:
+        raise ValueError(f"walk_offset must be > 0, got {walk_offset}")
+    if gain.shape != dist.shape:
+        raise ValueError(f"gain {gain.shape} and dist {dist.shape} differ in shape")
+    ok = (dist > 0) & (gain > 0)
+    utility = np.where(ok, gain / (np.maximum(dist, 0) + walk_offset), -1.0)
+    i, y, x = (int(v) for v in np.unravel_index(int(np.argmax(utility)), utility.shape))
+    if utility[i, y, x] <= 0:
+        return None
+    return GridPose(x, y, HEADINGS[i])
+
+
+def cone_cells(pose: GridPose, blocked: np.ndarray, radius: int) -> list[tuple[int, int]]:
+    """The cells a look from ``pose`` covers under ``view_gain``'s model."""
+    h, w = blocked.shape
+
+    def clear(x: int, y: int) -> bool:
+        return 0 <= x < w and 0 <= y < h and not blocked[y, x]
+
+    return [
+        (pose.x + dx, pose.y + dy)
+        for dx, dy, between in _cone(pose.heading, radius)
+        if 0 <= pose.x + dx < w
+        and 0 <= pose.y + dy < h
+        and all(clear(pose.x + bx, pose.y + by) for bx, by in between)
+    ]

@@ -220,3 +220,21 @@ def test_beliefs_learn_what_the_agents_own_actions_did() -> None:
     assert beliefs.is_on("Faucet|1")
     beliefs.learn_from("PutObject", "SinkBasin|1", ok)  # into running water: washed at once
     assert beliefs.condition("Cup|1") == (False, False, True)
+
+
+def test_beliefs_keep_where_the_agent_looked_from_close_range() -> None:
+    """Small things show only up close: ``close_seen`` holds the cells seen within the
+    body's close range, and ``closed_container_cells`` where a shut box may still hide one."""
+    beliefs = Beliefs(BodySpec(10, 3, reach_cells=2, close_range_cells=3))
+    cells = (
+        *(SeenCell(x, 1, CellKind.FLOOR) for x in range(1, 9)),
+        SeenCell(9, 1, CellKind.FIXTURE, "Fridge", "Fridge|1"),
+    )
+    fridge = SeenObject("Fridge|1", "Fridge", 9, 1, is_open=False)
+    beliefs.take_in(Observation(GridPose(0, 1, "E"), cells, (fridge,)))
+    assert beliefs.close_seen[1].tolist() == [False, True, True, True] + [False] * 6
+    assert beliefs.map.explored[1, 1:].all()  # the map has them all, near or far
+    assert beliefs.closed_container_cells(set()) == {(9, 1)}
+    assert beliefs.closed_container_cells({"Fridge|1"}) == set()
+    beliefs.take_in(Observation(GridPose(6, 1, "E"), cells[5:], (fridge,)))
+    assert beliefs.close_seen[1].tolist() == [False] + [True] * 3 + [False, False] + [True] * 4

@@ -9,12 +9,16 @@ from thinkbot.agent.navigation import (
     MOVE_AHEAD,
     GridPose,
     ahead,
+    best_look,
+    cone_cells,
     facing_poses,
     frontier_cells,
     likeliest_per_step,
     path_distances,
     plan_path,
+    pose_distances,
     rotate,
+    view_gain,
     window_mass,
 )
 
@@ -145,3 +149,50 @@ def test_likeliest_per_step_trades_heat_against_walking() -> None:
     assert likeliest_per_step(np.zeros(passable.shape), dist, 1, walk_offset=1.0) is None
     with pytest.raises(ValueError):
         likeliest_per_step(heat, dist, 1, walk_offset=0.0)
+
+
+def test_view_gain_sums_the_cone_ahead_and_walls_block_it() -> None:
+    blocked = ~grid(ROOM)
+    heat = np.zeros(blocked.shape)
+    heat[5, 3] = 1.0  # bottom corridor
+    gain = view_gain(heat, blocked, 3)
+    n, e, s, w = range(4)  # HEADINGS order
+    assert gain[e, 5, 1] == 1.0  # two cells ahead along the corridor
+    assert gain[w, 5, 1] == 0.0 and gain[n, 5, 1] == 0.0  # behind, and beside
+    assert gain[s, 3, 3] == 1.0  # straight down over the free cell between
+    assert gain[e, 5, 5] == 0.0  # facing away
+    assert gain[e, 5, 0] == 1.0  # three cells ahead, at the range's edge
+    heat[3, 3] = 0.5  # behind the wall below the top corridor
+    gain = view_gain(heat, blocked, 3)
+    assert gain[s, 1, 3] == 0.0  # two cells down, but the wall (3, 2) is between
+    assert gain[s, 3, 3] == 1.0 and gain[n, 4, 3] == 0.5
+    far = view_gain(heat, blocked, 1)
+    assert far[e, 5, 1] == 0.0 and far[e, 5, 2] == 1.0  # range 1 reaches only the next cell
+    with pytest.raises(ValueError):
+        view_gain(heat, blocked, 0)
+    assert set(cone_cells(GridPose(1, 5, "E"), blocked, 2)) >= {(2, 5), (3, 5)}
+    assert (3, 3) not in cone_cells(GridPose(3, 1, "S"), blocked, 3)  # behind the wall
+
+
+def test_best_look_trades_covered_heat_against_actions() -> None:
+    passable = grid(ROOM)
+    blocked = ~passable
+    here = GridPose(1, 1, "N")
+    dist = pose_distances(here, passable)
+    assert dist[0, 1, 1] == 0 and dist[1, 1, 1] == 1 and dist[2, 1, 1] == 2  # N, E, S here
+    assert dist[1, 1, 2] == 2 and dist[2, 2, 1] == 3  # E: turn, move; S: 2 turns, move
+    assert dist[0, 2, 2] == -1  # a wall
+    heat = np.zeros(passable.shape)
+    heat[1, 3] = 0.3  # along the top corridor: a turn right sees it
+    heat[5, 5] = 1.0  # the likeliest cell, far
+    gain = view_gain(heat, blocked, 3)
+    assert best_look(gain, dist, walk_offset=1.0) == GridPose(1, 1, "E")
+    far = best_look(gain, dist, walk_offset=100.0)
+    assert far is not None and gain[2, far.y, far.x] + gain[1, far.y, far.x] >= 1.0
+    assert best_look(np.zeros_like(gain), dist, here, walk_offset=1.0) is None
+    # The pose the agent is in is no look: it has seen that already.
+    only_here = np.zeros_like(gain)
+    only_here[0, 1, 1] = 5.0
+    assert best_look(only_here, dist, walk_offset=1.0) is None
+    with pytest.raises(ValueError):
+        best_look(gain, dist, walk_offset=0.0)

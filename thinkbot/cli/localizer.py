@@ -38,6 +38,11 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         graph_prior: Annotated[
             bool, typer.Option(help="Start the graph from ALFRED train's co-occurrence.")
         ] = False,
+        init: Annotated[
+            Path | None,
+            typer.Option(help="Weights folder to start from (channels matched by name)."),
+        ] = None,
+        lr: Annotated[float, typer.Option(min=0.0, help="Peak learning rate.")] = 2e-3,
     ) -> None:
         """Train the multimodal object localizer on GridHome's train split (CPU)."""
         from thinkbot.lab.localizer_train import TrainConfig, train
@@ -57,6 +62,8 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
             alfred=None if alfred is None else str(alfred),
             alfred_trajectories=alfred_trajectories if alfred is not None else 0,
             graph_prior=graph_prior and not no_graph,
+            init=None if init is None else str(init),
+            lr=lr,
         )
         summary = train(cfg)
         best = summary.get("best_valid_seen")

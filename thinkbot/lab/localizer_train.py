@@ -58,6 +58,9 @@ class TrainConfig:
     # (``thinkbot/alfred/priors.py``'s placement counts) and learn it from there.
     graph_prior: bool = False
     alfred_valid: int = 150  # ALFRED valid_seen examples joining the validation set
+    # A trained network (a weights folder) to start from instead of a random init
+    # (``warm_start``: its weights are copied where they fit, channels matched by name).
+    init: str | None = None
     valid_episodes: int = 60
     valid_examples: int = 600
     eval_every: int = 150
@@ -134,6 +137,69 @@ def cooccurrence_init(classes: list[str], floor: float = 1e-3) -> torch.Tensor:
                 table[i, j] = math.log(max(share / total, floor))
     table.fill_diagonal_(0.0)
     return table
+
+
+def warm_start(model: LocalizerNet, folder: str) -> dict[str, int]:
+    """Copies the network in ``folder`` into ``model`` wherever it fits: every parameter of
+    the same shape, and the per-channel rows of those that grow with the channel list
+    (channels matched by name, so a map class added since keeps its fresh init). The
+    painted co-occurrence input, absent from a network without it, starts at zero weight:
+    the warm model first computes what the old one did. Returns how many parameters were
+    copied whole and by channel."""
+    from thinkbot.models.localizer.network import BASE_CHANNELS, load_model
+
+    old = load_model(folder)
+    oc, nc = old.config.channels, model.config.channels
+    if old.config.mixes != model.config.mixes or old.config.dim != model.config.dim:
+        raise ValueError(f"{folder}: a network of another shape cannot start this one")
+    pairs = [(nc.index(ch), i) for i, ch in enumerate(oc) if ch in nc]
+    ni = torch.tensor([n for n, _ in pairs])
+    oi = torch.tensor([o for _, o in pairs])
+    k0 = len(BASE_CHANNELS)
+    gn, go = ni[ni >= k0] - k0, oi[ni >= k0] - k0  # graph nodes: the class channels
+    m, n_old, n_new = model.config.mixes, len(oc), len(nc)
+    src = old.state_dict()
+    counts = {"whole": 0, "by_channel": 0}
+    with torch.no_grad():
+        for name, dst in model.state_dict().items():
+            w = src.get(name)
+            if w is None:
+                continue
+            if w.shape == dst.shape and oc == nc:
+                dst.copy_(w)
+                counts["whole"] += 1
+                continue
+            if name == "channel_select.weight":
+                dst.view(m, n_new, -1)[:] = 0.0  # a new channel: each mix's least-chosen
+                dst.view(m, n_new, -1)[:, ni] = w.view(m, n_old, -1)[:, oi]
+            elif name == "channel_select.bias":
+                dst.view(m, n_new)[:] = w.view(m, n_old).min(dim=1, keepdim=True).values
+                dst.view(m, n_new)[:, ni] = w.view(m, n_old)[:, oi]
+            elif name == "target_select.weight":
+                dst.zero_()
+                d3, w3 = dst.view(n_new, m, n_new), w.view(n_old, m, n_old)
+                rows = w3[oi][:, :, oi]
+                d3[ni[:, None, None], torch.arange(m)[None, :, None], ni[None, None, :]] = rows
+            elif name == "target_token.weight":
+                dst[ni] = w[oi]
+            elif name == "stem.0.weight":
+                dst[:, ni] = w[:, oi]
+                extra = w.shape[1] - n_old  # the mixes and the target's own channel
+                dst[:, n_new : n_new + extra] = w[:, n_old:]
+                dst[:, n_new + extra :] = 0.0  # the painted prior, when new
+            elif name == "graph.class_embed":
+                dst[gn] = w[go]
+            elif name == "graph.w_e.weight":
+                dst[:] = 0.0  # edges to a new class start even (a small share)
+                dst[gn] = w[go]
+            elif w.shape == dst.shape:
+                dst.copy_(w)
+                counts["whole"] += 1
+                continue
+            else:
+                raise ValueError(f"{folder}: no rule to carry {name} {tuple(w.shape)}")
+            counts["by_channel"] += 1
+    return counts
 
 
 def target_seen(data: Dataset) -> np.ndarray:
@@ -354,6 +420,8 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         if model.graph is not None and model.graph.cooc is not None:
             with torch.no_grad():
                 model.graph.cooc.copy_(cooccurrence_init(net_cfg.graph_classes))
+        if cfg.init:
+            warm_start(model, cfg.init)
         model.train()
         opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         warmup = 50
