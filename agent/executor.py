@@ -3,10 +3,11 @@
 For each human step the executor asks the completer for the step's sub-goals (task,
 steps, current step, completed sub-goals, observed objects, room). Each sub-goal needs
 an instance of its object in reach: a seen instance is walked to directly; an unseen
-one is searched for where the row's location source points (for the localizer rows,
-the cell to stand at with the most heatmap mass around it per step of walking, over the
-whole map; the nearest frontier; or the ground truth for the oracle row), looking
-around there and asking again, with the grown map, for the next search. In reach, the
+one is searched for where the row's location source points: for the localizer rows, the
+pose whose look covers the most heatmap mass per action spent getting there, over the
+whole map (the look policy: ``SEARCH_POLICY``), asking again with the grown map after
+each look; the nearest frontier for the no-localizer row, or the ground truth for the
+oracle row, looking around there. In reach, the
 executor acts through the body's embodiment protocol (``thinkbot.agent.embodiment``). A
 failed action or an object that cannot be found sends it back to the completer with the
 progress and the new observations (closed loop), a bounded number of times per step; a
@@ -92,10 +93,9 @@ from thinkbot.vocabulary import Cap
 
 # Bounds that keep a hopeless episode from spinning until the action budget.
 MAX_ASKS_PER_STEP = 4  # /complete calls for one human step (the first ask + re-asks)
-# The search policy over the localizer's heatmap: stand where the most heat lies within
-# SEARCH_RADIUS cells per step of walking there (+ WALK_OFFSET). Chosen on GridHome and
-# ALFRED valid_seen against the earlier top-20-peaks rule (valid_seen full PLWSR 59.9 ->
-# 63.8 GridHome, 59.8 -> 61.6 ALFRED).
+# The earlier search policy over the localizer's heatmap (``SEARCH_POLICY = "window"``,
+# and the look policy's fallback when no look covers any heat): stand where the most heat
+# lies within SEARCH_RADIUS cells per step of walking there (+ WALK_OFFSET), and look around.
 SEARCH_RADIUS = 2
 WALK_OFFSET = 4.0
 # The look policy (``SEARCH_POLICY = "look"``): every reachable pose competes by the heat its
@@ -103,7 +103,10 @@ WALK_OFFSET = 4.0
 # close range for a small thing, LOOK_RADIUS_LARGE cells for furniture) per action spent
 # getting there (+ LOOK_OFFSET); after each look the localizer is asked again (closed loop),
 # up to MAX_LOOKS looks for one object. Heat is dropped where the agent has already looked
-# (close up for a pickupable object), but on closed containers not yet opened for it.
+# (close up for a pickupable object), but on closed containers not yet opened for it, and
+# LOOK_EXPLORE of the mass is spread over the unexplored cells (the localizer's own top-1 on
+# unseen targets is below 0.5). Chosen on GridHome and ALFRED valid_seen (every second of
+# the first 200 episodes; models/localizer/results/README.md).
 SEARCH_POLICY = "look"
 LOOK_OFFSET = 2.0
 LOOK_RADIUS_LARGE = 10

@@ -121,18 +121,21 @@ def test_a_localize_answer_does_not_depend_on_concurrent_requests() -> None:
 @pytest.mark.slow
 def test_an_episode_gives_the_same_row_under_any_string_hash_seed() -> None:
     """Each process (a Ray worker, a rerun) hashes strings with its own seed, so nothing the
-    agent decides may follow a set's iteration order. GridHome valid_seen episode 5 closes
-    three containers it opened in vain; in hash order its path was 136, 146 or 152 steps
-    depending on PYTHONHASHSEED (0, 3, 1)."""
-    script = (
-        "from thinkbot.agent.ablations import get_ablation; "
-        "from thinkbot.agent.episodes import gridhome_episodes; "
-        "from thinkbot.agent.evaluation import evaluate; "
-        "from thinkbot.cli.service_runner import in_process\n"
-        "with in_process() as c:\n"
-        "    ep = next(gridhome_episodes('valid_seen', 1, start=5))\n"
-        "    print(evaluate(c, get_ablation('full'), [ep])[0].row.line())"
-    )
-    lines = last_line_per_hash_seed(script, ("0", "3"))
-    assert len(lines) == 1, lines
-    assert '"path_len":152' in lines.pop()
+    agent decides may follow a set's iteration order. GridHome valid_seen episode 5, under
+    the earlier window search policy, closes three containers it opened in vain; in hash
+    order its path was 136, 146 or 152 steps depending on PYTHONHASHSEED (0, 3, 1). Under
+    the look policy (the default) it opens none of them and takes 39 steps."""
+    for policy, path_len in (("window", 152), ("look", 39)):
+        script = (
+            f"import thinkbot.agent.executor as ex; ex.SEARCH_POLICY = {policy!r}\n"
+            "from thinkbot.agent.ablations import get_ablation; "
+            "from thinkbot.agent.episodes import gridhome_episodes; "
+            "from thinkbot.agent.evaluation import evaluate; "
+            "from thinkbot.cli.service_runner import in_process\n"
+            "with in_process() as c:\n"
+            "    ep = next(gridhome_episodes('valid_seen', 1, start=5))\n"
+            "    print(evaluate(c, get_ablation('full'), [ep])[0].row.line())"
+        )
+        lines = last_line_per_hash_seed(script, ("0", "3"))
+        assert len(lines) == 1, lines
+        assert f'"path_len":{path_len}' in lines.pop(), policy

@@ -189,7 +189,7 @@ def test_best_look_trades_covered_heat_against_actions() -> None:
     assert best_look(gain, dist, walk_offset=1.0) == GridPose(1, 1, "E")
     far = best_look(gain, dist, walk_offset=100.0)
     assert far is not None and gain[2, far.y, far.x] + gain[1, far.y, far.x] >= 1.0
-    assert best_look(np.zeros_like(gain), dist, here, walk_offset=1.0) is None
+    assert best_look(np.zeros_like(gain), dist, walk_offset=1.0) is None
     # The pose the agent is in is no look: it has seen that already.
     only_here = np.zeros_like(gain)
     only_here[0, 1, 1] = 5.0
