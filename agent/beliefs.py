@@ -48,6 +48,9 @@ class Effect:
     source: Cap
     where: str  # "itself" or "its basin"
     condition: str  # "hot", "cold" or "clean"
+    # Every put into the thing ends with this action anyway (a fridge is closed after
+    # putting away): the change alone does not mean the object is to come back out.
+    incidental: bool = False
 
 
 # ALFRED's appliances, as the agent knows them (GridHome's dynamics apply the same rules;
@@ -55,7 +58,7 @@ class Effect:
 # changed: it was put there to be).
 EFFECTS: tuple[Effect, ...] = (
     Effect("ToggleObjectOn", Cap.HEATER, "itself", "hot"),
-    Effect("CloseObject", Cap.COOLER, "itself", "cold"),
+    Effect("CloseObject", Cap.COOLER, "itself", "cold", incidental=True),
     Effect("ToggleObjectOn", Cap.WATER, "its basin", "clean"),
 )
 _CONDITIONS = ("hot", "cold", "clean")  # the order of a Condition
@@ -86,7 +89,13 @@ class Beliefs:
         self._parents: dict[str, str | None] = {}  # id -> what it is in or on (None: in hand)
         self._conditions: dict[str, set[str]] = {}  # id -> conditions its own actions gave it
         self._focus: dict[str, str] = {}  # class -> the instance its sub-goals act on
-        self._deliveries: dict[str, Delivery] = {}
+        # class -> the instance its own actions put through a chain (heated, cooled or
+        # washed in an appliance it ran, or sliced): the one to deliver (``chained``)
+        self._chained: dict[str, str] = {}
+        self._deliveries: dict[str, Delivery] = {}  # in the order first put
+        self._refused: set[str] = set()  # receptacles a put into failed
+        # id -> walks begun when its last change came from an incidental effect
+        self._incidental: dict[str, int] = {}
         self._walks = 0  # GotoLocation sub-goals begun
         self._reported: set[str] = set()  # closed containers reported to the completer
         # wanted class -> containers opened without it, in opening order (dict keys: an
@@ -134,6 +143,8 @@ class Beliefs:
         if outcome is not None:
             name, value = outcome
             self._states.setdefault(object_id, {})[name] = value
+        if kind == "SliceObject":
+            self._note_chained(object_id)
         if kind == "PickupObject":
             self._parents[object_id] = None
         elif kind == "PutObject" and self.holding is not None:
@@ -145,6 +156,7 @@ class Beliefs:
                 where = object_id if effect.where == "itself" else self._parents.get(object_id)
                 if where is not None:
                     self._give(effect, where)
+                    self._chain_through(where)
 
     def _run_sources_into(self, receptacle_id: str) -> None:
         """Putting something into a basin whose water runs washes it at once."""
@@ -158,6 +170,22 @@ class Beliefs:
     def _give(self, effect: Effect, container_id: str) -> None:
         for oid in self.contents(container_id):
             self._conditions.setdefault(oid, set()).add(effect.condition)
+            if effect.incidental:
+                self._incidental[oid] = self._walks
+            else:
+                self._incidental.pop(oid, None)
+
+    def _chain_through(self, container_id: str) -> None:
+        """An appliance its own action ran changed what the agent itself put in there
+        (the other eggs already in the sink changed too, but were not the plan's)."""
+        for oid in self.contents(container_id):
+            if oid in self._deliveries:
+                self._note_chained(oid)
+
+    def _note_chained(self, object_id: str) -> None:
+        cls = self._classes.get(object_id)
+        if cls is not None:
+            self._chained[cls] = object_id
 
     def contents(self, container_id: str) -> list[str]:
         """What the agent believes is inside or on ``container_id``, nested things too."""
@@ -181,14 +209,18 @@ class Beliefs:
 
     def hidden(self, object_id: str) -> bool:
         """Whether something around the object is believed closed (it cannot be seen)."""
+        return self.closed_around(object_id) is not None
+
+    def closed_around(self, object_id: str) -> str | None:
+        """The innermost thing around the object believed closed, if any."""
         parent = self._parents.get(object_id)
         seen: set[str] = set()
         while parent is not None and parent not in seen:
             if self.is_open(parent) is False:
-                return True
+                return parent
             seen.add(parent)
             parent = self._parents.get(parent)
-        return False
+        return None
 
     def closed_containers_at(self, cell: Cell) -> list[tuple[str, str]]:
         """(id, class) of every receptacle seen closed (or closed by its own hand) with a
@@ -268,6 +300,17 @@ class Beliefs:
     def drop_focus(self, cls: str) -> None:
         self._focus.pop(cls, None)
 
+    def chained(self, cls: str) -> str | None:
+        """The instance of ``cls`` its own actions last put through a chain: heated,
+        cooled or washed by an appliance it ran while the object was where it had put it,
+        or sliced. Taking ``cls`` again after the chain means this one (ALFRED scores the
+        placed object's own state), not whichever is nearest."""
+        return self._chained.get(cls)
+
+    def parent_of(self, object_id: str) -> str | None:
+        """What the object is believed to be in or on (None: in hand or never seen)."""
+        return self._parents.get(object_id)
+
     # -- deliveries -------------------------------------------------------------------------
 
     def begin_walk(self) -> None:
@@ -277,11 +320,25 @@ class Beliefs:
     def record_put(self, object_id: str, condition: Condition) -> None:
         self._deliveries[object_id] = Delivery(condition, self._walks)
 
+    def note_put_refused(self, receptacle_id: str) -> None:
+        """A put into the receptacle failed in the world (full, or not for this object)."""
+        self._refused.add(receptacle_id)
+
+    def put_refused(self, receptacle_id: str) -> bool:
+        return receptacle_id in self._refused
+
     def deliveries(self) -> dict[str, Delivery]:
         return dict(self._deliveries)
 
     def walks_since(self, delivery: Delivery) -> int:
         return self._walks - delivery.walks
+
+    def left_after_incidental_change(self, object_id: str) -> bool:
+        """Whether the agent walked on after the object's last change, when that change
+        was incidental to putting it away (cooled by the fridge door it closed): it was
+        stored, not chilled to be taken back out (two lettuces into the fridge)."""
+        at = self._incidental.get(object_id)
+        return at is not None and self._walks > at
 
     # -- containers ruled out ----------------------------------------------------------------
 

@@ -14,6 +14,11 @@ progress and the new observations (closed loop), a bounded number of times per s
 re-ask that ruled out one more container (opened empty, or newly found closed) does not
 count against that bound.
 
+The plan names classes; the executor keeps to instances. Taking a class again after a
+chain (heated, cooled, washed, sliced) takes the instance that went through it, and a
+second object of a class already delivered goes to the receptacle instance the first
+went to (pick-two is scored per receptacle instance, as ALFRED's goal conditions are).
+
 A search that ends at a closed container (the localizer, or the oracle, put the object
 in the fridge) does not open it: opening is a sub-goal nobody stated, so recovering it
 is the completer's job. The executor stands at the container, reports it as a done
@@ -419,12 +424,16 @@ class Episode:
         back out. Until then, taking it back is the rest of a chain ("cool the apple in
         the fridge, then take it out", even an apple that was cold already). Telling
         them apart this way rather than by the receptacle keeps "two towels to the
-        sink" from taking the first towel back out of the basin.
+        sink" from taking the first towel back out of the basin. A change that any put
+        brings (the fridge door closed on it) is delivery too once the agent walked on
+        after it: "two lettuces into the fridge" leaves the first one there.
         """
+        b = self.beliefs
         return {
             oid
-            for oid, put in self.beliefs.deliveries().items()
-            if self.beliefs.walks_since(put) > 0 and self.beliefs.condition(oid) == put.condition
+            for oid, put in b.deliveries().items()
+            if b.walks_since(put) > 0
+            and (b.condition(oid) == put.condition or b.left_after_incidental_change(oid))
         }
 
     # -- reaching an instance --------------------------------------------------------------
@@ -437,12 +446,22 @@ class Episode:
         *,
         hint: str | None = None,
         exclude: set[str] | None = None,
+        prefer: str | None = None,
     ) -> str:
-        """Gets an instance of ``cls`` in reach and returns its id, searching while unseen."""
+        """Gets an instance of ``cls`` in reach and returns its id, searching while unseen.
+
+        ``prefer`` is the instance the plan means (the one that went through a chain,
+        the receptacle the first of two went to): chosen over the focused or nearest one
+        while it can be reached. Shut in a closed container, it is not swapped for
+        another: the search ends standing at that container (``AtClosedContainer``)."""
         base, sliced = whole_class(cls)
         exclude = exclude or set()
         tried: set[str] = set()
         searches = 0
+        if prefer is not None and prefer not in exclude:
+            box = self.beliefs.closed_around(prefer)
+            if box is not None and self.approach(box):
+                raise AtClosedContainer(cls, box)
         while True:
             # Containers already opened in vain for the hinted object are out: look for
             # another instance instead (the search below finds unseen ones).
@@ -457,11 +476,13 @@ class Episode:
                 if oid not in skip and self._usable(oid, sliced)
             ]
             if candidates:
-                oid = self._choose(base, candidates, hint, instruction)
+                oid = self._choose(base, candidates, hint, instruction, prefer)
                 if self.approach(oid):
                     self.beliefs.set_focus(base, oid)
                     self.beliefs.forget_searches(base)  # a later search is for another one
                     return oid
+                if oid == prefer:
+                    self.note(f"{oid} cannot be reached; trying another {base}")
                 tried.add(oid)
                 continue
             if searches >= (MAX_LOOKS if SEARCH_POLICY == "look" else MAX_SEARCHES):
@@ -478,10 +499,18 @@ class Episode:
         return not sliced or bool(self.beliefs.is_sliced(oid))
 
     def _choose(
-        self, cls: str, candidates: list[tuple[str, int, int]], hint: str | None, instruction: str
+        self,
+        cls: str,
+        candidates: list[tuple[str, int, int]],
+        hint: str | None,
+        instruction: str,
+        prefer: str | None = None,
     ) -> str:
-        """The focused instance, else the one nearest the hinted object, else the nearest."""
+        """The preferred instance, else the focused one, else the one nearest the hinted
+        object, else the nearest."""
         ids = {c[0] for c in candidates}
+        if prefer is not None and prefer in ids:
+            return prefer
         focused = self.beliefs.focus(cls)
         if focused in ids:
             return focused

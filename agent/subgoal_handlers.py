@@ -90,16 +90,43 @@ def wanted_next(later: list[SubGoal]) -> str | None:
     return None
 
 
+def destination(ep: Episode, cls: str) -> str | None:
+    """The ``cls`` instance a held object goes to when another of its class was already
+    put in one: the first such put's receptacle, where that one still is. Pick-two is
+    scored per receptacle instance (ALFRED's goal: both in one ``?r``), so the second goes
+    where the first went, not to the nearest of the class or the focused one (the
+    cabinet the second was taken out of). None when nothing says so, or a put into that
+    receptacle already failed."""
+    held, held_cls = ep.beliefs.holding, ep.beliefs.holding_cls
+    if held is None or held_cls is None:
+        return None
+    base = whole_class(cls)[0]
+    for oid in ep.beliefs.deliveries():  # in the order first put
+        if oid == held or ep.beliefs.class_of(oid) != held_cls:
+            continue
+        where = ep.beliefs.parent_of(oid)
+        if (
+            where is not None
+            and ep.beliefs.class_of(where) == base
+            and not ep.beliefs.put_refused(where)
+        ):
+            return where
+    return None
+
+
 def go_to(ep: Episode, job: SubGoalJob) -> bool:
     cls = job.subgoal.object.value
-    hint = wanted_next(job.later) or _peek_wanted(ep, job.step_idx, job.subgoal)
+    prefer = destination(ep, cls)
+    hint = wanted_next(job.later)
+    if hint is None and prefer is None:  # where it goes is known: no instance to choose
+        hint = _peek_wanted(ep, job.step_idx, job.subgoal)
     if hint is not None and hint != cls and not ep.beliefs.instances(whole_class(hint)[0]):
         # Walking to where the completer guessed the object is: if it shows up
         # elsewhere on the way, the guess is stale and the completer should know.
         base = whole_class(hint)[0]
         ep.alarm = SightingAlarm(base, len(ep.beliefs.instances(base)))
     ep.beliefs.begin_walk()  # counted when tried: a walk that fails has still moved on
-    ep.last_target = ep.reach(cls, job.text, job.instruction, hint=hint)
+    ep.last_target = ep.reach(cls, job.text, job.instruction, hint=hint, prefer=prefer)
     return True
 
 
@@ -110,7 +137,7 @@ def put(ep: Episode, job: SubGoalJob) -> bool:
     if held is None or held_cls is None:
         ep.note(f"PutObject {where}: nothing in hand")
         return False
-    oid = ep.reach(where, job.text, job.instruction)
+    oid = ep.reach(where, job.text, job.instruction, prefer=destination(ep, where))
     # A lid (a box's): ALFRED's expert leaves it open, so no completer plans to open one
     # (the vocabulary's GRIDHOME_DIFFERS names this); a lid seen shut is lifted as part
     # of putting in, not a sub-goal.
@@ -124,6 +151,8 @@ def put(ep: Episode, job: SubGoalJob) -> bool:
         ep.beliefs.record_put(held, before)
         # It is in there now: that container is no longer one opened in vain.
         ep.beliefs.note_filled(held_cls, oid)
+    else:
+        ep.beliefs.note_put_refused(oid)
     return ok
 
 
@@ -146,7 +175,12 @@ def pick_up(ep: Episode, job: SubGoalJob) -> bool:
         # The completer sent us to a container for it and it is not inside: ask
         # again rather than search the room for something believed to be in there.
         raise NotFound(f"{cls} is not in {', '.join(sorted(opened))}")
-    oid = ep.reach(cls, job.text, job.instruction, exclude=ep.delivered())
+    # The instance that went through the chain (heated, cooled, washed, sliced) is the
+    # one to take on, not another of its class nearer by.
+    delivered = ep.delivered()
+    chained = ep.beliefs.chained(base)
+    prefer = chained if chained is not None and chained not in delivered else None
+    oid = ep.reach(cls, job.text, job.instruction, exclude=delivered, prefer=prefer)
     ok = ep.act("PickupObject", oid)
     if ok:
         ep.last_target = oid
@@ -171,7 +205,9 @@ def change_state(ep: Episode, job: SubGoalJob) -> bool:
     """Open, close, toggle or slice an instance in reach."""
     action = job.subgoal.action
     wanted = wanted_next(job.later)
-    oid = ep.reach(job.subgoal.object.value, job.text, job.instruction, hint=wanted)
+    cls = job.subgoal.object.value
+    prefer = destination(ep, cls)  # opening the cabinet the first of two went into
+    oid = ep.reach(cls, job.text, job.instruction, hint=wanted, prefer=prefer)
     ep.last_target = oid
     if _ALREADY_DONE[action](ep.beliefs, oid):
         return True

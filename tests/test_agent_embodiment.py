@@ -238,3 +238,31 @@ def test_beliefs_keep_where_the_agent_looked_from_close_range() -> None:
     assert beliefs.closed_container_cells({"Fridge|1"}) == set()
     beliefs.take_in(Observation(GridPose(6, 1, "E"), cells[5:], (fridge,)))
     assert beliefs.close_seen[1].tolist() == [False] + [True] * 3 + [False, False] + [True] * 4
+
+
+def test_beliefs_know_which_instance_went_through_the_chain() -> None:
+    """The faucet washes every egg in the basin, but the one the agent put there is the
+    chain's (``chained``): the other eggs were just near."""
+    beliefs = Beliefs(BodySpec(8, 8, reach_cells=2, close_range_cells=4))
+    ok = ActionResult(True)
+    pose = GridPose(3, 3, "N")
+    sink = (
+        SeenObject("SinkBasin|1", "SinkBasin", 3, 1),
+        SeenObject("Faucet|1", "Faucet", 3, 1, parent="SinkBasin|1", is_on=False),
+        SeenObject("Egg|2", "Egg", 3, 1, parent="SinkBasin|1"),
+        SeenObject("Egg|3", "Egg", 4, 1, parent="SinkBasin|1"),
+    )
+    beliefs.take_in(Observation(pose, (), sink, "Egg|1", "Egg"))
+    beliefs.learn_from("PutObject", "SinkBasin|1", ok)
+    beliefs.record_put("Egg|1", beliefs.condition("Egg|1"))
+    put = SeenObject("Egg|1", "Egg", 3, 1, parent="SinkBasin|1")
+    beliefs.take_in(Observation(pose, (), (*sink, put)))
+    assert beliefs.chained("Egg") is None  # in the sink, not yet washed
+    beliefs.learn_from("ToggleObjectOn", "Faucet|1", ok)
+    assert all(beliefs.condition(f"Egg|{i}")[2] for i in (1, 2, 3))  # all washed
+    assert beliefs.chained("Egg") == "Egg|1"
+    assert beliefs.parent_of("Egg|1") == "SinkBasin|1"
+
+    beliefs.take_in(Observation(pose, (), (*sink, put), "Knife|1", "Knife"))
+    beliefs.learn_from("SliceObject", "Egg|3", ok)  # slicing is a chain of its own
+    assert beliefs.chained("Egg") == "Egg|3"

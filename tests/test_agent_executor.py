@@ -18,12 +18,18 @@ from thinkbot.agent.gridhome import execute_in_gridhome, run_in_gridhome
 from thinkbot.cli.service_runner import in_process
 from thinkbot.client import ThinkBotClient
 from thinkbot.client.schema import (
+    Action,
     CompleteOptions,
     CompleterBackend,
     CompleteRequest,
+    CompleteResponse,
+    LocalizeRequest,
+    LocalizeResponse,
+    ObjectClass,
+    SubGoal,
 )
 from thinkbot.sim.scenes import Placement, build_state, from_ascii
-from thinkbot.sim.tasks import TaskSpec
+from thinkbot.sim.tasks import TaskSpec, goal_satisfied
 from thinkbot.sim.world import Pose, State
 
 KITCHEN = [
@@ -175,6 +181,12 @@ SINK_KITCHEN = [
 ]
 
 
+def _two_to_place(cls: str, first: str, second: str, receptacle: str) -> tuple[State, TaskSpec]:
+    """A pick-two task in the sink kitchen: a ``cls`` in ``first``, another in ``second``."""
+    state = _in(SINK_KITCHEN, Pose(6, 3, "N"), Placement(cls, first), Placement(cls, second))
+    return state, TaskSpec("pick_two_obj_and_place", cls, receptacle)
+
+
 def test_a_search_that_ends_at_a_closed_cabinet_hands_it_to_the_completer(
     client: ThinkBotClient,
 ) -> None:
@@ -214,13 +226,7 @@ def test_pick_two_does_not_take_the_first_one_back_out_of_the_sink(
 ) -> None:
     """The first apple goes into the sink (a basin with a faucet, which changes what is
     washed in it); walking on for the second must not fetch the first one again."""
-    state = _in(
-        SINK_KITCHEN,
-        Pose(6, 3, "N"),
-        Placement("Apple", "CounterTop|1"),
-        Placement("Apple", "DiningTable|1"),
-    )
-    task = TaskSpec("pick_two_obj_and_place", "Apple", "SinkBasin")
+    state, task = _two_to_place("Apple", "CounterTop|1", "DiningTable|1", "SinkBasin")
     steps = [
         "Go to the counter.",
         "Pick up the apple.",
@@ -254,3 +260,158 @@ def test_a_closed_box_is_opened_to_put_into_it(client: ThinkBotClient) -> None:
     opened = [s for s in run.subgoals_done if s.action.value == "OpenObject"]
     assert opened and opened[0].object.value == "Box" and opened[0].recovered, run.log
     assert run.failed_actions == 0, run.log
+
+
+class _Scripted:
+    """The real service, except that /complete answers some steps with the plan given
+    here (every ask, or only the first one): a completer, an LLM's say, whose plan
+    leaves something out."""
+
+    def __init__(
+        self,
+        service: ThinkBotClient,
+        plans: dict[int, list[SubGoal]],
+        first_ask_only: dict[int, list[SubGoal]],
+    ) -> None:
+        self.service = service
+        self.plans = plans
+        self.first_ask_only = dict(first_ask_only)
+
+    def complete(self, request: CompleteRequest) -> CompleteResponse:
+        answer = self.service.complete(request)
+        step = request.current_step
+        plan = self.first_ask_only.pop(step, None) or self.plans.get(step)
+        return answer if plan is None else answer.model_copy(update={"subgoals": plan})
+
+    def localize(self, request: LocalizeRequest) -> LocalizeResponse:
+        return self.service.localize(request)
+
+
+# The sink kitchen with a counter and a microwave where its middle and right cabinets are.
+CHAIN_KITCHEN = [*SINK_KITCHEN[:7], "#KK..CCM....#", *SINK_KITCHEN[8:]]
+
+
+def test_the_egg_washed_among_other_eggs_is_the_one_heated_and_delivered(
+    client: ThinkBotClient,
+) -> None:
+    """An egg is washed in a sink that holds another egg, then heated in the microwave,
+    beside which a third egg lies. The plan for taking it out forgets that the microwave
+    is closed: the egg that went through the chain is not swapped for the one in reach;
+    the executor stands at the microwave, reports it, and the completer opens it."""
+    state = _in(
+        CHAIN_KITCHEN,
+        Pose(6, 5, "W"),
+        Placement("Egg", "DiningTable|1"),
+        Placement("Egg", "SinkBasin|1"),
+        Placement("Egg", "CounterTop|2"),
+    )
+    steps = [
+        "Pick up the egg on the table.",
+        "Go to the sink.",
+        "Rinse the egg in the sink.",
+        "Go to the microwave.",
+        "Heat the egg in the microwave.",
+        "Take the egg out of the microwave.",
+        "Go to the table.",
+        "Put the egg on the table.",
+    ]
+
+    def sg(action: Action, obj: str, receptacle: str | None = None) -> SubGoal:
+        recep = None if receptacle is None else ObjectClass(receptacle)
+        return SubGoal(action=action, object=ObjectClass(obj), receptacle=recep)
+
+    heat = [
+        sg(Action.OPEN, "Microwave"),
+        sg(Action.PUT, "Egg", "Microwave"),
+        sg(Action.CLOSE, "Microwave"),
+        sg(Action.TOGGLE_ON, "Microwave"),
+        sg(Action.TOGGLE_OFF, "Microwave"),
+    ]
+    service = _Scripted(client, {4: heat}, first_ask_only={5: [sg(Action.PICKUP, "Egg")]})
+    ex = Executor(service, get_ablation("gt-location"))
+    final, run = execute_in_gridhome(ex, state, "Put a hot egg on the table.", steps)
+    delivered = [o for o in final.objects if o.cls == "Egg" and o.parent == "DiningTable|1"]
+    assert len(delivered) == 1, run.log
+    egg = delivered[0]
+    assert egg.is_hot and egg.is_clean, (egg, run.log)
+    assert any("closed container" in line for line in run.log), run.log
+
+
+def test_pick_two_puts_the_second_mug_in_the_cabinet_the_first_went_into(
+    client: ThinkBotClient,
+) -> None:
+    """The second mug is taken out of another cabinet (the search ends at it, so the
+    executor's focus moves there); it still goes into the first mug's cabinet: ALFRED
+    counts both in one receptacle instance. The take-out and the put are scripted, so
+    the test reads the executor's choice of instance, not the completer's plans."""
+    state, task = _two_to_place("Mug", "CounterTop|1", "Cabinet|3", "Cabinet")
+    to_cabinet = ["Go to the cabinet.", "Put the mug in the cabinet."]
+    fetch = ["Go to the cabinet on the right.", "Take the mug out of the cabinet."]
+    steps = ["Go to the counter.", "Pick up the mug.", *to_cabinet, *fetch, *to_cabinet]
+    cabinet = ObjectClass("Cabinet")
+
+    def through(cabinet_action: SubGoal) -> list[SubGoal]:
+        close = SubGoal(action=Action.CLOSE, object=cabinet)
+        return [SubGoal(action=Action.OPEN, object=cabinet), cabinet_action, close]
+
+    take = through(SubGoal(action=Action.PICKUP, object=ObjectClass("Mug")))
+    put = through(SubGoal(action=Action.PUT, object=ObjectClass("Mug"), receptacle=cabinet))
+    service = _Scripted(client, {5: take, 7: put}, first_ask_only={})
+    ex = Executor(service, get_ablation("gt-location"))
+    final, run = execute_in_gridhome(ex, state, "Put two mugs in a cabinet.", steps)
+    parents = {final.obj(m).parent for m in ("Mug|1", "Mug|2")}
+    assert len(parents) == 1, (parents, run.log)
+    assert goal_satisfied(final, task), run.log
+
+
+LIVING_ROOM = [
+    "#############",
+    "#OOO....OOO.#",
+    "#...........#",
+    "#...........#",
+    "#.....cc....#",
+    "#...........#",
+    "#A.........A#",
+    "#...........#",
+    "#############",
+]
+
+
+def test_pick_two_puts_both_pillows_on_one_sofa(client: ThinkBotClient) -> None:
+    """Two sofas; the second pillow lies on the other one. Both end on one sofa (this
+    already held through the executor's focus; it guards the destination rule)."""
+    state = build_state(
+        from_ascii(LIVING_ROOM, room_type="living_room"),
+        Pose(6, 5, "N"),
+        [Placement("Pillow", "ArmChair|1"), Placement("Pillow", "Sofa|1")],
+    )
+    task = TaskSpec("pick_two_obj_and_place", "Pillow", "Sofa")
+    steps = [
+        "Go to the armchair.",
+        "Pick up the pillow.",
+        "Go to the sofa on the right.",
+        "Put the pillow on the sofa.",
+        "Go to the other sofa.",
+        "Pick up the pillow.",
+        "Go back to the first sofa.",
+        "Put the pillow on the sofa.",
+    ]
+    ex = Executor(client, get_ablation("gt-location"))
+    final, run = execute_in_gridhome(ex, state, "Put two pillows on a sofa.", steps)
+    parents = {final.obj(p).parent for p in ("Pillow|1", "Pillow|2")}
+    assert len(parents) == 1, (parents, run.log)
+    assert goal_satisfied(final, task), run.log
+
+
+def test_pick_two_leaves_the_first_lettuce_in_the_fridge(client: ThinkBotClient) -> None:
+    """Closing the fridge on the first lettuce cools it, as any put away in a fridge
+    does; once the agent has walked on, that lettuce is delivered, not a chain to take
+    back out (GridHome valid_seen hard 161 took it out again and put it back)."""
+    state, task = _two_to_place("Lettuce", "CounterTop|1", "Cabinet|3", "Fridge")
+    first = ["Go to the counter.", "Pick up the lettuce.", "Go to the fridge."]
+    put = "Put the lettuce in the fridge."
+    look = "Turn right and look for a head of lettuce."
+    steps = [*first, put, look, "Take the lettuce.", "Go back to the fridge.", put]
+    ex = Executor(client, get_ablation("gt-location"))
+    final, run = execute_in_gridhome(ex, state, "Put two heads of lettuce in the fridge.", steps)
+    assert goal_satisfied(final, task), run.log
