@@ -676,8 +676,8 @@ class Episode:
             heat = (1 - LOOK_EXPLORE) * heat / heat.sum() + LOOK_EXPLORE * unknown / unknown.sum()
         radius = self.body.spec.close_range_cells if small else LOOK_RADIUS_LARGE
         gain = view_gain(heat, blocked, radius)
-        for pose in self.failed_looks:
-            gain[HEADINGS.index(pose.heading), pose.y, pose.x] = 0.0
+        for failed in self.failed_looks:
+            gain[HEADINGS.index(failed.heading), failed.y, failed.x] = 0.0
         passable = self.beliefs.map.passable(optimistic=True)
         pose = best_look(gain, pose_distances(self.pose, passable), LOOK_OFFSET)
         if pose is None:
