@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import sys
 from collections.abc import AsyncIterator
 from typing import Any
 
@@ -102,6 +103,8 @@ def create_app(
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        # Process-wide, so set when the server starts, not when an app object is made.
+        sys.setswitchinterval(settings.gil_switch_interval_ms / 1000.0)
         loading = asyncio.create_task(holder.load(settings), name="thinkbot-load-models")
         if settings.load_before_serving:
             # uvicorn accepts connections only after the lifespan starts up, so a replica

@@ -89,6 +89,14 @@ class Settings(BaseSettings):
         description="Load the models before accepting connections (`thinkbot serve --workers "
         "N` sets it: replicas on one socket cannot route around one that is still loading).",
     )
+    gil_switch_interval_ms: float = Field(
+        default=5.0,
+        gt=0,
+        le=100,
+        description="How long a busy thread keeps the GIL before one that waits for it gets it "
+        "(sys.setswitchinterval; 5 is Python's own): a worker finishing a localization waits "
+        "up to this long behind an event loop busy answering other requests.",
+    )
     completer: CompleterConfig = Field(default_factory=CompleterConfig)
     llm: LLMConfig = Field(default_factory=LLMConfig)
     localizer: LocalizerConfig = Field(default_factory=LocalizerConfig)
