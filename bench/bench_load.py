@@ -196,6 +196,7 @@ def main() -> None:
         "map": f"{len(categories)}x64x64 bits-b64",
         "threads": args.threads,
         "batch_invariant": not args.stacked,
+        "server_settings": {k: v for k, v in sorted(env.items()) if k.startswith("THINKBOT_")},
         "load_average_1m": {"start": round(load_1m_start, 2), "end": round(os.getloadavg()[0], 2)},
         "in_process": in_process,
         "in_process_before": before,
