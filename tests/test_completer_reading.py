@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import pytest
 
+from tests.subgoals import take_out
 from tests.test_completer_goal import _ask
 
 
@@ -65,6 +66,20 @@ def test_taking_the_pot_out_of_the_fridge_left_open_closes_the_fridge() -> None:
     steps = ["Put the sponge in the pot in the fridge.", "Pick up the pot with the sponge in it."]
     got = _ask("Put a pot with a sponge in the sink.", steps, 1, done, kitchen)
     assert got == [("PickupObject", "Pot", None), ("CloseObject", "Fridge", None)]
+
+
+def test_another_cabinet_left_open_does_not_open_the_one_i_stand_at() -> None:
+    """The executor opened the first cabinet in vain and walked to another (cells reported):
+    taking the mug out of this one still opens it first."""
+    first, other = {"x": 2, "y": 7}, {"x": 10, "y": 7}
+    done = [
+        {"action": "GotoLocation", "object": "Cabinet", "position": first},
+        {"action": "OpenObject", "object": "Cabinet", "position": first},
+        {"action": "GotoLocation", "object": "Cabinet", "position": other},
+    ]
+    steps = ["Go to the cabinet on the right.", "Take the mug out of the cabinet."]
+    got = _ask("Put two mugs in a cabinet.", steps, 1, done, {"Cabinet": (10, 7)})
+    assert got == take_out("Mug", "Cabinet")
 
 
 @pytest.mark.parametrize(

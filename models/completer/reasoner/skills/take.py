@@ -134,8 +134,9 @@ def _said_in(step: ParsedStep, container: ObjectClass) -> bool:
 def _open_around(step: ParsedStep, progress: Progress) -> ObjectClass | None:
     """The container still open that the object is in: the one the step names ("the pot
     in the fridge"), or the only one open when I stand at a movable receptacle (the pot
-    I just put the sponge in, inside the fridge)."""
-    named = [c for c in progress.open_now if _said_in(step, c)]
+    I just put the sponge in, inside the fridge). ``is_open`` reads the instance I stand
+    at when cells are reported: another cabinet left open does not open this one."""
+    named = [c for c in progress.open_now if progress.is_open(c) and _said_in(step, c)]
     if named:
         return named[0]
     at = progress.at
