@@ -104,6 +104,9 @@ class Beliefs:
         self._emptied: dict[str, dict[str, None]] = {}
         self._opened_for: dict[str, set[str]] = {}  # wanted class -> containers opened for it
         self._searched: dict[str, list[Cell]] = {}  # class -> spots searched for it
+        # Classes whose search gave up, in order (dict keys: an ordered set): the
+        # completer's evidence that a name for furniture means another piece.
+        self._not_found: dict[str, None] = {}
         # Cells seen from within close range (small things show only there): where a look
         # for a small object has been done.
         self.close_seen = np.zeros((spec.map_height, spec.map_width), dtype=bool)
@@ -385,3 +388,12 @@ class Beliefs:
     def forget_searches(self, cls: str) -> None:
         """An instance was found: a later search is for another one."""
         self._searched.pop(cls, None)
+
+    def note_not_found(self, cls: str) -> None:
+        """A search for ``cls`` gave up without finding one."""
+        self._not_found[cls] = None
+
+    def not_found(self) -> list[str]:
+        """The classes searched for in vain and not seen since, in the order given up on
+        (a class seen later, however it came into view, is no longer absent)."""
+        return [c for c in self._not_found if not self.instances(c)]

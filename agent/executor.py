@@ -292,6 +292,7 @@ class Episode:
             completed=list(self.run.subgoals_done if completed is None else completed),
             observed=self.beliefs.map.observed(),
             room=self.room,
+            not_found=[ObjectClass(c) for c in self.beliefs.not_found() if c in _WIRE_CLASSES],
             options=CompleteOptions(backend=self.owner.ablation.backend),
         )
         self.run.complete_calls += 1
@@ -486,10 +487,12 @@ class Episode:
                 tried.add(oid)
                 continue
             if searches >= (MAX_LOOKS if SEARCH_POLICY == "look" else MAX_SEARCHES):
+                self.beliefs.note_not_found(base)
                 raise NotFound(f"{cls} after {searches} searches")
             searches += 1
             target = self._search_target(text, base, instruction)
             if target is None:
+                self.beliefs.note_not_found(base)
                 raise NotFound(f"{cls}: nowhere left to search")
             self._search_at(*target, base)
 
@@ -792,6 +795,7 @@ class Episode:
 
 # Sub-goals reported with the cell of the instance they acted on.
 _POSITIONED = frozenset({Action.GOTO, Action.OPEN, Action.CLOSE, Action.PICKUP, Action.PUT})
+_WIRE_CLASSES = frozenset(c.value for c in ObjectClass)  # a body may know classes the wire does not
 
 
 def _reach_cost(dist: np.ndarray, x: int, y: int) -> int:

@@ -203,7 +203,24 @@ class CompleteRequest(_Request):
         default_factory=list, description="Objects seen so far, with map cells."
     )
     room: RoomType | None = None
+    not_found: list[ObjectClass] = Field(
+        default_factory=list,
+        description=(
+            "Classes the agent searched for and did not find (its search gave up), each "
+            "once. On this evidence only, the knowledge completer reads a step's name for "
+            "furniture that is not observed as an observed piece people call by that name "
+            "('the night stand' planned at the dresser). Empty: nothing is known absent."
+        ),
+        json_schema_extra={"uniqueItems": True},
+    )
     options: CompleteOptions = Field(default_factory=CompleteOptions)
+
+    @field_validator("not_found")
+    @classmethod
+    def _not_found_once(cls, classes: list[ObjectClass]) -> list[ObjectClass]:
+        if len(set(classes)) != len(classes):
+            raise ValueError("not_found names a class more than once")
+        return classes
 
     @field_validator("instructions")
     @classmethod

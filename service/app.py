@@ -86,6 +86,7 @@ def _limit_bounds(limits: Limits) -> dict[tuple[str, str], int]:
         ("CompleteRequest", "instructions"): items,
         ("CompleteRequest", "completed"): items,
         ("CompleteRequest", "observed"): items,
+        ("CompleteRequest", "not_found"): items,
         ("SubGoal", "text"): text,
     }
 

@@ -50,6 +50,7 @@ def check_complete_request(request: CompleteRequest, limits: Limits) -> None:
     _check_list("instructions", len(request.instructions), limits)
     _check_list("completed", len(request.completed), limits)
     _check_list("observed", len(request.observed), limits)
+    _check_list("not_found", len(request.not_found), limits)
     for i, step in enumerate(request.instructions):
         _check_text(f"instructions[{i}]", step, limits)
     for i, done in enumerate(request.completed):

@@ -415,3 +415,82 @@ def test_pick_two_leaves_the_first_lettuce_in_the_fridge(client: ThinkBotClient)
     ex = Executor(client, get_ablation("gt-location"))
     final, run = execute_in_gridhome(ex, state, "Put two heads of lettuce in the fridge.", steps)
     assert goal_satisfied(final, task), run.log
+
+
+class _Heard:
+    """The real service; keeps every /complete request the executor sent."""
+
+    def __init__(self, service: ThinkBotClient) -> None:
+        self.service = service
+        self.heard: list[tuple[CompleteRequest, CompleteResponse]] = []
+
+    def complete(self, request: CompleteRequest) -> CompleteResponse:
+        answer = self.service.complete(request)
+        self.heard.append((request, answer))
+        return answer
+
+    def localize(self, request: LocalizeRequest) -> LocalizeResponse:
+        return self.service.localize(request)
+
+
+def test_the_night_stand_is_searched_for_not_read_as_the_dresser_in_sight(
+    client: ThinkBotClient,
+) -> None:
+    """GridHome valid_seen 98: the key chain is taken off the dresser and goes to the side
+    table ("the end table", "the night stand"), not seen yet. The walk looks for it
+    rather than going back to the dresser in sight (d9251d8 put it on the dresser)."""
+    from thinkbot.agent.episodes import gridhome_episodes
+    from thinkbot.agent.evaluation import run_episode
+
+    ep = next(gridhome_episodes("valid_seen", 1, start=98))
+    assert ep.task.parent_target == "SideTable"  # the episode this test is about
+    record = run_episode(Executor(client, get_ablation("full")), ep)
+    assert record.success, record.run.log
+
+
+BEDROOM = [
+    "#############",
+    "#RRR........#",
+    "#...........#",
+    "#...........#",
+    "#.......ZZZ.#",
+    "#.......ZZZ.#",
+    "#.......ZZZ.#",
+    "#dd.........#",
+    "#############",
+]
+
+
+def test_a_night_stand_searched_for_in_vain_is_the_dresser(client: ThinkBotClient) -> None:
+    """A room with no side table, where the steps call the dresser "the night stand" (as
+    ALFRED's annotators do): the walk first searches for a side table; once that search
+    gives up, the executor says so (``not_found``) and the completer takes the dresser."""
+    state = build_state(
+        from_ascii(BEDROOM, room_type="bedroom"),
+        Pose(6, 3, "N"),
+        [Placement("KeyChain", "Dresser|1")],
+    )
+    task = TaskSpec("pick_and_place_simple", "KeyChain", "Dresser")
+    steps = [
+        "Go to the dresser.",
+        "Take the keys.",
+        "Walk over to the night stand.",
+        "Put the keys on the night stand.",
+    ]
+    service = _Heard(client)
+    ex = Executor(service, get_ablation("full"))
+    final, run = execute_in_gridhome(ex, state, "Put the keys on the night stand.", steps)
+    assert goal_satisfied(final, task), run.log
+    walks = [(r, a) for r, a in service.heard if r.current_step == 2]
+    first, _ = walks[0]
+    assert first.not_found == [], run.log  # no search yet: nothing known absent
+    assert [(s.action, s.object) for s in walks[0][1].subgoals] == [
+        (Action.GOTO, ObjectClass.SideTable)
+    ]
+    # The search gives up; the walk asked again with that evidence goes to the dresser
+    # (not the put step, standing wherever the walk's asks ran out).
+    assert any("not found: SideTable" in line for line in run.log), run.log
+    again, answer = walks[1]
+    assert again.not_found == [ObjectClass.SideTable], run.log
+    assert [(s.action, s.object) for s in answer.subgoals] == [(Action.GOTO, ObjectClass.Dresser)]
+    assert len(walks) == 2, run.log

@@ -129,6 +129,7 @@ def _ask(
     current: int,
     done: list[SubGoal],
     seen: dict[str, tuple[int, int]],
+    not_found: list[str] | None = None,
 ) -> list[Step]:
     request = CompleteRequest(
         task=task,
@@ -136,6 +137,7 @@ def _ask(
         current_step=current,
         completed=done,
         observed=observed_at(seen),
+        not_found=[ObjectClass(c) for c in not_found or ()],
     )
     return triples(KnowledgeCompleter().answer(request).subgoals)
 

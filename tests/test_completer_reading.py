@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.subgoals import take_out
+from tests.subgoals import done_subgoals, take_out
 from tests.test_completer_goal import _ask
 
 
@@ -32,6 +32,35 @@ def test_a_put_place_not_observed_is_the_furniture_called_by_its_name() -> None:
     # With a TV stand in sight, it is the TV stand.
     got = _ask("Put a watch on the TV stand.", steps, 0, done, {**room, "TVStand": (5, 5)})
     assert got == [("GotoLocation", "TVStand", None)]
+
+
+def test_a_put_place_not_observed_is_searched_for_before_another_stands_in() -> None:
+    # GridHome valid_seen 98: the key chain taken off the dresser, the night stand not seen
+    # yet. The dresser in sight is no side table until a search for one has failed.
+    bedroom = {"Dresser": (11, 1), "Drawer": (1, 3), "Shelf": (1, 5), "Bowl": (10, 1)}
+    steps = [
+        "Head to the chest of drawers.",
+        "Grab the key chain off the chest of drawers.",
+        "Turn around and move to the end table.",
+        "Leave the keys on the night stand.",
+    ]
+    done = done_subgoals(("GotoLocation", "Dresser"), ("PickupObject", "KeyChain"))
+    task = "Put a key chain on the side table."
+    assert _ask(task, steps, 2, done, bedroom) == [("GotoLocation", "SideTable", None)]
+    # The put step, asked without a walk to stand at, names the side table too.
+    assert _ask(task, steps[2:], 1, done[1:], bedroom) == [("PutObject", "KeyChain", "SideTable")]
+    # Searched for and not found: the dresser is what the steps call the side table.
+    walk = _ask(task, steps, 2, done, bedroom, not_found=["SideTable"])
+    assert walk == [("GotoLocation", "Dresser", None)]
+    put = _ask(task, steps[2:], 1, done[1:], bedroom, not_found=["SideTable"])
+    assert put == [("PutObject", "KeyChain", "Dresser")]
+    # A side table in view wins over what the request says was not found.
+    seen = {**bedroom, "SideTable": (3, 9)}
+    walk = _ask(task, steps, 2, done, seen, not_found=["SideTable"])
+    assert walk == [("GotoLocation", "SideTable", None)]
+    # Another class not found is no evidence about side tables.
+    walk = _ask(task, steps, 2, done, bedroom, not_found=["Desk"])
+    assert walk == [("GotoLocation", "SideTable", None)]
 
 
 def test_a_walk_that_searches_looks_in_a_closed_container_not_at_the_egg_in_sight() -> None:

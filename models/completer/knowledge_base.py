@@ -31,6 +31,7 @@ __all__ = [
     "LAST_RESORT",
     "LIKELY_IN",
     "NAMES",
+    "NAMES_FOR_PUT_PLACES",
     "SLICED",
     "STAND_INS",
     "Cap",
@@ -65,10 +66,23 @@ STAND_INS: Final[dict[C, tuple[C, ...]]] = {
 the observations tie it to the step (the object to take lies on it). Without that tie an
 agent that has not yet seen the desk walks to a table (GridHome valid_seen full SR 95.0
 -> 92.5 with stand-ins taken on the name alone). A walk before a put takes an observed
-stand-in when no instance of the named class is observed (no TV stand in the room: the
-dresser the TV stands on). "Spoon" for a ladle is not a stand-in but a name: ``PHRASES``
-lists the Ladle as its second candidate (ALFRED train: 214 of 738 "spoon" takes are a
-ladle), taken when a ladle and no spoon is observed."""
+stand-in only once the agent searched for the named class and found none (the request's
+``not_found``): taken on the name alone, "the side table" led to the dresser in sight
+while the side table was still unseen (GridHome valid_seen full SR 96.0 -> 91.0 at
+d9251d8). ``NAMES_FOR_PUT_PLACES`` lists the names that need no search. "Spoon" for a
+ladle is not a stand-in but a name: ``PHRASES`` lists the Ladle as its second candidate
+(ALFRED train: 214 of 738 "spoon" takes are a ladle), taken when a ladle and no spoon is
+observed."""
+
+NAMES_FOR_PUT_PLACES: Final[dict[C, C]] = {C.TVStand: C.Dresser}
+"""Put places whose name, in a put step, names another class: the key is never a put
+place in the task sets (ALFRED train and valid_seen put 72 trajectories on a Dresser and none
+on a TVStand; GridHome's generator ends no task at a TVStand), and ALFRED's annotators call
+the dresser the TV stands on "the TV stand" (valid_seen bench: 13 of 13 such walks before a
+put). So the walk before the put goes to an observed value class when no key class is
+observed, without searching for the key first. The other ``STAND_INS`` are names of kinds
+that the task sets do put things on (side tables, dressers, cabinets, shelves): there the
+named one is searched for first (``CompleteRequest.not_found``)."""
 
 LAST_RESORT: Final = frozenset({C.CounterTop})
 """Classes a name covers only when nothing else it names is observed: "table" is the

@@ -29,7 +29,7 @@ class KnowledgeReasoner:
         goal = Goal.of(request.task)
         later = [parse_step(s) for s in steps[index + 1 :]]
         draft = PlanDraft(
-            seen=SeenObjects(request.observed, progress),
+            seen=SeenObjects(request.observed, progress, request.not_found),
             goal=goal,
             skills=self.skills,
             later=later,

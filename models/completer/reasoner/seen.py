@@ -39,7 +39,12 @@ class SeenObjects:
     that the next instance, or the next likely class, is proposed instead.
     """
 
-    def __init__(self, observed: list[ObservedObject], progress: Progress | None = None) -> None:
+    def __init__(
+        self,
+        observed: list[ObservedObject],
+        progress: Progress | None = None,
+        not_found: list[ObjectClass] | None = None,
+    ) -> None:
         self.cells: dict[ObjectClass, list[Cell]] = {}
         gone = set(progress.delivered) if progress is not None else set()
         for o in observed:
@@ -48,6 +53,8 @@ class SeenObjects:
             self.cells.setdefault(o.object, []).append((o.x, o.y))
         self.emptied = set(progress.emptied) if progress is not None else set()
         self.closed_at = dict(progress.closed_at) if progress is not None else {}
+        # Classes the agent searched for in vain (the request's ``not_found``).
+        self.not_found = frozenset(not_found or ())
 
     def unsearched(self, cls: ObjectClass) -> list[Cell]:
         """Observed cells of ``cls`` not opened and found empty."""
@@ -74,6 +81,10 @@ class SeenObjects:
 
     def seen(self, cls: ObjectClass) -> bool:
         return cls in self.cells
+
+    def searched_in_vain(self, cls: ObjectClass) -> bool:
+        """Whether the agent searched for ``cls`` and found none (and none is observed)."""
+        return cls in self.not_found and cls not in self.cells
 
     def with_cap(self, cap: Cap) -> ObjectClass:
         """The appliance with ``cap`` in this room: an observed one, else the usual one."""

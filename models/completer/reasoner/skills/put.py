@@ -11,7 +11,13 @@ from dataclasses import replace
 
 from thinkbot.client.schema import Action, ObjectClass
 from thinkbot.models.completer.goal import GoalState
-from thinkbot.models.completer.knowledge_base import SLICED, STAND_INS, Cap, has
+from thinkbot.models.completer.knowledge_base import (
+    NAMES_FOR_PUT_PLACES,
+    SLICED,
+    STAND_INS,
+    Cap,
+    has,
+)
 from thinkbot.models.completer.parser import ParsedStep, Verb
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.hiding import closed_container_holding, likely_container
@@ -23,6 +29,49 @@ from thinkbot.models.completer.reasoner.naming import (
 from thinkbot.models.completer.reasoner.progress import Progress
 from thinkbot.models.completer.reasoner.skill import Rung, Skill, Turn, Walk
 from thinkbot.models.completer.reasoner.skills.take import take_object
+
+
+def _stand_in(draft: PlanDraft, place: ObjectClass) -> ObjectClass:
+    """The furniture a put step's ``place`` names when no ``place`` is observed.
+
+    People call furniture by each other's names (a dresser "the side table", a shelf "the
+    cabinet"), but a name is first read as its own class: an unobserved side table is
+    more often a side table not seen yet than a dresser in sight. GridHome valid_seen
+    shows it: taken on the name alone (d9251d8), "the night stand" led to the dresser in
+    view before the agent had looked for the side table (episode 98; full SR 96.0 -> 91.0).
+    So the stand-in is a fallback, taken on evidence only:
+
+    - the agent searched for ``place`` and found none (the request's ``not_found``, which
+      the executor fills when a search gives up): then an observed stand-in is what the
+      step meant. The executor asks again after such a search, so the stand-in costs one
+      search where the named class really is absent; ALFRED's annotations that call a
+      dresser "the side table" still end at the dresser.
+    - the name is no put place in the task sets at all but names another class there
+      (``NAMES_FOR_PUT_PLACES``: "the TV stand" is the dresser the TV stands on): no
+      search is owed for a class nothing is put on.
+
+    The evidence lives in the request (the service keeps no memory between requests).
+    """
+    seen = draft.seen
+    if seen.seen(place):
+        return place
+    named = NAMES_FOR_PUT_PLACES.get(place)
+    if named is not None and seen.seen(named):
+        draft.think(
+            f"No {place.value} is observed, and nothing is put on one: the "
+            f"{seen.located(named)} is what the step calls the {place.value}."
+        )
+        return named
+    if not seen.searched_in_vain(place):
+        return place  # not seen yet: look for it before reading the name as another
+    for other in STAND_INS.get(place, ()):
+        if seen.seen(other):
+            draft.think(
+                f"No {place.value} was found where I searched; the {seen.located(other)} "
+                f"is what the step calls the {place.value}."
+            )
+            return other
+    return place
 
 
 def _next_takes_from(nxt: ParsedStep | None, container: ObjectClass) -> bool:
@@ -97,7 +146,7 @@ class Put(Skill):
                 at is not None and has(at, Cap.RECEPTACLE) and not has(at, Cap.PICKUP)
             ):
                 return at
-            return first
+            return first if has(first, Cap.PICKUP) else _stand_in(draft, first)
         if at is not None and has(at, Cap.RECEPTACLE):
             return at
         return None
@@ -141,18 +190,9 @@ class Put(Skill):
     def stand_before(self, draft: PlanDraft, walk: Walk) -> ObjectClass | None:
         """The put's receptacle, as the walk and the put step name it together."""
         place = self._named_place(draft, walk)
-        if place is None or draft.seen.seen(place) or has(place, Cap.PICKUP):
+        if place is None or has(place, Cap.PICKUP):
             return place
-        # No such furniture is observed: people call furniture by each other's names
-        # ("the TV stand" for the dresser the TV stands on).
-        for other in STAND_INS.get(place, ()):
-            if draft.seen.seen(other):
-                draft.think(
-                    f"No {place.value} is observed; the {draft.seen.located(other)} is "
-                    f"what the step calls the {place.value}."
-                )
-                return other
-        return place
+        return _stand_in(draft, place)
 
     def _named_place(self, draft: PlanDraft, walk: Walk) -> ObjectClass | None:
         seen = draft.seen
