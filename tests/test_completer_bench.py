@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import itertools
 import json
 from pathlib import Path
@@ -10,8 +11,13 @@ from typer.testing import CliRunner
 
 from tests.conftest import run_on_alfred
 from thinkbot.cli.app import app
-from thinkbot.client.schema import CompleterBackend
-from thinkbot.lab.completer_benchmark import alfred_episodes, gridhome_episodes, run_sync
+from thinkbot.client.schema import CompleterBackend, ObjectClass
+from thinkbot.lab.completer_benchmark import (
+    alfred_episodes,
+    gridhome_episodes,
+    requests_of,
+    run_sync,
+)
 from thinkbot.models.completer import CompleterConfig, LLMConfig, build_completer
 
 KEYS = {
@@ -84,6 +90,35 @@ def test_gridhome_protocol_runs_and_recovers_opens() -> None:
     assert knowledge["step_exact"] > literal["step_exact"]
     if knowledge["open_recall"] is not None:  # some task opens a container
         assert knowledge["open_recall"] > literal["open_recall"]
+
+
+def test_the_requests_name_the_furniture_the_room_lacks_as_not_found(alfred_dir: Path) -> None:
+    """The bench observes rooms whole, so its requests say which furniture is not there:
+    the night stand of an annotation in a room without one is the dresser (ALFRED
+    valid_seen, the two alarm clocks "to the night stand"), as the agent reads it after a
+    search for a side table gave up."""
+    completer = build_completer(CompleterConfig(cache_size=0), LLMConfig())
+    ep = next(
+        e
+        for e in alfred_episodes(alfred_dir, "valid_seen")
+        if e.id.startswith("pick_two_obj_and_place-AlarmClock-None-Dresser-305/")
+        and "night stand" in e.steps[2]
+    )
+    requests = list(requests_of(ep, None, True))
+    here = {o.object for o in ep.observed}
+    absent = requests[2].not_found
+    assert ObjectClass.SideTable in absent and ObjectClass.Dresser in here
+    assert absent and not here & set(absent)
+    answer = asyncio.run(completer.complete(requests[2]))
+    assert [(s.action.value, s.object.value) for s in answer.subgoals] == [
+        ("GotoLocation", "Dresser")
+    ]
+    # Without that evidence the walk looks for the side table the step names.
+    nothing = requests[2].model_copy(update={"not_found": []})
+    answer = asyncio.run(completer.complete(nothing))
+    assert [(s.action.value, s.object.value) for s in answer.subgoals] == [
+        ("GotoLocation", "SideTable")
+    ]
 
 
 def test_cli_writes_the_summary(tmp_path: Path, alfred_dir: Path) -> None:

@@ -3,7 +3,10 @@
 Protocol (issue 4). For each annotation whose step count matches its plan, every step is one
 request: the goal text, the steps with the current one marked, the gold sub-goals of the
 earlier steps as the task progress, and as observed objects every receptacle and every object
-not inside a closed container, at their grid cells. The answer is scored against the gold
+not inside a closed container, at their grid cells. As the room is observed whole, the request
+also names every piece of furniture the room does not have as searched for and not found
+(``not_found``): what an agent that had looked everywhere would know (the completer reads a
+step's "side table" as the dresser only on that evidence). The answer is scored against the gold
 sub-goals of that step (``thinkbot.alfred.reader.gold_subgoals``): an Open counts only with the
 right receptacle class in the right step.
 
@@ -22,7 +25,7 @@ from collections import Counter
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 from thinkbot.client.schema import (
     Action,
@@ -36,9 +39,14 @@ from thinkbot.client.schema import (
     SubGoal,
 )
 from thinkbot.models.completer.base import Completer
-from thinkbot.vocabulary import SLICED, piece_of, whole_of
+from thinkbot.vocabulary import SLICED, Cap, has, piece_of, whole_of
 
 Gold = tuple[str, str, str | None]  # (action, object class, receptacle class or None)
+
+# What things are put on or in and nobody carries: the classes an agent searches a room for.
+_FURNITURE: Final = tuple(
+    c for c in ObjectClass if has(c, Cap.RECEPTACLE) and not has(c, Cap.PICKUP)
+)
 
 # Containers whose contents are hidden until opened (ALFRED's closed openables).
 _CLOSED_KINDS = frozenset({"Fridge", "Cabinet", "Drawer", "Microwave", "Safe", "Box"})
@@ -55,6 +63,12 @@ class Episode:
     gold: list[list[Gold]]
     observed: list[ObservedObject]
     room: RoomType | None
+
+    @property
+    def absent(self) -> list[ObjectClass]:
+        """The furniture classes the room does not have (its observed list is the room)."""
+        here = {o.object for o in self.observed}
+        return [c for c in _FURNITURE if c not in here]
 
 
 @dataclass(slots=True)
@@ -340,6 +354,7 @@ def requests_of(
             completed=list(done),
             observed=ep.observed,
             room=ep.room,
+            not_found=ep.absent,
             options=CompleteOptions(backend=backend, guard=guard),
         )
         for a, o, r in gold:
