@@ -229,7 +229,7 @@ def table(rows: list[dict[str, Any]]) -> str:
 
 async def main_async(args: Any) -> int:
     steps = sample_steps(args.alfred, args.split, args.steps, args.spread)
-    index = ExampleIndex()
+    index = ExampleIndex(args.index) if args.index else ExampleIndex()
     OUT.mkdir(exist_ok=True)
     rows = [await knowledge_row(steps)]
     records = args.out.with_suffix(".steps.jsonl")
@@ -331,6 +331,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--models", nargs="+", default=list(MODELS), choices=list(MODELS))
     p.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
     p.add_argument("--k", type=int, default=3)
+    p.add_argument("--index", type=Path, default=None, help="example index (default: shipped)")
     p.add_argument("--max-tokens", type=int, default=64)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--timeout", type=float, default=120.0)

@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--alfred", default="../shared/alfred")
     p.add_argument("--limit", type=int, default=None, help="first N train trajectories only")
-    p.add_argument("--per-plan", type=int, default=4)
+    p.add_argument("--per-plan", type=int, default=6)  # the committed index: 4,786 steps
     p.add_argument("--seed", type=int, default=13)
     p.add_argument("--out", type=Path, default=DEFAULT_INDEX)
     args = p.parse_args(argv)

@@ -190,6 +190,11 @@ _PLANS = {
         {"action": "OpenObject", "object": "Fridge"},
         {"action": "PutObject", "object": "Mug", "receptacle": "Fridge"},
     ],
+    "swapped": [
+        {"action": "OpenObject", "object": "Fridge"},
+        {"action": "PickupObject", "object": "Cup"},
+        {"action": "CloseObject", "object": "Fridge"},
+    ],
 }
 
 
@@ -288,6 +293,14 @@ def test_an_answer_that_skips_the_stated_action_falls_back(faulty_server: str) -
         "PickupObject",
         "CloseObject",
     ]
+
+
+def test_an_answer_that_changes_the_stated_object_falls_back(faulty_server: str) -> None:
+    # The step says "take the mug"; taking a cup has every stated action and is still wrong.
+    answer, _ = _ask(f"{faulty_server}/swapped/v1")
+    assert answer.fallback.used, answer
+    assert "changes the stated PickupObject Mug" in (answer.fallback.reason or "")
+    assert ("PickupObject", "Mug") in [(s.action.value, s.object.value) for s in answer.subgoals]
 
 
 def test_refused_connection_falls_back(faulty_server: str) -> None:

@@ -22,11 +22,11 @@ from typing import Any
 
 import httpx
 
-from thinkbot.client.schema import CompleteRequest, CompleteResponse, Fallback
+from thinkbot.client.schema import CompleteRequest, CompleteResponse, Fallback, SubGoal
 from thinkbot.models.completer.base import CompleterConfig, LLMConfig, current_step_text
 from thinkbot.models.completer.guard import AnswerError, check, parse_answer, unchecked
 from thinkbot.models.completer.knowledge import KnowledgeCompleter
-from thinkbot.models.completer.prompt import build_messages, response_schema
+from thinkbot.models.completer.prompt import build_messages, response_schema, subgoal_text
 from thinkbot.models.completer.retrieval import Example, ExampleIndex
 
 DEFAULT_EXAMPLES = 3  # in-context examples per request (LLM-Planner retrieves a handful)
@@ -140,12 +140,23 @@ class _LLMCompleter:
             why = "; ".join(result.problems[:4]) or "the answer has no sub-goals"
             return self._fallback(request, f"guard rejected every sub-goal ({why})", start)
         # What the person said must be done: a plan that opens the fridge but never takes
-        # the mug the step asks for is not an answer to the step.
-        stated = {sg.action for sg in self.knowledge.answer(request).subgoals if not sg.recovered}
-        missing = stated - {sg.action for sg in result.subgoals}
+        # the mug the step asks for is not an answer to the step, and neither is one that
+        # takes a cup instead. The LLM's part is what the words leave out; what they state
+        # (as the parser reads them) it must keep, object for object. On 65 served ALFRED
+        # valid_seen answers of SmolLM2 with retrieval, none that changed a stated
+        # sub-goal's object was right (bench/results/llm_summary.md).
+        stated = [sg for sg in self.knowledge.answer(request).subgoals if not sg.recovered]
+        missing = {sg.action for sg in stated} - {sg.action for sg in result.subgoals}
         if missing:
             names = ", ".join(sorted(a.value for a in missing))
             return self._fallback(request, f"guard: the answer omits the stated {names}", start)
+        kept = {_key(sg) for sg in result.subgoals}
+        changed = [sg for sg in stated if _key(sg) not in kept]
+        if changed:
+            said_here = "; ".join(subgoal_text(*_key(sg)) for sg in changed[:3])
+            return self._fallback(
+                request, f"guard: the answer changes the stated {said_here}", start
+            )
         notes = []
         if result.problems:
             notes.append("guard dropped: " + "; ".join(result.problems[:4]))
@@ -173,6 +184,10 @@ class _LLMCompleter:
 
     async def aclose(self) -> None:
         return None
+
+
+def _key(sg: SubGoal) -> tuple[str, str, str | None]:
+    return sg.action.value, sg.object.value, sg.receptacle.value if sg.receptacle else None
 
 
 def _unexplained(examples: list[Example]) -> str:
