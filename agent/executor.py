@@ -462,7 +462,7 @@ class Episode:
         if prefer is not None and prefer not in exclude:
             box = self.beliefs.closed_around(prefer)
             if box is not None and self.approach(box):
-                raise AtClosedContainer(cls, box)
+                self._at_closed_container(cls, box)
         while True:
             # Containers already opened in vain for the hinted object are out: look for
             # another instance instead (the search below finds unseen ones).
@@ -780,7 +780,21 @@ class Episode:
         # the apple in): stand at it and let the completer decide to open it.
         box = self._closed_container_at(focus, cls) if affords(cls, Cap.PICKUP) else None
         if box is not None and self.approach(box):
+            self._at_closed_container(cls, box)
+
+    def _at_closed_container(self, cls: str, box: str) -> None:
+        """Standing at the closed ``box`` that may hold the ``cls`` looked for: the
+        completer decides to open it (``AtClosedContainer``), but for a lid. A box's lid is
+        no sub-goal in the wire's vocabulary (ALFRED's expert never opens a box, so the
+        completer plans no OpenObject Box and reads a box as open), so the executor lifts
+        it, as it does to put into the box, and looks in; handed to the completer, the
+        box was read as open and the pickup sent the search back to it until the asks ran
+        out (GridHome valid_seen 10, 52, 78, 190)."""
+        if not affords(self.class_of(box), Cap.LID):
             raise AtClosedContainer(cls, box)
+        if self.act("OpenObject", box):
+            self.note(f"lifted the lid of {box} to look for the {cls}")
+            self.report(Action.OPEN, box)
 
     def _closed_container_at(self, cell: Cell, cls: str) -> str | None:
         """The closed, seen container (not yet opened in vain for ``cls``) at ``cell``."""

@@ -494,3 +494,26 @@ def test_a_night_stand_searched_for_in_vain_is_the_dresser(client: ThinkBotClien
     assert again.not_found == [ObjectClass.SideTable], run.log
     assert [(s.action, s.object) for s in answer.subgoals] == [(Action.GOTO, ObjectClass.Dresser)]
     assert len(walks) == 2, run.log
+
+
+def test_a_search_that_ends_at_a_closed_box_lifts_its_lid(client: ThinkBotClient) -> None:
+    """The keys lie in a shut box on the table. A box is no container the completer opens
+    (ALFRED's expert never opens one: the wire's Box is not openable), so the executor
+    lifts the lid where its search ends, as it does to put into a box, instead of handing
+    the box to the completer, which read it as open and sent the search back to it until
+    the asks ran out (GridHome valid_seen 10, 52, 78, 190)."""
+    state = _in(
+        SINK_KITCHEN,
+        Pose(6, 3, "N"),
+        Placement("Box", "DiningTable|1"),
+        Placement("KeyChain", "Box|1"),
+    )
+    task = TaskSpec("pick_and_place_simple", "KeyChain", "CounterTop")
+    steps = ["Go to the table.", "Take the keys.", "Go to the counter.", "Put the keys down."]
+    final, run = execute_in_gridhome(
+        Executor(client, get_ablation("gt-location")), state, "Put the keys on the counter.", steps
+    )
+    assert goal_satisfied(final, task), run.log
+    opened = [s for s in run.subgoals_done if s.action is Action.OPEN]
+    assert [s.object.value for s in opened] == ["Box"] and opened[0].recovered, run.log
+    assert not any("closed container" in line for line in run.log), run.log
