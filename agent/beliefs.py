@@ -236,13 +236,22 @@ class Beliefs:
             and cell in self.known_cells(oid)
         ]
 
-    def closed_container_cells(self, exclude: Set[str]) -> set[Cell]:
-        """The known cells of every receptacle seen closed, but those in ``exclude``."""
+    def closed_containers(self) -> list[tuple[str, str]]:
+        """(id, class) of every receptacle seen closed (or closed by its own hand)."""
+        return [
+            (oid, cls)
+            for oid, cls in self._classes.items()
+            if affords(cls, Cap.RECEPTACLE) and self.is_open(oid) is False
+        ]
+
+    def surface_cells(self) -> set[Cell]:
+        """The known cells of every receptacle not believed closed (a counter, a
+        dresser's top, an open drawer): what lies there shows to a look."""
         return {
             cell
-            for oid, cls in self._classes.items()
-            if oid not in exclude and affords(cls, Cap.RECEPTACLE) and self.is_open(oid) is False
-            for cell in self.known_cells(oid)
+            for oid, cells in self._fixture_cells.items()
+            if affords(self._classes.get(oid), Cap.RECEPTACLE) and self.is_open(oid) is not False
+            for cell in cells
         }
 
     def class_of(self, object_id: str) -> str | None:

@@ -61,6 +61,7 @@ from thinkbot.agent.navigation import (
     GridPose,
     best_look,
     cone_cells,
+    facing_poses,
     frontier_cells,
     likeliest_per_step,
     path_distances,
@@ -117,6 +118,20 @@ LOOK_OFFSET = 2.0
 LOOK_RADIUS_LARGE = 10
 MAX_LOOKS = 8
 LOOK_EXPLORE = 0.3  # share of the mass spread evenly over the unexplored cells
+# Closed containers (``BOX_OPTIONS``): a look shows no closed container's inside, so the
+# heat on a closed container's own cells counts for no look; each closed container not yet
+# opened in vain competes on its own, by that heat per action (the walk to face it, plus
+# OPEN_COST for opening, looking in and closing it), and only a search chosen for a
+# container ends standing at it for the completer to open (a look whose likeliest cell
+# turns out to be a closed container goes on searching). Off: on ALFRED valid_seen (first
+# 200) it gave full +2.1 PLWSR (OPEN_COST 6, the best of 2, 6, 12 and 24) but cost GridHome
+# valid_seen 4.2 and its hard subset 11.4, where the heat on closed containers is right
+# (models/localizer/results/README.md).
+BOX_OPTIONS = False
+OPEN_COST = 6.0
+# When every seen instance of a container class was opened in vain for the object the
+# plan wants and the completer asks for one more, at most this many looks for another.
+MAX_OTHER_BOX_LOOKS = 2
 MAX_FREE_ASKS_PER_STEP = 8  # re-asks that each ruled out one more container
 MAX_SEARCHES = 3  # search targets tried for one unseen object
 MAX_APPROACHES = 3  # walks toward one seen instance before trying another
@@ -232,6 +247,7 @@ class Episode:
         self.last_target: str | None = None  # the instance the last sub-goal acted on
         self.scores: dict[Cell, float] = {}  # the last /localize top-k scores
         self.failed_looks: set[GridPose] = set()  # look poses the walk could not reach
+        self.box_look: GridPose | None = None  # the pose chosen to open a closed container at
         # Cells the looks for small things were meant to cover: what the camera did not
         # show from there (a sight line the map did not know was blocked) is not tried again.
         self.covered = np.zeros((body.spec.map_height, body.spec.map_width), dtype=bool)
@@ -486,7 +502,7 @@ class Episode:
                     self.note(f"{oid} cannot be reached; trying another {base}")
                 tried.add(oid)
                 continue
-            if searches >= (MAX_LOOKS if SEARCH_POLICY == "look" else MAX_SEARCHES):
+            if searches >= self._search_budget(base, hint):
                 self.beliefs.note_not_found(base)
                 raise NotFound(f"{cls} after {searches} searches")
             searches += 1
@@ -495,6 +511,19 @@ class Episode:
                 self.beliefs.note_not_found(base)
                 raise NotFound(f"{cls}: nowhere left to search")
             self._search_at(*target, base)
+
+    def _search_budget(self, base: str, hint: str | None) -> int:
+        """Searches for an unseen instance of ``base``: MAX_LOOKS (MAX_SEARCHES under the
+        window policy), but MAX_OTHER_BOX_LOOKS for one more container to open for the
+        hinted object when every one seen was opened in vain for it: the completer
+        proposes the next likely kind of place, the room is not combed for another."""
+        limit = MAX_LOOKS if SEARCH_POLICY == "look" else MAX_SEARCHES
+        if hint is None:
+            return limit
+        emptied = self.beliefs.emptied_for(whole_class(hint)[0])
+        if any(oid in emptied for oid, _, _ in self.beliefs.instances(base)):
+            return min(limit, MAX_OTHER_BOX_LOOKS)
+        return limit
 
     def _usable(self, oid: str, sliced: bool) -> bool:
         if self.beliefs.holding == oid:
@@ -669,25 +698,85 @@ class Episode:
             looked = self.beliefs.close_seen | self.covered
         else:
             looked = self.beliefs.map.explored.copy()
-        if small:  # a closed container still may hold it, until opened in vain
-            for x, y in self.beliefs.closed_container_cells(self.beliefs.emptied_for(cls)):
+        boxes = self._closed_boxes(cls) if small else {}
+        seen_already = looked.copy()
+        for cells in boxes.values():  # a closed container still may hold it
+            for x, y in cells:
                 looked[y, x] = False
         heat[looked] = 0.0
         blocked = self.beliefs.map.obstacle
         unknown = ~self.beliefs.map.explored & ~looked
         if LOOK_EXPLORE > 0 and heat.sum() > 0 and unknown.any():
             heat = (1 - LOOK_EXPLORE) * heat / heat.sum() + LOOK_EXPLORE * unknown / unknown.sum()
+        # A look shows no closed container's inside: what it may hold is won only by
+        # opening it, so each closed container competes on its own (``_box_option``).
+        # A look still shows what lies on top (a dresser's drawers share its cells), once.
+        inside = seen_already.copy()
+        surfaces = self.beliefs.surface_cells()
+        for cells in boxes.values():
+            for x, y in cells:
+                inside[y, x] |= (x, y) not in surfaces
+        seen_heat = np.where(inside, 0.0, heat) if BOX_OPTIONS else heat
         radius = self.body.spec.close_range_cells if small else LOOK_RADIUS_LARGE
-        gain = view_gain(heat, blocked, radius)
+        gain = view_gain(seen_heat, blocked, radius)
         for failed in self.failed_looks:
             gain[HEADINGS.index(failed.heading), failed.y, failed.x] = 0.0
         passable = self.beliefs.map.passable(optimistic=True)
-        pose = best_look(gain, pose_distances(self.pose, passable), LOOK_OFFSET)
+        dist = pose_distances(self.pose, passable)
+        pose = best_look(gain, dist, LOOK_OFFSET)
+        box = self._box_option(heat, boxes, dist) if BOX_OPTIONS else None
+        if box is not None:
+            box_pose, box_cell, box_utility = box
+            look_utility = (
+                -1.0
+                if pose is None
+                else float(gain[HEADINGS.index(pose.heading), pose.y, pose.x])
+                / (int(dist[HEADINGS.index(pose.heading), pose.y, pose.x]) + LOOK_OFFSET)
+            )
+            if box_utility > look_utility:
+                self.box_look = box_pose
+                return box_pose, box_cell
         if pose is None:
             return None
         covered = cone_cells(pose, blocked, radius)
-        focus = max(covered, key=lambda c: (heat[c[1], c[0]], c))
+        focus = max(covered, key=lambda c: (seen_heat[c[1], c[0]], c))
         return pose, focus
+
+    def _closed_boxes(self, cls: str) -> dict[str, list[Cell]]:
+        """The closed containers (seen closed, not yet opened in vain for ``cls``) and
+        their known cells."""
+        emptied = self.beliefs.emptied_for(cls)
+        return {
+            oid: cells
+            for oid, ocls in self.beliefs.closed_containers()
+            if ocls != cls and oid not in emptied
+            if (cells := self.beliefs.known_cells(oid))
+        }
+
+    def _box_option(
+        self, heat: np.ndarray, boxes: dict[str, list[Cell]], dist: np.ndarray
+    ) -> tuple[GridPose, Cell, float] | None:
+        """The closed container whose heat (summed over its cells) per action is the
+        most: the walk to a pose facing it in reach, plus OPEN_COST (open and close it);
+        (that pose, its likeliest cell, the utility), or None when none holds heat."""
+        best: tuple[float, GridPose, Cell] | None = None
+        for _oid, cells in sorted(boxes.items()):
+            mass = float(sum(heat[y, x] for x, y in cells))
+            if mass <= 0:
+                continue
+            steps = [
+                (int(dist[HEADINGS.index(p.heading), p.y, p.x]), p)
+                for p in facing_poses(cells, self.beliefs.map.passable(optimistic=False))
+                if dist[HEADINGS.index(p.heading), p.y, p.x] >= 0
+            ]
+            if not steps:
+                continue
+            d, p = min(steps)
+            utility = mass / (d + OPEN_COST + LOOK_OFFSET)
+            if best is None or utility > best[0]:
+                focus = max(cells, key=lambda c: (heat[c[1], c[0]], c))
+                best = (utility, p, focus)
+        return None if best is None else (best[1], best[2], best[0])
 
     def _likeliest_spot(
         self, heatmap: np.ndarray, searched: list[Cell], delivered: set[Cell]
@@ -779,6 +868,11 @@ class Episode:
         # Pointed into a closed container (the fridge the localizer, or the oracle, put
         # the apple in): stand at it and let the completer decide to open it.
         box = self._closed_container_at(focus, cls) if affords(cls, Cap.PICKUP) else None
+        chosen_for_box = not (BOX_OPTIONS and isinstance(where, GridPose)) or where == self.box_look
+        if box is not None and not chosen_for_box:
+            # The look's likeliest cell turned out to be a closed container: it competes
+            # with the next looks as every closed container does (``_box_option``).
+            box = None
         if box is not None and self.approach(box):
             self._at_closed_container(cls, box)
 

@@ -16,8 +16,16 @@ from thinkbot.agent.embodiment import Observation
 from thinkbot.client.maps import encode_map
 from thinkbot.client.schema import MapChannel, MapEncoding, ObjectClass, ObservedObject, SemanticMap
 from thinkbot.sim.mapping import MapAccumulator
+from thinkbot.vocabulary import Cap, caps
 
 _OBJECT_CLASSES = frozenset(c.value for c in ObjectClass)
+
+
+def _anchored(cls: str) -> bool:
+    """A container that opens and never moves (a drawer, a cabinet, the fridge): seen
+    from elsewhere it shows another of its cells, but it is one place."""
+    member = ObjectClass.__members__.get(cls)
+    return member is not None and (caps(member) & (Cap.OPENABLE | Cap.PICKUP)) == Cap.OPENABLE
 
 
 class Mapper:
@@ -31,6 +39,7 @@ class Mapper:
         for channel in MapChannel:
             if channel.value not in self._index:
                 raise ValueError(f"MapAccumulator has no {channel.value!r} channel")
+        self._anchors: dict[str, tuple[int, int]] = {}  # id -> first cell seen (``_anchored``)
         self._signature = self._map_signature()
         self.version = 0  # bumped whenever a layer the plans depend on changed
 
@@ -44,6 +53,9 @@ class Mapper:
         The agent channel moves every step; only changes the plan depends on count.
         """
         self._acc.update(obs)
+        for o in obs.objects:
+            if o.id not in self._anchors and _anchored(o.cls):
+                self._anchors[o.id] = (o.x, o.y)
         signature = self._map_signature()
         changed = signature != self._signature
         self._signature = signature
@@ -88,18 +100,24 @@ class Mapper:
         return free
 
     def objects(self) -> list[tuple[str, int, int, str]]:
-        """Every instance seen so far: (class, x, y, object id), at its last seen cell."""
-        return list(self._acc.observed_objects())
+        """Every instance seen so far: (class, x, y, object id), at its last seen cell; a
+        container that opens and never moves at the first cell seen of it, so that every
+        report of it (the container opened in vain, the observed list) names one cell."""
+        out = []
+        for cls, x, y, oid in self._acc.observed_objects():
+            x, y = self._anchors.get(oid, (x, y))
+            out.append((cls, x, y, oid))
+        return out
 
     def instances(self, cls: str) -> list[tuple[str, int, int]]:
-        """(object id, x, y) of every seen instance of ``cls``."""
-        return [(oid, x, y) for c, x, y, oid in self._acc.observed_objects() if c == cls]
+        """(object id, x, y) of every seen instance of ``cls`` (cells as ``objects``)."""
+        return [(oid, x, y) for c, x, y, oid in self.objects() if c == cls]
 
     def observed(self) -> list[ObservedObject]:
         """The /complete ``observed`` list: one entry per (class, cell), wire classes only."""
         seen: set[tuple[str, int, int]] = set()
         out: list[ObservedObject] = []
-        for cls, x, y, _ in self._acc.observed_objects():
+        for cls, x, y, _ in self.objects():
             if cls not in _OBJECT_CLASSES or (cls, x, y) in seen:
                 continue
             seen.add((cls, x, y))

@@ -224,7 +224,8 @@ def test_beliefs_learn_what_the_agents_own_actions_did() -> None:
 
 def test_beliefs_keep_where_the_agent_looked_from_close_range() -> None:
     """Small things show only up close: ``close_seen`` holds the cells seen within the
-    body's close range, and ``closed_container_cells`` where a shut box may still hide one."""
+    body's close range, and ``closed_containers`` the shut boxes that may still hide one
+    (``surface_cells``: what lies on an open receptacle shows)."""
     beliefs = Beliefs(BodySpec(10, 3, reach_cells=2, close_range_cells=3))
     cells = (
         *(SeenCell(x, 1, CellKind.FLOOR) for x in range(1, 9)),
@@ -234,8 +235,9 @@ def test_beliefs_keep_where_the_agent_looked_from_close_range() -> None:
     beliefs.take_in(Observation(GridPose(0, 1, "E"), cells, (fridge,)))
     assert beliefs.close_seen[1].tolist() == [False, True, True, True] + [False] * 6
     assert beliefs.map.explored[1, 1:].all()  # the map has them all, near or far
-    assert beliefs.closed_container_cells(set()) == {(9, 1)}
-    assert beliefs.closed_container_cells({"Fridge|1"}) == set()
+    assert beliefs.closed_containers() == [("Fridge|1", "Fridge")]
+    assert beliefs.known_cells("Fridge|1") == [(9, 1)]
+    assert beliefs.surface_cells() == set()  # the fridge is shut
     beliefs.take_in(Observation(GridPose(6, 1, "E"), cells[5:], (fridge,)))
     assert beliefs.close_seen[1].tolist() == [False] + [True] * 3 + [False, False] + [True] * 4
 

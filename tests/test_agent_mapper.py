@@ -91,3 +91,32 @@ def test_version_moves_only_when_the_map_grows() -> None:
     v = mapper.version
     assert not mapper.update(observe(state))  # the same view again adds nothing
     assert mapper.version == v
+
+
+def test_a_drawer_seen_from_elsewhere_keeps_the_cell_it_was_first_seen_at() -> None:
+    """The simulator shows a long fixture at whichever of its cells is in view; the agent
+    reports a container that opens and never moves at one cell, so the completer's 'opened
+    in vain at (x, y)' names the same drawer the observed list does later (a drawer that
+    seemed to move was proposed again, ALFRED valid_seen CreditCard-Drawer-227)."""
+    room = [
+        "##########",
+        "#DDDDDD..#",
+        "#........#",
+        "#........#",
+        "##########",
+    ]
+    state = build_state(from_ascii(room), Pose(1, 3, "N"), [])
+    mapper = Mapper(state.scene.width, state.scene.height)
+    mapper.update(observe(state))
+    first = mapper.instances("Drawer")
+    shown = set()
+    for kind in ("RotateRight", "MoveAhead", "MoveAhead", "MoveAhead", "RotateLeft"):
+        state, _ = step(state, LowAction(kind))
+        obs = observe(state)
+        mapper.update(obs)
+        shown |= {(o.x, o.y) for o in obs.objects if o.cls == "Drawer"}
+        assert mapper.instances("Drawer") == first
+        assert [(o.x, o.y) for o in mapper.observed() if o.object.value == "Drawer"] == [
+            first[0][1:]
+        ]
+    assert len(shown) > 1  # the simulator did show it at other cells

@@ -8,11 +8,14 @@ heat there outweighs the walk, and never try the same look again after it showed
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from thinkbot.agent import executor
 from thinkbot.agent.ablations import get_ablation
 from thinkbot.agent.executor import Episode, Executor
 from thinkbot.agent.gridhome import GridHomeBody
 from thinkbot.agent.navigation import GridPose
+from thinkbot.agent.subgoal_handlers import AtClosedContainer, NotFound
 from thinkbot.agent.trace import NO_OBSERVER
 from thinkbot.client.maps import encode_heatmap
 from thinkbot.client.schema import (
@@ -60,8 +63,10 @@ class FixedHeat:
         )
 
 
-def _episode(heat: np.ndarray, pose: Pose) -> tuple[Episode, FixedHeat]:
-    state = build_state(from_ascii(ROOM), pose, [Placement("KeyChain", "SideTable|1")])
+def _episode(
+    heat: np.ndarray, pose: Pose, room: list[str] = ROOM, where: str = "SideTable|1"
+) -> tuple[Episode, FixedHeat]:
+    state = build_state(from_ascii(room), pose, [Placement("KeyChain", where)])
     service = FixedHeat(heat)
     ex = Executor(service, get_ablation("full"))  # type: ignore[arg-type]
     ep = Episode(ex, GridHomeBody(state), "Find the key chain.", [], NO_OBSERVER, None)
@@ -103,3 +108,74 @@ def test_a_look_that_showed_nothing_is_not_tried_again() -> None:
     poses = [line.split(" at ")[1].split(" (likeliest")[0] for line in looks]
     assert len(poses) == len(set(poses)) >= 2, ep.run.log  # looked elsewhere after the peak
     assert service.calls == len(looks)  # asked again after each look (closed loop)
+
+
+HALL = [
+    "##############################",
+    "#............................#",
+    "#D...........................#",
+    "#............................#",
+    "#.........########...........#",
+    "#............................#",
+    "#............................#",
+    "##############################",
+]
+
+
+def test_a_closed_drawer_is_opened_for_its_heat_not_for_a_look_that_found_it(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The heat lies on a drawer behind the agent, not yet seen. The look there shows it
+    closed: a look shows no drawer's inside, so the search does not end there (it used
+    to, and the completer then opened drawer after drawer: ALFRED valid_seen
+    PotatoSliced-Microwave-18, CreditCard-Drawer-227). The drawer then competes as a
+    closed container: its heat per action (the walk, opening and closing it) wins here,
+    and that search ends standing at it for the completer to open (``BOX_OPTIONS``, off
+    by default)."""
+    monkeypatch.setattr(executor, "BOX_OPTIONS", True)
+    heat = np.zeros((8, 30), dtype=np.float32)
+    heat[2, 1] = 1.0  # on the drawer
+    ep, _ = _episode(heat, Pose(4, 2, "E"), HALL, "Drawer|1")
+    assert not ep.beliefs.instances("Drawer")
+    look = ep._search_target("pick up the key chain", "KeyChain", "")
+    assert look == (GridPose(4, 2, "W"), (1, 2)), look  # turn around
+    ep._search_at(*look, "KeyChain")  # shows the drawer, closed: no AtClosedContainer
+    assert ep.beliefs.is_open("Drawer|1") is False
+    box = ep._search_target("pick up the key chain", "KeyChain", "")
+    assert box is not None and box[0] == ep.box_look == GridPose(2, 2, "W"), box
+    with pytest.raises(AtClosedContainer):
+        ep._search_at(*box, "KeyChain")
+
+
+def test_one_more_container_for_an_object_is_looked_for_briefly() -> None:
+    """Every drawer seen was opened in vain for the key chain and the plan asks for one
+    more: two looks for an unseen drawer, then back to the completer (a combing of the
+    room for drawers took 143 actions in ALFRED valid_seen Watch-Dresser-205)."""
+    ep, _ = _episode(np.ones((8, 30), dtype=np.float32), Pose(3, 2, "W"), HALL, "Drawer|1")
+    assert [oid for oid, _, _ in ep.beliefs.instances("Drawer")] == ["Drawer|1"]
+    ep.beliefs.note_emptied("KeyChain", "Drawer|1")
+    with pytest.raises(NotFound):
+        ep.reach("Drawer", "open the Drawer", "", hint="KeyChain")
+    assert len([line for line in ep.run.log if "search Drawer" in line]) == 2, ep.run.log
+
+
+def test_heat_on_a_drawer_under_an_open_top_is_looked_at_first(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A dresser's drawers share its cells: the heat there may be the top's, which a look
+    shows. So a drawer cell that is also an open surface's counts for a look (once), and
+    the look, cheaper than opening, comes first (``BOX_OPTIONS``, off by default)."""
+    monkeypatch.setattr(executor, "BOX_OPTIONS", True)
+    heat = np.zeros((8, 30), dtype=np.float32)
+    heat[2, 1] = 1.0  # on the drawer
+    ep, _ = _episode(heat, Pose(3, 2, "E"), HALL, "Drawer|1")
+    ep._search_at(GridPose(3, 2, "W"), (1, 2), "KeyChain")  # the drawer seen, closed
+    ep.covered[:] = False
+    ep.beliefs.close_seen[:] = False  # nothing looked at up close yet
+    box = ep._search_target("pick up the key chain", "KeyChain", "")
+    assert box is not None and box[0] == ep.box_look, box  # a drawer alone: open it
+    ep.box_look = None
+    ep.beliefs.surface_cells = lambda: {(1, 2)}  # type: ignore[method-assign]
+    look = ep._search_target("pick up the key chain", "KeyChain", "")
+    assert look is not None and ep.box_look is None, look
+    assert look[1] == (1, 2)
