@@ -10,9 +10,9 @@ In one run, so every figure shares the machine's state:
    ``hey`` POSTing a 64-channel 64 x 64 ``bits-b64`` map (a 44 KB body) to ``/localize`` at
    concurrency 1, 8, 32 and 64: requests/s of answered (200) requests, p50/p99 of the
    answered ones, how many were shed (503 ``overloaded``) and how fast the shed answers came;
-3. a soak of ``--soak`` more requests at concurrency 32, with the server's RSS before the
-   load, after the table and after the soak, and the error count (anything but 200 or 503
-   overloaded, and every transport error hey saw);
+3. a soak of ``--soak`` more requests at concurrency 32, with the server's RSS (its
+   localizer process's included) before the load, after the table and after the soak, and
+   the error count (anything but 200 or 503 overloaded, and every transport error hey saw);
 4. the ratios the issue asks for: HTTP at concurrency 64 over the in-process batched rate
    (the faster of the eager and the compiled forward at batch 16; target >= 0.8), HTTP p50
    at concurrency 1 over the in-process ``localize`` call (target <= 1.3), the batched
@@ -25,6 +25,7 @@ The CPU is shared: compare ratios between runs, and report the load average prin
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import io
 import json
@@ -54,11 +55,25 @@ CONCURRENCY = (1, 8, 32, 64)
 BASE_REQUESTS = {1: 300, 8: 800, 32: 1600, 64: 2000}
 
 
+def _children(pid: int) -> list[int]:
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(OSError):
+            out += [int(c) for c in (task / "children").read_text().split()]
+    return out
+
+
 def rss_mb(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return round(int(line.split()[1]) / 1024.0, 1)
-    raise RuntimeError(f"no VmRSS for pid {pid}")
+    """The server's RSS with its children's (the localizer's own process, by default)."""
+    total = 0
+    for p in [pid, *_children(pid)]:
+        for line in Path(f"/proc/{p}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                total += int(line.split()[1])
+                break
+        else:
+            raise RuntimeError(f"no VmRSS for pid {p}")
+    return round(total / 1024.0, 1)
 
 
 def _pct(values: list[float], q: float) -> float:
@@ -118,6 +133,12 @@ def main() -> None:
         help="THINKBOT_LOCALIZER__BATCH_INVARIANT=false: stack concurrent maps in one forward "
         "(the default runs each map alone, so an answer never depends on its neighbours)",
     )
+    parser.add_argument(
+        "--thread-localizer",
+        action="store_true",
+        help="THINKBOT_LOCALIZER_PROCESS=false: the localizer in a worker thread of the server "
+        "(sharing the event loop's GIL), as before its own process was the default",
+    )
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     if shutil.which("hey") is None:
@@ -137,6 +158,7 @@ def main() -> None:
         **os.environ,
         "THINKBOT_LOCALIZER__THREADS": str(args.threads),
         "THINKBOT_LOCALIZER__BATCH_INVARIANT": "false" if args.stacked else "true",
+        "THINKBOT_LOCALIZER_PROCESS": "false" if args.thread_localizer else "true",
     }
     port = free_port()
     url = f"http://127.0.0.1:{port}/localize"

@@ -27,6 +27,7 @@ from thinkbot.service.deps import (
 )
 from thinkbot.service.errors import NotReady, problem_responses
 from thinkbot.service.localize import run_localize
+from thinkbot.service.localize_process import ProcessLocalizer
 from thinkbot.service.metrics import CONTENT_TYPE_LATEST
 
 __all__ = ["router"]
@@ -78,6 +79,12 @@ async def localize(
 ) -> Response:
     # Admitted by AdmissionMiddleware (the localizer's gate) before the body was read.
     request = await read_body(raw, LocalizeRequest)
+    if isinstance(localizer, ProcessLocalizer):
+        # The body as it came (read_body validated it: a 422 is answered here) goes to the
+        # localizer's own process, which checks, decodes and answers it as run_localize does.
+        content, model = await localizer.localize_json(await raw.body())
+        metrics.localizer_responses.labels(model=model).inc()
+        return Response(content=content, media_type="application/json")
     # CPU-bound (map decoding and the network): off the event loop.
     response = await run_in_threadpool(run_localize, localizer, request, limits)
     metrics.localizer_responses.labels(model=response.model).inc()

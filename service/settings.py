@@ -97,6 +97,13 @@ class Settings(BaseSettings):
         "(sys.setswitchinterval; 5 is Python's own): a worker finishing a localization waits "
         "up to this long behind an event loop busy answering other requests.",
     )
+    localizer_process: bool = Field(
+        default=True,
+        description="Run the localizer in a child process of its own: in the server's process "
+        "the localize work shares the GIL with the event loop and, taking it back some 150 "
+        "times an answer, waits behind the loop each time it is busy (service/localize_process.py)."
+        " false keeps it in a worker thread, as a test's injected localizer always is.",
+    )
     completer: CompleterConfig = Field(default_factory=CompleterConfig)
     llm: LLMConfig = Field(default_factory=LLMConfig)
     localizer: LocalizerConfig = Field(default_factory=LocalizerConfig)

@@ -14,6 +14,7 @@ import anyio.to_thread
 
 from thinkbot.models.completer import Completer, build_completer
 from thinkbot.models.localizer import Localizer, build_localizer
+from thinkbot.service.localize_process import ProcessLocalizer
 from thinkbot.service.settings import Settings
 
 __all__ = ["LoadedModels", "ModelHolder"]
@@ -38,7 +39,14 @@ class ModelHolder:
         self._built_completer: Completer | None = None
         self._built_localizer: Localizer | None = None
         self.models: LoadedModels | None = None
-        self.error: str | None = None
+        self._error: str | None = None
+
+    @property
+    def error(self) -> str | None:
+        """Why the models cannot serve: loading failed, or the localizer process exited."""
+        if self._error is None and isinstance(self._built_localizer, ProcessLocalizer):
+            return self._built_localizer.failure
+        return self._error
 
     async def load(self, settings: Settings) -> None:
         try:
@@ -49,12 +57,17 @@ class ModelHolder:
                 )
                 self._built_completer = completer
             localizer = self._injected_localizer
-            if localizer is None:
+            if localizer is None and settings.localizer_process:
+                process = ProcessLocalizer(settings.localizer, settings.limits)
+                self._built_localizer = process
+                await process.start()
+                localizer = process
+            elif localizer is None:
                 localizer = await anyio.to_thread.run_sync(build_localizer, settings.localizer)
                 self._built_localizer = localizer
         except Exception as exc:  # reported by /readyz and /healthz, not a crash loop
             _log.exception("loading the models failed")
-            self.error = f"{type(exc).__name__}: {exc}"
+            self._error = f"{type(exc).__name__}: {exc}"
             return
         self.models = LoadedModels(completer=completer, localizer=localizer)
         _log.info("models loaded: %s, %s", type(completer).__name__, type(localizer).__name__)
@@ -64,6 +77,8 @@ class ModelHolder:
         if self._built_completer is not None:
             await self._built_completer.aclose()
             self._built_completer = None
-        if self._built_localizer is not None:
+        if isinstance(self._built_localizer, ProcessLocalizer):
+            await self._built_localizer.aclose()
+        elif self._built_localizer is not None:
             await anyio.to_thread.run_sync(self._built_localizer.close)
-            self._built_localizer = None
+        self._built_localizer = None

@@ -148,7 +148,8 @@ def test_readyz_is_503_until_the_models_are_loaded(monkeypatch: pytest.MonkeyPat
         return build_localizer(config)
 
     monkeypatch.setattr(service_state, "build_localizer", slow_build)
-    with TestClient(create_app(Settings())) as client:
+    # The build this test slows down is the in-process one (the child process builds its own).
+    with TestClient(create_app(Settings(localizer_process=False))) as client:
         ready = client.get("/readyz")
         p = _is_problem(ready, 503, "not-ready")
         assert "still loading" in p.detail
@@ -179,7 +180,7 @@ def test_a_replica_that_loads_before_serving_starts_up_ready(
 
     monkeypatch.setattr(service_state, "build_localizer", slow_build)
     monkeypatch.setenv("THINKBOT_LOAD_BEFORE_SERVING", "true")
-    with TestClient(create_app(Settings())) as client:
+    with TestClient(create_app(Settings(localizer_process=False))) as client:
         assert built.is_set()
         assert client.get("/readyz").status_code == 200
         assert client.post("/localize", json=_localize_body()).status_code == 200
@@ -190,7 +191,7 @@ def test_a_failed_load_is_reported_by_both_probes(monkeypatch: pytest.MonkeyPatc
         raise FileNotFoundError("weights/full/model.safetensors")
 
     monkeypatch.setattr(service_state, "build_localizer", broken_build)
-    with TestClient(create_app(Settings())) as client:
+    with TestClient(create_app(Settings(localizer_process=False))) as client:
         deadline = time.monotonic() + 10
         while "failed" not in client.get("/readyz").text:
             if time.monotonic() > deadline:
@@ -219,7 +220,8 @@ def test_shutdown_closes_what_the_app_built(monkeypatch: pytest.MonkeyPatch) -> 
 
     monkeypatch.setattr(service_state, "build_localizer", lambda c: Tracked(build_localizer(c)))
     injected = RaisingCompleter()
-    with TestClient(create_app(Settings(), completer=injected)) as client:
+    app = create_app(Settings(localizer_process=False), completer=injected)  # built here
+    with TestClient(app) as client:
         while client.get("/readyz").status_code != 200:
             time.sleep(0.02)
         assert closed == []

@@ -1,0 +1,242 @@
+"""The localizer in a process of its own, so its work never waits for the event loop's GIL.
+
+Why (issue 14): in one process the localize worker thread and the event loop share the GIL,
+and a localization takes it back some 150 times (numpy and torch drop it around every op on
+a 64x64 map: the channel copies, the peaks, the heatmap encoding; the compiled forward
+itself takes it four times mid-pass, to release the Python objects of its input tensors).
+While the loop is busy (reading the next requests, answering 503s) each of those is a
+chance to lose the GIL for up to a switch interval. Measured in process with a thread
+running Python beside the worker: one answer 7.9 ms alone and 31 ms beside it (9.5 ms of
+CPU), the compiled forward alone 6.3 ms and 23.8 ms. A child process has its own GIL: the
+loop only moves bytes to it and back.
+
+The protocol is one duplex pipe (a socketpair) in ``multiprocessing.Connection`` frames (a
+4-byte big-endian length, then the bytes): the parent writes each request's number and JSON body
+as it came and reads the answers from the event loop itself (asyncio streams on its end of
+the pipe, no helper thread to take the GIL); the child answers each (``run_localize``, the
+same code as in process; one at a time in its main thread unless stacked batches are on)
+and writes back a pickled ``(number, "ok", json, model)`` or ``(number, "problem", slug,
+detail, errors, headers)``. The child
+exits when the pipe closes (the parent stopped or died).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import multiprocessing
+import os
+import pickle
+import signal
+import socket
+import struct
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from multiprocessing.connection import Connection
+from typing import Any
+
+import numpy as np
+
+from thinkbot.client.schema import FieldError, LocalizeRequest, LocalizeResponse
+from thinkbot.models.localizer.base import LocalizerConfig
+from thinkbot.service.errors import InternalError, NotReady, ProblemError
+from thinkbot.service.settings import Limits
+
+__all__ = ["ProcessLocalizer"]
+
+_log = logging.getLogger("thinkbot.service")
+_HEADER = struct.Struct("!i")  # multiprocessing.Connection's frame header
+_KEY = 8  # each request's number, the first bytes of its frame, echoed in the answer
+
+
+def _problem_classes() -> dict[str, type[ProblemError]]:
+    found: dict[str, type[ProblemError]] = {}
+    todo = list(ProblemError.__subclasses__())
+    while todo:
+        cls = todo.pop()
+        found[cls.slug] = cls
+        todo += cls.__subclasses__()
+    return found
+
+
+def _answer(localizer: Any, limits: Limits, body: bytes) -> tuple[Any, ...]:
+    from thinkbot.service.localize import run_localize
+
+    try:
+        request = LocalizeRequest.model_validate_json(body)  # validated by the parent already
+        response = run_localize(localizer, request, limits)
+    except ProblemError as exc:
+        errors = [e.model_dump() for e in exc.errors] if exc.errors is not None else None
+        return ("problem", exc.slug, exc.detail, errors, exc.headers)
+    except Exception as exc:  # run_localize maps the localizer's own failures; this is the rest
+        _log.exception("the localizer process failed on a request")
+        return ("problem", "internal-error", f"the localizer failed ({type(exc).__name__})")
+    return ("ok", response.model_dump_json().encode(), response.model)
+
+
+def _child_main(conn: Connection, config_json: str, limits_json: str) -> None:
+    """The child: build the localizer, say ready (or why not), then answer until EOF."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when the child stops
+    try:
+        from thinkbot.models.localizer import build_localizer
+
+        config = LocalizerConfig.model_validate_json(config_json)
+        localizer = build_localizer(config)
+        limits = Limits.model_validate_json(limits_json)
+    except Exception as exc:
+        conn.send_bytes(pickle.dumps(("failed", f"{type(exc).__name__}: {exc}")))
+        return
+    conn.send_bytes(pickle.dumps(("ready", os.getpid())))
+    # Batch-invariant (the default), each map runs alone anyway: answered here, in order, in
+    # the thread that built the localizer. Stacked batches need the calls side by side, so
+    # then each request runs in a thread of its own and the network's batcher stacks them.
+    pool = None if config.batch_invariant else ThreadPoolExecutor(config.max_batch)
+    send_lock = threading.Lock()
+
+    def answer(key: bytes, body: bytes) -> None:
+        frame = pickle.dumps((key, *_answer(localizer, limits, body)))
+        with send_lock:
+            conn.send_bytes(frame)
+
+    while True:
+        try:
+            message = conn.recv_bytes()
+        except (EOFError, OSError):
+            break
+        key, body = message[:_KEY], message[_KEY:]
+        if pool is None:
+            answer(key, body)
+        else:
+            pool.submit(answer, key, body)
+    if pool is not None:
+        pool.shutdown(wait=True)
+    localizer.close()
+
+
+class ProcessLocalizer:
+    """The service's localizer in a child process (``THINKBOT_LOCALIZE_IN_PROCESS=false``, the
+    default). ``await start()`` once (returns when the child's models are loaded; raises
+    with the child's reason when they fail), then ``await localize_json(body)`` per request
+    from the event loop; ``localize`` (the ``Localizer`` protocol) is for other callers."""
+
+    def __init__(self, config: LocalizerConfig, limits: Limits) -> None:
+        self._config = config
+        self._limits = limits
+        self._process: Any = None
+        self._reader: asyncio.StreamReader | None = None
+        self._writer: asyncio.StreamWriter | None = None
+        self._pending: dict[bytes, asyncio.Future[tuple[Any, ...]]] = {}
+        self._sent = 0
+        self._read_task: asyncio.Task[None] | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self.failure: str | None = None  # why the child stopped answering, once it has
+        self._closing = False
+        self._problems = _problem_classes()
+
+    @property
+    def pid(self) -> int | None:
+        return None if self._process is None else int(self._process.pid)
+
+    async def start(self) -> None:
+        ctx = multiprocessing.get_context("spawn")  # fork would copy the loop's threads' state
+        parent_conn, child_conn = ctx.Pipe(duplex=True)  # a socketpair on Linux
+        self._process = ctx.Process(
+            target=_child_main,
+            args=(child_conn, self._config.model_dump_json(), self._limits.model_dump_json()),
+            name="thinkbot-localizer",
+            daemon=True,
+        )
+        self._process.start()
+        child_conn.close()
+        sock = socket.socket(fileno=os.dup(parent_conn.fileno()))
+        parent_conn.close()
+        self._loop = asyncio.get_running_loop()
+        self._reader, self._writer = await asyncio.open_unix_connection(sock=sock)
+        first = await self._read_frame()
+        if first is None or first[0] != "ready":
+            reason = first[1] if first is not None else "it exited while loading"
+            await self.aclose()
+            raise RuntimeError(f"the localizer process did not start: {reason}")
+        self._read_task = asyncio.create_task(self._read_answers(), name="thinkbot-localizer-io")
+
+    async def _read_frame(self) -> tuple[Any, ...] | None:
+        assert self._reader is not None
+        try:
+            (size,) = _HEADER.unpack(await self._reader.readexactly(_HEADER.size))
+            frame: tuple[Any, ...] = pickle.loads(await self._reader.readexactly(size))
+        except (asyncio.IncompleteReadError, ConnectionError):
+            return None
+        return frame
+
+    async def _read_answers(self) -> None:
+        while True:
+            frame = await self._read_frame()
+            if frame is None:
+                break
+            future = self._pending.pop(frame[0], None)
+            if future is not None and not future.done():  # a cancelled one's is dropped
+                future.set_result(frame[1:])
+        if self._closing:
+            self.failure = "the localizer process is stopped"
+        else:
+            code = self._process.exitcode if self._process is not None else None
+            self.failure = f"the localizer process exited (exit code {code})"
+            _log.error("%s", self.failure)
+        pending, self._pending = self._pending, {}
+        for future in pending.values():
+            if not future.done():
+                future.set_exception(InternalError(self.failure))
+
+    async def localize_json(self, body: bytes) -> tuple[bytes, str]:
+        """The answer's JSON bytes and the model that answered; a ``ProblemError`` as in
+        process (``run_localize``'s own)."""
+        if self.failure is not None or self._writer is None:
+            raise NotReady(self.failure or "the localizer process is not running")
+        future: asyncio.Future[tuple[Any, ...]] = asyncio.get_running_loop().create_future()
+        self._sent += 1
+        key = self._sent.to_bytes(_KEY, "big")
+        self._pending[key] = future
+        self._writer.write(_HEADER.pack(_KEY + len(body)) + key + body)
+        try:
+            frame = await future
+        finally:
+            self._pending.pop(key, None)
+        if frame[0] == "ok":
+            return frame[1], frame[2]
+        _, slug, detail, *rest = frame
+        errors = [FieldError(**e) for e in rest[0]] if rest and rest[0] is not None else None
+        headers = rest[1] if len(rest) > 1 else None
+        raise self._problems.get(slug, InternalError)(detail, errors=errors, headers=headers)
+
+    def localize(self, request: LocalizeRequest, grid: np.ndarray) -> LocalizeResponse:
+        """The ``Localizer`` protocol, from another thread than the event loop's (``grid`` is
+        decoded again by the child from the request)."""
+        if self._loop is None:
+            raise RuntimeError("the localizer process is not started")
+        body = request.model_dump_json(exclude_unset=True).encode()
+        answer = asyncio.run_coroutine_threadsafe(self.localize_json(body), self._loop)
+        return LocalizeResponse.model_validate_json(answer.result()[0])
+
+    async def aclose(self) -> None:
+        self._closing = True
+        if self._writer is not None:
+            self._writer.close()
+            with contextlib.suppress(Exception):
+                await self._writer.wait_closed()
+            self._writer = None
+        if self._read_task is not None:
+            with contextlib.suppress(Exception):
+                await self._read_task
+            self._read_task = None
+        if self._process is not None:
+            process, self._process = self._process, None
+            await asyncio.to_thread(process.join, 10)
+            if process.is_alive():
+                process.kill()
+                await asyncio.to_thread(process.join)
+
+    def close(self) -> None:
+        """The ``Localizer`` protocol's close; the service calls ``aclose``."""
+        if self._process is not None and self._process.is_alive():
+            self._process.terminate()

@@ -1,0 +1,130 @@
+"""The localizer in its own process (THINKBOT_LOCALIZER_PROCESS, the default): the service
+answers from a child process, with the same bytes and the same problems as in a worker thread,
+and says so when the child is gone."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from thinkbot.client.maps import encode_map
+from thinkbot.service import Settings
+from thinkbot.service.localize_process import ProcessLocalizer
+
+MakeClient = Any
+
+
+def _body(size: int = 48) -> dict[str, Any]:
+    # 48 x 48 cells: the compiled fused forward serves it, as it does the bench's 64 x 64 map.
+    rng = np.random.default_rng(3)
+    grid = np.zeros((4, size, size), dtype=np.float32)
+    grid[0, 0, :] = grid[0, -1, :] = 1
+    grid[1, :, : size // 2] = 1
+    grid[2, rng.integers(1, size - 1), rng.integers(1, size - 1)] = 1
+    grid[3, 5:7, 30:32] = 1
+    m = encode_map(grid, ["obstacle", "explored", "Fridge", "Mug"], encoding="bits-b64")
+    return {"map": m.model_dump(mode="json"), "text": "Pick up the mug", "target": "Mug"}
+
+
+def _process_of(client: Any) -> ProcessLocalizer:
+    localizer = client.app.state.models.models.localizer
+    assert isinstance(localizer, ProcessLocalizer)
+    return localizer
+
+
+def _without_latency(answer: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in answer.items() if k != "latency_ms"}
+
+
+def test_the_default_service_localizes_in_a_child_process(make_client: MakeClient) -> None:
+    client = make_client(Settings())
+    child = _process_of(client)
+    assert child.pid is not None and child.pid != os.getpid()
+    assert Path(f"/proc/{child.pid}").exists()
+    answers = [client.post("/localize", json=_body()) for _ in range(3)]
+    assert all(a.status_code == 200 for a in answers), answers[0].text
+    assert 'thinkbot_localizer_responses_total{model="full"} 3.0' in client.get("/metrics").text
+    # The same bytes as the localizer in a worker thread of the server's own process.
+    threaded = make_client(Settings(localizer_process=False))
+    assert not isinstance(threaded.app.state.models.models.localizer, ProcessLocalizer)
+    in_thread = threaded.post("/localize", json=_body())
+    assert in_thread.status_code == 200
+    for answer in answers:
+        assert _without_latency(answer.json()) == _without_latency(in_thread.json())
+
+
+def test_problems_cross_the_process_boundary_unchanged(make_client: MakeClient) -> None:
+    processed, threaded = make_client(Settings()), make_client(Settings(localizer_process=False))
+    _process_of(processed)
+    agent_off_map = {**_body(), "agent": {"x": 60, "y": 1}}  # checked by run_localize (422)
+    short = _body()
+    short["map"]["data"] = short["map"]["data"][:40]  # map-shape-mismatch (422)
+    too_big = Settings(limits={"max_map_height": 32})  # payload-too-large (413)
+    small = make_client(too_big)
+    for client, other, body in (
+        (processed, threaded, agent_off_map),
+        (processed, threaded, short),
+        (small, make_client(Settings(localizer_process=False, limits={"max_map_height": 32})),
+         _body()),
+    ):  # fmt: skip
+        a, b = client.post("/localize", json=body), other.post("/localize", json=body)
+        assert a.status_code == b.status_code and a.status_code in (413, 422), a.text
+        pa, pb = a.json(), b.json()
+        assert pa["type"] == pb["type"] and pa["detail"] == pb["detail"]
+        assert pa.get("errors") == pb.get("errors")
+        assert a.headers["content-type"].startswith("application/problem+json")
+
+
+def test_a_child_that_died_is_reported(make_client: MakeClient) -> None:
+    client = make_client(Settings())
+    child = _process_of(client)
+    assert child.pid is not None
+    os.kill(child.pid, signal.SIGKILL)
+    deadline = time.monotonic() + 10
+    while child.failure is None:
+        assert time.monotonic() < deadline, "the child's exit was never noticed"
+        time.sleep(0.02)
+    answer = client.post("/localize", json=_body())
+    assert answer.status_code == 503 and answer.json()["type"] == "not-ready"
+    assert "exited" in answer.json()["detail"]
+    health = client.get("/healthz")
+    assert health.status_code == 503 and "localizer process exited" in health.json()["detail"]
+
+
+def test_a_child_that_cannot_load_says_why(tmp_path: Path) -> None:
+    from fastapi.testclient import TestClient
+
+    from thinkbot.service import create_app
+
+    settings = Settings(localizer={"weights_dir": str(tmp_path)})  # no weights there
+    with TestClient(create_app(settings), raise_server_exceptions=False) as client:
+        deadline = time.monotonic() + 60
+        while "failed" not in client.get("/readyz").text:
+            assert time.monotonic() < deadline, "the failed load was never reported"
+            time.sleep(0.05)
+        ready = client.get("/readyz").json()
+        assert "did not start" in ready["detail"] and "no trained weights" in ready["detail"]
+        assert json.loads(client.get("/healthz").text)["status"] == 503
+
+
+def test_shutdown_stops_the_child() -> None:
+    from fastapi.testclient import TestClient
+
+    from thinkbot.service import create_app
+
+    with TestClient(create_app(Settings())) as client:
+        deadline = time.monotonic() + 120
+        while client.get("/readyz").status_code != 200:
+            assert time.monotonic() < deadline, "never ready"
+            time.sleep(0.05)
+        child = _process_of(client)
+        pid = child.pid
+        assert pid is not None and Path(f"/proc/{pid}").exists()
+    assert child.pid is None  # joined
+    assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text()
