@@ -115,7 +115,7 @@ def _child_main(conn: Connection, config_json: str, limits_json: str) -> None:
 
 
 class ProcessLocalizer:
-    """The service's localizer in a child process (``THINKBOT_LOCALIZE_IN_PROCESS=false``, the
+    """The service's localizer in a child process (``THINKBOT_LOCALIZER_PROCESS=true``, the
     default). ``await start()`` once (returns when the child's models are loaded; raises
     with the child's reason when they fail), then ``await localize_json(body)`` per request
     from the event loop; ``localize`` (the ``Localizer`` protocol) is for other callers."""
