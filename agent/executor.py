@@ -95,7 +95,7 @@ from thinkbot.client.schema import (
     RoomType,
     SubGoal,
 )
-from thinkbot.vocabulary import Cap
+from thinkbot.vocabulary import WIRE_NAMES, Cap
 
 # Bounds that keep a hopeless episode from spinning until the action budget.
 MAX_ASKS_PER_STEP = 4  # /complete calls for one human step (the first ask + re-asks)
@@ -308,7 +308,7 @@ class Episode:
             completed=list(self.run.subgoals_done if completed is None else completed),
             observed=self.beliefs.map.observed(),
             room=self.room,
-            not_found=[ObjectClass(c) for c in self.beliefs.not_found() if c in _WIRE_CLASSES],
+            not_found=[ObjectClass(c) for c in self.beliefs.not_found() if c in WIRE_NAMES],
             options=CompleteOptions(backend=self.owner.ablation.backend),
         )
         self.run.complete_calls += 1
@@ -699,7 +699,10 @@ class Episode:
         else:
             looked = self.beliefs.map.explored.copy()
         boxes = self._closed_boxes(cls) if small else {}
-        seen_already = looked.copy()
+        # A look shows no closed container's inside: what it may hold is won only by
+        # opening it, so under BOX_OPTIONS each closed container competes on its own
+        # (``_box_option``) and its inside is no look's gain.
+        unseeable = self._unseeable(looked, boxes) if BOX_OPTIONS else None
         for cells in boxes.values():  # a closed container still may hold it
             for x, y in cells:
                 looked[y, x] = False
@@ -708,15 +711,7 @@ class Episode:
         unknown = ~self.beliefs.map.explored & ~looked
         if LOOK_EXPLORE > 0 and heat.sum() > 0 and unknown.any():
             heat = (1 - LOOK_EXPLORE) * heat / heat.sum() + LOOK_EXPLORE * unknown / unknown.sum()
-        # A look shows no closed container's inside: what it may hold is won only by
-        # opening it, so each closed container competes on its own (``_box_option``).
-        # A look still shows what lies on top (a dresser's drawers share its cells), once.
-        inside = seen_already.copy()
-        surfaces = self.beliefs.surface_cells()
-        for cells in boxes.values():
-            for x, y in cells:
-                inside[y, x] |= (x, y) not in surfaces
-        seen_heat = np.where(inside, 0.0, heat) if BOX_OPTIONS else heat
+        seen_heat = heat if unseeable is None else np.where(unseeable, 0.0, heat)
         radius = self.body.spec.close_range_cells if small else LOOK_RADIUS_LARGE
         gain = view_gain(seen_heat, blocked, radius)
         for failed in self.failed_looks:
@@ -742,6 +737,16 @@ class Episode:
         focus = max(covered, key=lambda c: (seen_heat[c[1], c[0]], c))
         return pose, focus
 
+    def _unseeable(self, looked: np.ndarray, boxes: dict[str, list[Cell]]) -> np.ndarray:
+        """The cells no look gains from: those ``looked`` at already, and the closed
+        ``boxes``' cells but for what lies on top (a dresser's drawers share its cells)."""
+        out = looked.copy()
+        surfaces = self.beliefs.surface_cells()
+        for cells in boxes.values():
+            for x, y in cells:
+                out[y, x] |= (x, y) not in surfaces
+        return out
+
     def _closed_boxes(self, cls: str) -> dict[str, list[Cell]]:
         """The closed containers (seen closed, not yet opened in vain for ``cls``) and
         their known cells."""
@@ -760,13 +765,14 @@ class Episode:
         most: the walk to a pose facing it in reach, plus OPEN_COST (open and close it);
         (that pose, its likeliest cell, the utility), or None when none holds heat."""
         best: tuple[float, GridPose, Cell] | None = None
+        passable = self.beliefs.map.passable(optimistic=False)  # one map for every box
         for _oid, cells in sorted(boxes.items()):
             mass = float(sum(heat[y, x] for x, y in cells))
             if mass <= 0:
                 continue
             steps = [
                 (int(dist[HEADINGS.index(p.heading), p.y, p.x]), p)
-                for p in facing_poses(cells, self.beliefs.map.passable(optimistic=False))
+                for p in facing_poses(cells, passable)
                 if dist[HEADINGS.index(p.heading), p.y, p.x] >= 0
             ]
             if not steps:
@@ -903,7 +909,6 @@ class Episode:
 
 # Sub-goals reported with the cell of the instance they acted on.
 _POSITIONED = frozenset({Action.GOTO, Action.OPEN, Action.CLOSE, Action.PICKUP, Action.PUT})
-_WIRE_CLASSES = frozenset(c.value for c in ObjectClass)  # a body may know classes the wire does not
 
 
 def _reach_cost(dist: np.ndarray, x: int, y: int) -> int:

@@ -16,9 +16,7 @@ from thinkbot.agent.embodiment import Observation
 from thinkbot.client.maps import encode_map
 from thinkbot.client.schema import MapChannel, MapEncoding, ObjectClass, ObservedObject, SemanticMap
 from thinkbot.sim.mapping import MapAccumulator
-from thinkbot.vocabulary import Cap, caps
-
-_OBJECT_CLASSES = frozenset(c.value for c in ObjectClass)
+from thinkbot.vocabulary import WIRE_NAMES, Cap, caps
 
 
 def _anchored(cls: str) -> bool:
@@ -118,7 +116,7 @@ class Mapper:
         seen: set[tuple[str, int, int]] = set()
         out: list[ObservedObject] = []
         for cls, x, y, _ in self.objects():
-            if cls not in _OBJECT_CLASSES or (cls, x, y) in seen:
+            if cls not in WIRE_NAMES or (cls, x, y) in seen:
                 continue
             seen.add((cls, x, y))
             out.append(ObservedObject(object=ObjectClass(cls), x=x, y=y))

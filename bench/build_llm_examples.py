@@ -22,10 +22,8 @@ from collections import defaultdict
 from pathlib import Path
 
 from thinkbot.alfred.reader import gold_subgoals, open_alfred
-from thinkbot.client.schema import ObjectClass
 from thinkbot.models.completer.retrieval import DEFAULT_INDEX, Example, holding_after, save_index
-
-_VOCAB = frozenset(c.value for c in ObjectClass)
+from thinkbot.vocabulary import WIRE_NAMES
 
 
 def candidates(alfred: str, split: str, limit: int | None) -> list[Example]:
@@ -38,7 +36,9 @@ def candidates(alfred: str, split: str, limit: int | None) -> list[Example]:
         except ValueError:
             continue
         if any(
-            o not in _VOCAB or (r is not None and r not in _VOCAB) for g in gold for _, o, r in g
+            o not in WIRE_NAMES or (r is not None and r not in WIRE_NAMES)
+            for g in gold
+            for _, o, r in g
         ):
             continue  # a class outside the wire vocabulary cannot be an answer
         holds: list[str | None] = [None]

@@ -154,6 +154,9 @@ class ObjectClass(StrEnum):
 
 C = ObjectClass
 
+WIRE_NAMES: Final = frozenset(c.value for c in ObjectClass)
+"""Every class name the wire accepts (a body, a scene or a dataset may name others)."""
+
 
 class Cap(Flag):
     """What a class affords."""

@@ -39,7 +39,7 @@ from thinkbot.client.schema import (
     SubGoal,
 )
 from thinkbot.models.completer.base import Completer
-from thinkbot.vocabulary import SLICED, Cap, has, piece_of, whole_of
+from thinkbot.vocabulary import SLICED, WIRE_NAMES, Cap, has, piece_of, whole_of
 
 Gold = tuple[str, str, str | None]  # (action, object class, receptacle class or None)
 
@@ -202,7 +202,7 @@ def _alfred_observed(traj: Any, layout: Any, frame: Any, parse: Any) -> list[Obs
     containers: list[tuple[str, float, float, float]] = []
 
     def add(cls: str, x: float, z: float) -> None:
-        if cls not in _VALUES:
+        if cls not in WIRE_NAMES:
             return
         col, row = frame.world_to_cell(x, z)
         col, row = max(col, 0), max(row, 0)
@@ -249,9 +249,6 @@ def _alfred_observed(traj: Any, layout: Any, frame: Any, parse: Any) -> list[Obs
             continue
         add(pose.cls, pose.x, pose.z)
     return sorted(out.values(), key=lambda o: (o.object.value, o.x, o.y))
-
-
-_VALUES = frozenset(c.value for c in ObjectClass)
 
 
 def _touched_has(touched: list[Any], ref: Any) -> bool:
@@ -302,7 +299,7 @@ def gridhome_episodes(
         observed: dict[tuple[str, int, int], ObservedObject] = {}
         for o in state.objects:
             c = _grid_cell(o, by_id)
-            if c is None or _grid_hidden(o, by_id, CLASSES) or o.cls not in _VALUES:
+            if c is None or _grid_hidden(o, by_id, CLASSES) or o.cls not in WIRE_NAMES:
                 continue
             observed.setdefault(
                 (o.cls, c[0], c[1]), ObservedObject(object=ObjectClass(o.cls), x=c[0], y=c[1])
