@@ -15,6 +15,7 @@ from thinkbot.client.schema import CompleterBackend, ObjectClass
 from thinkbot.lab.completer_benchmark import (
     alfred_episodes,
     gridhome_episodes,
+    in_alfred_conventions,
     requests_of,
     run_sync,
 )
@@ -90,6 +91,30 @@ def test_gridhome_protocol_runs_and_recovers_opens() -> None:
     assert knowledge["step_exact"] > literal["step_exact"]
     if knowledge["open_recall"] is not None:  # some task opens a container
         assert knowledge["open_recall"] > literal["open_recall"]
+
+
+def test_gridhome_gold_takes_alfreds_naming_of_gotos_and_lids() -> None:
+    goto = "GotoLocation"
+    gold = [
+        [(goto, "CounterTop", None)],
+        [("SliceObject", "Tomato", None)],
+        [(goto, "Sofa", None)],
+        [("OpenObject", "Box", None), ("PutObject", "Watch", "Box"), ("CloseObject", "Box", None)],
+        [(goto, "CounterTop", None)],
+        [("PickupObject", "Mug", None)],
+        [(goto, "Fridge", None)],
+        [("OpenObject", "Fridge", None), ("PutObject", "Mug", "Fridge")],
+    ]
+    assert in_alfred_conventions(gold) == [
+        [(goto, "Tomato", None)],  # the thing sliced, not where it lies
+        [("SliceObject", "Tomato", None)],
+        [(goto, "Box", None)],  # the movable receptacle put into
+        [("PutObject", "Watch", "Box")],  # ALFRED's expert never lifts a box's lid
+        [(goto, "CounterTop", None)],  # before a pickup: where it lies, as in ALFRED
+        [("PickupObject", "Mug", None)],
+        [(goto, "Fridge", None)],  # a fixture put into keeps its name, and its Open
+        [("OpenObject", "Fridge", None), ("PutObject", "Mug", "Fridge")],
+    ]
 
 
 def test_the_requests_name_the_furniture_the_room_lacks_as_not_found(alfred_dir: Path) -> None:

@@ -206,3 +206,18 @@ def test_one_step_read_by_evidence(
     room = {name: (2, 2) for name in lying.split()} | {place: (2, 3)}
     got = _ask(task, [step], 0, [{"action": action, "object": place}], room)
     assert got == [(*expected.split(), None)]
+
+
+def test_the_walk_names_which_of_the_next_steps_places_is_meant() -> None:
+    # GridHome valid_seen 2: "the low table" may be a coffee table or a side table; the walk
+    # that leads there says "coffee table", so the keys are fetched from the coffee table even
+    # though the ones beside the side table lie nearer it.
+    room = {"CoffeeTable": (4, 3), "SideTable": (12, 1), "KeyChain": (12, 1), "ArmChair": (8, 8)}
+    room_keys = {**room, "Vase": (4, 4)}
+    take = "Take the set of keys off the low table."
+    task = "Put a key chain on the armchair."
+    got = _ask(task, ["Go to the coffee table.", take], 0, [], room_keys)
+    assert got == [("GotoLocation", "CoffeeTable", None)]
+    # "Past the side table" only locates the walk: the low table stays as the keys say.
+    got = _ask(task, ["Walk past the side table to the low table.", take], 0, [], room_keys)
+    assert got == [("GotoLocation", "SideTable", None)]

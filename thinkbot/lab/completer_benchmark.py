@@ -269,7 +269,8 @@ def gridhome_episodes(
     the ``full`` or ``goal-only`` mode (``thinkbot.sim.instructions.InstructionMode``).
 
     Gold: the expert's primitive sub-goals per high-level step, in ALFRED's vocabulary
-    (a piece of a sliced X is ``XSliced``, as ALFRED's objectIds name it). Observed: every
+    (a piece of a sliced X is ``XSliced``, as ALFRED's objectIds name it) and conventions
+    (``in_alfred_conventions``). Observed: every
     object not inside a closed container, at its cell (a held or contained object at its
     container's cell).
     """
@@ -293,6 +294,7 @@ def gridhome_episodes(
                 sliced.add(obj)
             rec = sg.receptacle_cls if sg.action == Action.PUT.value else None
             gold[sg.high_idx].append((sg.action, obj, rec))
+        gold = in_alfred_conventions(gold)
         state = ep.state
         by_id = {o.id: o for o in state.objects}
 
@@ -316,6 +318,50 @@ def gridhome_episodes(
                 observed=sorted(observed.values(), key=lambda o: (o.object.value, o.x, o.y)),
                 room=room,
             )
+
+
+def in_alfred_conventions(gold: list[list[Gold]]) -> list[list[Gold]]:
+    """GridHome's gold sub-goals as ALFRED's expert would name them, where the two differ.
+
+    Two conventions, both measured on ALFRED's own plans (``gold_subgoals``):
+
+    - **A GotoLocation before a slice or a movable put.** GridHome's expert names the fixture
+      where the thing lies for every GotoLocation (its instruction writer needs that place for
+      the step's words: "walk to the counter"). ALFRED's names the thing itself when the next
+      step slices it (674 of 674 such GotoLocations in ALFRED train, 28 of 28 in valid_seen)
+      and the movable receptacle when the next step puts into one (778 of 778, 24 of 24),
+      while its annotators still say "walk to the counter". Every other GotoLocation keeps the
+      fixture (ALFRED names the receptacle before 7,163 of 7,672 pickups).
+    - **A box's lid.** GridHome's expert opens and closes a Box; ALFRED's never does (124 puts
+      into a box in train, no OpenObject Box), so the completer plans none and GridHome's
+      executor lifts a shut lid itself (``thinkbot.vocabulary.GRIDHOME_DIFFERS``). Open and
+      Close of a class ALFRED cannot open are dropped.
+
+    The completer answers in ALFRED's conventions, which is what the ALFRED rows measure; before
+    this, the GridHome rows scored it against GridHome's own (README, issue 13, both rows).
+    """
+    out: list[list[Gold]] = []
+    for step in gold:
+        out.append([g for g in step if g[0] not in _LIDS or has(ObjectClass(g[1]), Cap.OPENABLE)])
+    for i in range(len(out) - 1):
+        if len(out[i]) != 1 or out[i][0][0] != Action.GOTO.value:
+            continue
+        acts = [g for g in out[i + 1] if g[0] != Action.OPEN.value]
+        if not acts:
+            continue
+        action, obj, rec = acts[0]
+        if action == Action.SLICE.value:
+            out[i] = [(Action.GOTO.value, obj, None)]
+        elif action == Action.PUT.value and rec is not None and _movable(rec):
+            out[i] = [(Action.GOTO.value, rec, None)]
+    return out
+
+
+_LIDS: Final = frozenset({Action.OPEN.value, Action.CLOSE.value})
+
+
+def _movable(cls: str) -> bool:
+    return cls in WIRE_NAMES and has(ObjectClass(cls), Cap.PICKUP)
 
 
 def _grid_hidden(o: Any, by_id: dict[str, Any], classes: dict[str, Any]) -> bool:

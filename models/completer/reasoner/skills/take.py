@@ -68,8 +68,14 @@ class Take(Skill):
         named_next = fixed_places_named(draft, walk.then, obj, obj, landmarks=False)
         if named_next:
             what = obj.value if obj else "object"
-            draft.think(f"The next step says the {what} is at the {named_next[0].value}.")
-            return _where_seen(draft, obj, named_next[0])
+            place = _as_the_walk_says(walk, named_next[0])
+            if place is not named_next[0]:
+                draft.think(
+                    f"The next step's place could be the {named_next[0].value}; this step "
+                    f"says the {place.value}."
+                )
+            draft.think(f"The next step says the {what} is at the {place.value}.")
+            return _where_seen(draft, obj, place)
         here = fixed_places_named(draft, walk.step, obj, obj)
         if here:
             place = _where_seen(draft, obj, here[0])
@@ -106,6 +112,19 @@ class Take(Skill):
             return obj
         box = likely_container(draft, obj, walk.step)
         return box if box is not None else obj
+
+
+def _as_the_walk_says(walk: Walk, place: ObjectClass) -> ObjectClass:
+    """ "Go to the coffee table", then "take the keys off the low table": a name the walk
+    gives for one class settles which of the next step's candidates its words meant."""
+    for m in walk.then.mentions:
+        if place not in m.candidates or len(m.candidates) < 2:
+            continue
+        for said in walk.step.mentions:
+            one = len(said.candidates) == 1 and not said.landmark  # "past the counter"
+            if one and said.candidates[0] in m.candidates:
+                return said.candidates[0]
+    return place
 
 
 def _where_seen(draft: PlanDraft, obj: ObjectClass | None, place: ObjectClass) -> ObjectClass:
