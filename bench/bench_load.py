@@ -1,4 +1,4 @@
-"""Load and soak: a real ``thinkbot serve`` driven by ``hey`` (Debian's package) on 127.0.0.1.
+"""Load and soak: a real ``thinkbot serve`` driven by ``hey`` and ``wrk`` (Debian's) on 127.0.0.1.
 
     .venv/bin/python bench/bench_load.py [--threads N] [--scale F] [--soak N] [--json OUT]
 
@@ -10,6 +10,11 @@ In one run, so every figure shares the machine's state:
    ``hey`` POSTing a 64-channel 64 x 64 ``bits-b64`` map (a 44 KB body) to ``/localize`` at
    concurrency 1, 8, 32 and 64: requests/s of answered (200) requests, p50/p99 of the
    answered ones, how many were shed (503 ``overloaded``) and how fast the shed answers came;
+   hey resends a shed request at once (it ignores ``Retry-After``), a retry storm;
+2b. the same levels with ``wrk`` and bench/wrk_retry.lua, which waits each 503's
+   ``Retry-After-Ms`` before that connection's next request, as the issue's client (and
+   ours) does; ``--wrk-seconds`` per level; both tables are printed, neither replaces the
+   other. Each row also gives the load generator's own CPU per request (it shares the CPUs);
 3. a soak of ``--soak`` more requests at concurrency 32, with the server's RSS (its
    localizer process's included) before the load, after the table and after the soak, and
    the error count (anything but 200 or 503 overloaded, and every transport error hey saw);
@@ -18,7 +23,8 @@ In one run, so every figure shares the machine's state:
    at concurrency 1 over the in-process ``localize`` call (target <= 1.3), the batched
    forward's efficiency (the served, compiled forward; target >= 0.40 of matmul; the eager
    one's is printed beside it), the ``localize`` call above the forward it runs (target
-   <= 2 ms), and accepted p99 at concurrency 64 (target <= 250 ms).
+   <= 2 ms), and accepted p99 at concurrency 64 (target <= 250 ms); the HTTP ones for each
+   generator (``*_wrk`` for wrk's).
 The CPU is shared: compare ratios between runs, and report the load average printed with them.
 """
 
@@ -30,6 +36,7 @@ import csv
 import io
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -87,9 +94,11 @@ def run_hey(url: str, body: Path, concurrency: int, requests: int) -> dict[str, 
     cmd = ["hey", "-n", str(requests), "-c", str(concurrency), "-m", "POST", "-t", "30",
            "-T", "application/json", "-D", str(body), "-o", "csv", url]  # fmt: skip
     sent = (requests // concurrency) * concurrency  # hey gives each worker n // c requests
+    cpu_before = _children_cpu_s()
     start = time.perf_counter()
     out = subprocess.run(cmd, capture_output=True, text=True, check=True, timeout=900)
     wall = time.perf_counter() - start
+    generator_cpu_s = _children_cpu_s() - cpu_before
     ok: list[float] = []
     shed: list[float] = []
     other = 0
@@ -103,7 +112,27 @@ def run_hey(url: str, body: Path, concurrency: int, requests: int) -> dict[str, 
         else:
             other += 1
     transport_errors = sent - len(rows)  # hey writes no CSV row for a failed request
+    return _row("hey", concurrency, sent, wall, ok, shed, other + transport_errors, generator_cpu_s)
+
+
+def _children_cpu_s() -> float:
+    """User + system CPU of the waited-for children so far (the load generator's runs)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _row(
+    generator: str,
+    concurrency: int,
+    sent: int,
+    wall: float,
+    ok: list[float],
+    shed: list[float],
+    errors: int,
+    generator_cpu_s: float,
+) -> dict[str, Any]:
     return {
+        "generator": generator,
         "concurrency": concurrency,
         "requests": sent,
         "ok": len(ok),
@@ -112,8 +141,45 @@ def run_hey(url: str, body: Path, concurrency: int, requests: int) -> dict[str, 
         "p99_ms": round(_pct(ok, 99), 1),
         "shed": len(shed),
         "shed_p50_ms": round(_pct(shed, 50), 1) if shed else None,
-        "errors": other + transport_errors,
+        "errors": errors,
+        "generator_cpu_ms_per_request": round(generator_cpu_s * 1000.0 / max(sent, 1), 3),
     }
+
+
+WRK_SCRIPT = Path(__file__).resolve().parent / "wrk_retry.lua"
+
+
+def run_wrk(url: str, body: Path, concurrency: int, seconds: int) -> dict[str, Any]:
+    """One wrk run of ``seconds`` that honours each 503's ``Retry-After-Ms`` (wrk_retry.lua);
+    one wrk thread per connection, so each connection's hint delays its own next request.
+    Latencies per status from the script's records."""
+    with tempfile.TemporaryDirectory() as tmp:
+        records = Path(tmp) / "records.txt"
+        env = {**os.environ, "WRK_BODY": str(body), "WRK_OUT": str(records)}
+        cmd = ["wrk", f"-t{concurrency}", f"-c{concurrency}", f"-d{seconds}s",
+               "--timeout", "30s", "-s", str(WRK_SCRIPT), url]  # fmt: skip
+        cpu_before = _children_cpu_s()
+        start = time.perf_counter()
+        subprocess.run(cmd, capture_output=True, text=True, check=True, env=env, timeout=900)
+        wall = time.perf_counter() - start
+        generator_cpu_s = _children_cpu_s() - cpu_before
+        lines = records.read_text().splitlines()
+    if not lines or not lines[0].startswith("errors "):
+        raise RuntimeError(f"wrk_retry.lua wrote no records to {records}")
+    transport_errors = sum(int(n) for n in lines[0].split()[1:])  # connect, read, write, timeout
+    ok: list[float] = []
+    shed: list[float] = []
+    other = 0
+    for line in lines[1:]:
+        status, micros = line.split()
+        if status == "200":
+            ok.append(int(micros) / 1000.0)
+        elif status == "503":
+            shed.append(int(micros) / 1000.0)
+        else:
+            other += 1
+    sent = len(lines) - 1 + transport_errors
+    return _row("wrk", concurrency, sent, wall, ok, shed, other + transport_errors, generator_cpu_s)
 
 
 def _check_ok(url: str, body: bytes) -> None:
@@ -139,10 +205,14 @@ def main() -> None:
         help="THINKBOT_LOCALIZER_PROCESS=false: the localizer in a worker thread of the server "
         "(sharing the event loop's GIL), as before its own process was the default",
     )
+    parser.add_argument(
+        "--wrk-seconds", type=int, default=8, help="seconds per concurrency level for wrk"
+    )
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
-    if shutil.which("hey") is None:
-        sys.exit("bench_load needs hey: apt-get install hey (scripts/system_deps.sh)")
+    for tool in ("hey", "wrk"):
+        if shutil.which(tool) is None:
+            sys.exit(f"bench_load needs {tool}: apt-get install {tool} (scripts/system_deps.sh)")
     torch.set_num_threads(args.threads)
 
     model = load_model(SHIPPED_WEIGHTS / "full")
@@ -174,6 +244,7 @@ def main() -> None:
                 run_hey(url, body, c, max(c, int(BASE_REQUESTS[c] * args.scale)))
                 for c in CONCURRENCY
             ]
+            wrk_table = [run_wrk(url, body, c, args.wrk_seconds) for c in CONCURRENCY]
             rss_after_table = rss_mb(server.pid)
             soak = run_hey(url, body, 32, args.soak) if args.soak else None
             rss_after_soak = rss_mb(server.pid)
@@ -188,18 +259,21 @@ def main() -> None:
     }
 
     by_c = {row["concurrency"]: row for row in table}
+    wrk_by_c = {row["concurrency"]: row for row in wrk_table}
     # The in-process batched rate: the faster of the eager and the compiled (served) forward
     # at batch 16, stacked (what batch_invariant=false would run).
     batched = max(in_process["batch16_fused_maps_per_s"], in_process["batch16_compiled_maps_per_s"])
+    call = in_process["localize_call_p50_ms"]
     ratios = {
         "http_c64_over_in_process_batched": round(by_c[64]["ok_per_s"] / batched, 3),
-        "http_c1_p50_over_localize_call": round(
-            by_c[1]["p50_ms"] / in_process["localize_call_p50_ms"], 3
-        ),
+        "http_c1_p50_over_localize_call": round(by_c[1]["p50_ms"] / call, 3),
         "forward_batched_efficiency_vs_matmul": in_process["efficiency_compiled_16"],
         "forward_batched_efficiency_vs_matmul_eager": in_process["efficiency_fused_16"],
         "localize_call_minus_forward_ms": in_process["localize_minus_forward_ms"],
         "c64_accepted_p99_ms": by_c[64]["p99_ms"],
+        "http_c64_over_in_process_batched_wrk": round(wrk_by_c[64]["ok_per_s"] / batched, 3),
+        "http_c1_p50_over_localize_call_wrk": round(wrk_by_c[1]["p50_ms"] / call, 3),
+        "c64_accepted_p99_ms_wrk": wrk_by_c[64]["p99_ms"],
     }
     targets = {
         "http_c64_over_in_process_batched >= 0.8": ratios["http_c64_over_in_process_batched"]
@@ -211,8 +285,15 @@ def main() -> None:
         >= 0.40,
         "localize_call_minus_forward_ms <= 2": ratios["localize_call_minus_forward_ms"] <= 2.0,
         "c64_accepted_p99_ms <= 250": ratios["c64_accepted_p99_ms"] <= 250.0,
+        "http_c64_over_in_process_batched_wrk >= 0.8": ratios[
+            "http_c64_over_in_process_batched_wrk"
+        ]
+        >= 0.8,
+        "http_c1_p50_over_localize_call_wrk <= 1.3": ratios["http_c1_p50_over_localize_call_wrk"]
+        <= 1.3,
+        "c64_accepted_p99_ms_wrk <= 250": ratios["c64_accepted_p99_ms_wrk"] <= 250.0,
     }
-    errors = sum(row["errors"] for row in table) + (soak["errors"] if soak else 0)
+    errors = sum(row["errors"] for row in [*table, *wrk_table]) + (soak["errors"] if soak else 0)
     report = {
         "body_bytes": len(body_bytes),
         "map": f"{len(categories)}x64x64 bits-b64",
@@ -224,6 +305,7 @@ def main() -> None:
         "in_process_before": before,
         "in_process_after": after,
         "http": table,
+        "http_wrk": wrk_table,
         "soak": soak,
         "rss_mb": {
             "start": rss_start,
@@ -237,12 +319,15 @@ def main() -> None:
     load = report["load_average_1m"]
     print(f"map {report['map']}, body {len(body_bytes)} B, torch threads {args.threads}, "
           f"batch_invariant {not args.stacked}, load average {load}")  # fmt: skip
-    print("| concurrency | answered/s | p50 ms | p99 ms | shed (503) | shed p50 ms | errors |")
-    print("|---|---|---|---|---|---|---|")
-    for row in [*table, *([{**soak, "concurrency": "32 (soak)"}] if soak else [])]:
+    print("| generator | concurrency | answered/s | p50 ms | p99 ms | shed (503) | shed p50 ms "
+          "| errors | generator CPU ms/request |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|")
+    soak_rows = [{**soak, "concurrency": "32 (soak)"}] if soak else []
+    for row in [*table, *soak_rows, *wrk_table]:
         shed = f"{row['shed']} of {row['requests']}"
-        cells = [row["concurrency"], row["ok_per_s"], row["p50_ms"], row["p99_ms"], shed]
-        cells += [row["shed_p50_ms"], row["errors"]]
+        cells = [row["generator"], row["concurrency"], row["ok_per_s"], row["p50_ms"]]
+        cells += [row["p99_ms"], shed, row["shed_p50_ms"], row["errors"]]
+        cells += [row["generator_cpu_ms_per_request"]]
         print("| " + " | ".join(str(c) for c in cells) + " |")
     print(f"in process, before the HTTP runs: {json.dumps(before)}")
     print(f"in process, after the HTTP runs: {json.dumps(after)}")

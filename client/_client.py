@@ -182,8 +182,13 @@ class ThinkBotClient(_Base):
             else:
                 if not should_retry(self.retry, attempt, response.status_code):
                     return response
+                hints = response.headers
                 delay = retry_delay(
-                    self.retry, attempt, response.headers.get("retry-after"), self._rng
+                    self.retry,
+                    attempt,
+                    hints.get("retry-after"),
+                    self._rng,
+                    hints.get("retry-after-ms"),
                 )
                 time.sleep(delay)
             attempt += 1
@@ -281,8 +286,13 @@ class AsyncThinkBotClient(_Base):
             else:
                 if not should_retry(self.retry, attempt, response.status_code):
                     return response
+                hints = response.headers
                 delay = retry_delay(
-                    self.retry, attempt, response.headers.get("retry-after"), self._rng
+                    self.retry,
+                    attempt,
+                    hints.get("retry-after"),
+                    self._rng,
+                    hints.get("retry-after-ms"),
                 )
                 await asyncio.sleep(delay)
             attempt += 1

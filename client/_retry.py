@@ -11,7 +11,14 @@ import random
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
-__all__ = ["RetryPolicy", "backoff_delay", "parse_retry_after", "retry_delay", "should_retry"]
+__all__ = [
+    "RetryPolicy",
+    "backoff_delay",
+    "parse_retry_after",
+    "parse_retry_after_ms",
+    "retry_delay",
+    "should_retry",
+]
 
 RETRY_STATUSES: frozenset[int] = frozenset({429, 502, 503, 504})
 
@@ -74,11 +81,35 @@ def parse_retry_after(value: str | None, now: datetime | None = None) -> float |
     return max(0.0, seconds)
 
 
+def parse_retry_after_ms(value: str | None) -> float | None:
+    """Seconds to wait from a ``Retry-After-Ms`` header (milliseconds), or None.
+
+    ThinkBot's 503 ``overloaded`` sends it beside ``Retry-After``, whose unit (the second) is
+    far coarser than the few ms a place in the localizer's queue takes (issue 14).
+    """
+    if value is None:
+        return None
+    try:
+        ms = float(value.strip())
+    except ValueError:
+        return None
+    if ms != ms or ms in (float("inf"), float("-inf")):  # NaN or infinite
+        return None
+    return max(0.0, ms / 1000.0)
+
+
 def retry_delay(
-    policy: RetryPolicy, attempt: int, retry_after: str | None, rng: random.Random
+    policy: RetryPolicy,
+    attempt: int,
+    retry_after: str | None,
+    rng: random.Random,
+    retry_after_ms: str | None = None,
 ) -> float:
-    """The wait before the next attempt: the server's ``Retry-After`` (capped) or backoff."""
-    asked = parse_retry_after(retry_after)
+    """The wait before the next attempt: the server's ``Retry-After-Ms``, else its
+    ``Retry-After`` (either capped), else backoff."""
+    asked = parse_retry_after_ms(retry_after_ms)
+    if asked is None:
+        asked = parse_retry_after(retry_after)
     if asked is not None:
         return min(asked, policy.retry_after_cap_s)
     return backoff_delay(policy, attempt, rng)

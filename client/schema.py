@@ -361,6 +361,13 @@ class Problem(_Response):
     detail: str
     request_id: str | None = None
     errors: list[FieldError] | None = None
+    retry_after_ms: int | None = Field(
+        default=None,
+        ge=0,
+        description="With 503 `overloaded`: when to retry, in ms (also the `Retry-After-Ms` "
+        "header; `Retry-After` gives the same in whole seconds, rounded up). The server paces "
+        "these hints so that clients honouring them come back as places free up.",
+    )
 
 
 ProblemType = Literal[

@@ -7,7 +7,8 @@ set -euo pipefail
 
 # One row per package: the command it provides, then the Debian package, then who needs it.
 SYSTEM_DEPS=(
-    "hey hey bench/ load generator"
+    "hey hey bench/ load generator (resends a 503 at once)"
+    "wrk wrk bench/ load generator (bench/wrk_retry.lua waits each 503's Retry-After-Ms)"
     "chromium chromium tests/test_viewer_browser.py (the episode viewer) and tests/test_service_docs_browser.py (/docs offline), via Playwright"
     "podman podman container engine for scripts/container.sh (no daemon; docker needs dockerd)"
     "runc runc OCI runtime podman can use under cgroup v1/v2 hybrid, where crun cannot"

@@ -7,8 +7,19 @@ answers while it is busy, over the last ``window`` answers (with batching, a bat
 many at once, so this is the per-request cost at the current load, not one forward's). A
 new request is let in only when the wait it would have behind the ones in flight,
 ``(in_flight + 1) x seconds per answer``, stays within ``max_wait_ms`` and the queue is under
-``max_queue``; otherwise it is refused before any model work, with 503 ``overloaded`` and
-``Retry-After``. Until the first answer the gate knows no cost and admits up to the queue.
+``max_queue``; otherwise it is refused before any model work, with 503 ``overloaded``,
+``Retry-After`` (whole seconds, as HTTP defines it) and the finer ``Retry-After-Ms`` header and
+``retry_after_ms`` body field. Until the first answer the gate knows no cost and admits up to
+the queue.
+
+The millisecond hint is a schedule, not only an estimate (issue 14): the first request shed
+in a burst is told to come back when the queue ahead will have drained to the bound, the next
+one a service time later, and so on, so clients that honour the hint return about as fast as
+answers free places instead of all at once (a whole-second ``Retry-After`` made them idle
+for a second and then arrive together; no hint made them retry at once, a storm of 503s that
+took the event loop from the admitted requests). The schedule's lead over now is capped at
+``max_queue`` service times: a client that ignores the hint (``hey``) would otherwise push
+it without bound.
 
 Everything runs on the event loop thread (admit/release are called from async routes with no
 await in between), so the counters need no lock.
@@ -65,13 +76,30 @@ class AdmissionGate:
         self.seconds_per_answer: float | None = None  # unknown until the first answer
         self.shed = 0  # refused so far
         self._on_shed = on_shed  # the service's metrics counter
+        # The latest time a shed request was told to come back at (see the module doc).
+        self._hinted_until = 0.0
 
     def predicted_wait_s(self) -> float:
         """What a request let in now would wait, by the current estimate."""
         return (self.in_flight + 1) * (self.seconds_per_answer or 0.0)
 
+    def retry_after_s(self, now: float) -> float:
+        """When a request refused now should come back, in seconds from now (the next free
+        place in the schedule of the module doc), and books that place."""
+        if self.seconds_per_answer is None:
+            return 1.0  # no answer yet to pace by (the queue bound refused it): a second
+        per = self.seconds_per_answer
+        # Past the wait bound by ``excess``: the queue ahead drains that much in ``excess``.
+        excess = max(self.predicted_wait_s() - self.max_wait_s if self.max_wait_s > 0 else 0.0,
+                     (self.in_flight + 1 - self.max_queue) * per, per)  # fmt: skip
+        at = max(now + excess, self._hinted_until)
+        at = min(at, now + max(excess, self.max_queue * per))
+        self._hinted_until = at + per
+        return at - now
+
     def admit(self) -> Ticket:
-        """A ticket, or ``Overloaded`` (503) with a ``Retry-After`` in whole seconds."""
+        """A ticket, or ``Overloaded`` (503) with ``Retry-After`` (whole seconds) and
+        ``Retry-After-Ms`` (the schedule's place, see the module doc)."""
         if self.in_flight >= self.min_in_flight:
             wait = self.predicted_wait_s()
             over_wait = self.max_wait_s > 0 and wait > self.max_wait_s
@@ -79,14 +107,17 @@ class AdmissionGate:
                 self.shed += 1
                 if self._on_shed is not None:
                     self._on_shed()
-                # The queue ahead drains in about ``wait``; at least the header's 1 s unit.
-                retry_after = max(1, math.ceil(wait))
+                # Rounded first: float noise must not add a ms (30.000000001 is 30).
+                hint_ms = max(1, math.ceil(round(self.retry_after_s(self._clock()) * 1000.0, 3)))
+                # The header's unit is the second: at least one, for clients that read only it.
+                retry_after = max(1, math.ceil(hint_ms / 1000.0))
                 raise Overloaded(
                     f"the {self.name} queue is full: {self.in_flight} requests in flight, "
                     f"about {wait * 1000:.0f} ms of work (this server waits at most "
                     f"{self.max_wait_s * 1000:.0f} ms, queues at most {self.max_queue}); "
-                    f"retry after {retry_after} s",
-                    headers={"retry-after": str(retry_after)},
+                    f"retry after {hint_ms} ms",
+                    headers={"retry-after": str(retry_after), "retry-after-ms": str(hint_ms)},
+                    retry_after_ms=hint_ms,
                 )
         now = self._clock()
         if self.in_flight == 0:

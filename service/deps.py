@@ -31,16 +31,27 @@ __all__ = [
 RETRY_AFTER_S = "2"
 
 
-def get_settings(request: Request) -> Settings:
+# The accessors are ``async def`` although none awaits: FastAPI runs a plain ``def``
+# dependency in its thread pool, a hop to a worker thread and back for each one (four per
+# /localize: models, localizer, limits, metrics). py-spy of the server at concurrency 1 showed
+# them (anyio's run_sync); on a loaded 2-core machine every hop waits for a CPU. An async one
+# is called on the event loop directly, and these only read app.state.
+
+
+def _settings(request: Request) -> Settings:
     settings: Settings = request.app.state.settings
     return settings
 
 
-def get_limits(request: Request) -> Limits:
-    return get_settings(request).limits
+async def get_settings(request: Request) -> Settings:
+    return _settings(request)
 
 
-def get_metrics(request: Request) -> Metrics:
+async def get_limits(request: Request) -> Limits:
+    return _settings(request).limits
+
+
+async def get_metrics(request: Request) -> Metrics:
     metrics: Metrics = request.app.state.metrics
     return metrics
 
@@ -53,18 +64,22 @@ class Gates:
     complete: AdmissionGate
 
 
-def get_gates(request: Request) -> Gates:
+async def get_gates(request: Request) -> Gates:
     gates: Gates = request.app.state.gates
     return gates
 
 
-def get_holder(request: Request) -> ModelHolder:
+def _holder(request: Request) -> ModelHolder:
     holder: ModelHolder = request.app.state.models
     return holder
 
 
-def get_models(request: Request) -> LoadedModels:
-    holder = get_holder(request)
+async def get_holder(request: Request) -> ModelHolder:
+    return _holder(request)
+
+
+async def get_models(request: Request) -> LoadedModels:
+    holder = _holder(request)
     if holder.models is None:
         if holder.error is not None:
             raise NotReady(f"model loading failed: {holder.error}")
@@ -72,11 +87,11 @@ def get_models(request: Request) -> LoadedModels:
     return holder.models
 
 
-def get_completer(models: Annotated[LoadedModels, Depends(get_models)]) -> Completer:
+async def get_completer(models: Annotated[LoadedModels, Depends(get_models)]) -> Completer:
     return models.completer
 
 
-def get_localizer(models: Annotated[LoadedModels, Depends(get_models)]) -> Localizer:
+async def get_localizer(models: Annotated[LoadedModels, Depends(get_models)]) -> Localizer:
     return models.localizer
 
 

@@ -76,11 +76,13 @@ class ProblemError(Exception):
         *,
         errors: Sequence[FieldError] | None = None,
         headers: Mapping[str, str] | None = None,
+        retry_after_ms: int | None = None,
     ) -> None:
         super().__init__(detail)
         self.detail = detail
         self.errors = list(errors) if errors is not None else None
         self.headers = dict(headers or {})
+        self.retry_after_ms = retry_after_ms  # the body's copy of a Retry-After-Ms header
 
 
 class ValidationProblem(ProblemError, slug="validation-error"):
@@ -112,7 +114,8 @@ class ModelUnavailable(ProblemError, slug="model-unavailable"):
 
 
 class Overloaded(ProblemError, slug="overloaded"):
-    """The model's queue is full (service/backpressure.py); sent with ``Retry-After`` (503)."""
+    """The model's queue is full (service/backpressure.py); sent with ``Retry-After``,
+    ``Retry-After-Ms`` and the body's ``retry_after_ms`` (503)."""
 
 
 class ModelTimeout(ProblemError, slug="timeout"):
@@ -125,6 +128,7 @@ def problem_body(
     detail: str,
     request_id: str | None,
     errors: Sequence[FieldError] | None = None,
+    retry_after_ms: int | None = None,
 ) -> bytes:
     """The serialized problem document (also used by the ASGI middlewares)."""
     problem = Problem(
@@ -134,6 +138,7 @@ def problem_body(
         detail=detail,
         request_id=request_id,
         errors=list(errors) if errors is not None else None,
+        retry_after_ms=retry_after_ms,
     )
     return problem.model_dump_json(exclude_none=True).encode()
 
@@ -151,8 +156,9 @@ def _response(
     detail: str,
     errors: Sequence[FieldError] | None = None,
     headers: Mapping[str, str] | None = None,
+    retry_after_ms: int | None = None,
 ) -> Response:
-    body = problem_body(status, slug, detail, request_id_of(request), errors)
+    body = problem_body(status, slug, detail, request_id_of(request), errors, retry_after_ms)
     return Response(
         content=body, status_code=status, headers=dict(headers or {}), media_type=PROBLEM_MEDIA_TYPE
     )
@@ -170,7 +176,9 @@ def _validation_detail(errors: list[FieldError]) -> str:
 
 
 def _on_problem(request: Request, exc: ProblemError) -> Response:
-    return _response(request, exc.status, exc.slug, exc.detail, exc.errors, exc.headers)
+    return _response(
+        request, exc.status, exc.slug, exc.detail, exc.errors, exc.headers, exc.retry_after_ms
+    )
 
 
 def _on_validation(request: Request, exc: RequestValidationError) -> Response:
@@ -235,7 +243,24 @@ def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
             "description": f"{HTTPStatus(status).phrase}: type " + " or ".join(slugs),
             "content": {PROBLEM_MEDIA_TYPE: {}},
         }
+        if status == 503:
+            docs[status]["headers"] = _RETRY_HEADERS
     return docs
+
+
+# The 503s' hints, documented so that a generated client can honour them.
+_RETRY_HEADERS: dict[str, Any] = {
+    "Retry-After": {
+        "description": "Seconds to wait before retrying (`overloaded`, and `not-ready` while "
+        "the models load); whole seconds, rounded up.",
+        "schema": {"type": "integer", "minimum": 0},
+    },
+    "Retry-After-Ms": {
+        "description": "With `overloaded`: the same hint in milliseconds (as the body's "
+        "`retry_after_ms`); a client that reads it should prefer it to `Retry-After`.",
+        "schema": {"type": "integer", "minimum": 0},
+    },
+}
 
 
 def log_exception(request_id: str | None, exc: BaseException) -> None:

@@ -46,9 +46,10 @@ async def send_problem(
     slug: ProblemType,
     detail: str,
     headers: Iterable[tuple[bytes, bytes]] = (),
+    retry_after_ms: int | None = None,
 ) -> None:
     """Answers with a problem+json straight from a middleware."""
-    body = problem_body(status, slug, detail, _request_id(scope))
+    body = problem_body(status, slug, detail, _request_id(scope), retry_after_ms=retry_after_ms)
     await send(
         {
             "type": "http.response.start",
@@ -194,7 +195,9 @@ class AdmissionMiddleware:
             ticket = gate.admit()
         except Overloaded as exc:
             headers = [(k.encode("latin-1"), v.encode("latin-1")) for k, v in exc.headers.items()]
-            await send_problem(scope, send, exc.status, exc.slug, exc.detail, headers)
+            await send_problem(
+                scope, send, exc.status, exc.slug, exc.detail, headers, exc.retry_after_ms
+            )
             return
         status = 0
 

@@ -14,7 +14,7 @@ from thinkbot.agent.ablations import get_ablation
 from thinkbot.agent.episodes import EvalEpisode, gridhome_episodes
 from thinkbot.agent.evaluation import evaluate
 from thinkbot.cli.service_runner import in_process, local_server
-from thinkbot.client import ThinkBotClient
+from thinkbot.client import RetryPolicy, ThinkBotClient
 
 # GridHome valid_seen episodes that ask /localize several times each.
 PICKED = (3, 5, 10)
@@ -110,7 +110,11 @@ def test_a_localize_answer_does_not_depend_on_concurrent_requests() -> None:
             def send(
                 i: int, out: dict[int, str] = out, barrier: threading.Barrier = barrier
             ) -> None:
-                with ThinkBotClient(url) as c:
+                # Sixteen at once fill the localizer's queue on a loaded machine (it sheds
+                # with 503 overloaded, at load 7 and up); like a robot's client, these wait
+                # each paced Retry-After-Ms and try again until answered, so the assertion
+                # is about the answers, not about the machine's load.
+                with ThinkBotClient(url, retry=RetryPolicy(max_retries=20)) as c:
                     barrier.wait()
                     out[i] = answer(c, requests[i])
 

@@ -26,7 +26,13 @@ from thinkbot.client import (
     ThinkBotClient,
     UnprocessableEntityError,
 )
-from thinkbot.client._retry import backoff_delay, parse_retry_after, retry_delay, should_retry
+from thinkbot.client._retry import (
+    backoff_delay,
+    parse_retry_after,
+    parse_retry_after_ms,
+    retry_delay,
+    should_retry,
+)
 
 FAST = RetryPolicy(max_retries=3, backoff_base_s=0.001, backoff_max_s=0.002, retry_after_cap_s=0.01)
 OK_BODY = {
@@ -84,6 +90,19 @@ def test_retry_after_wins_over_backoff_but_is_capped() -> None:
     assert retry_delay(policy, 0, "2", rng) == 2.0
     assert retry_delay(policy, 0, "3600", rng) == 5.0
     assert 0.0 <= retry_delay(policy, 0, "whenever", rng) <= 100.0
+
+
+def test_retry_after_ms_wins_over_retry_after_and_is_capped_too() -> None:
+    policy = RetryPolicy(backoff_base_s=100.0, backoff_max_s=100.0, retry_after_cap_s=5.0)
+    rng = random.Random(1)
+    assert parse_retry_after_ms("37") == pytest.approx(0.037)
+    for junk in (None, "", "soon", "nan", "inf"):
+        assert parse_retry_after_ms(junk) is None
+    assert parse_retry_after_ms("-4") == 0.0
+    # The server rounds Retry-After up to a whole second; the ms hint is the one to wait.
+    assert retry_delay(policy, 0, "1", rng, "37") == pytest.approx(0.037)
+    assert retry_delay(policy, 0, "1", rng, "garbage") == 1.0  # a bad ms hint: the seconds
+    assert retry_delay(policy, 0, None, rng, "600000") == 5.0
 
 
 def test_policy_rejects_negative_values() -> None:

@@ -58,6 +58,8 @@ def test_the_gate_sheds_once_the_predicted_wait_passes_the_bound() -> None:
         gate.admit()  # would wait 120 ms > 100 ms
     assert shed.value.status == 503 and shed.value.slug == "overloaded"
     assert shed.value.headers["retry-after"] == "1"  # whole seconds, at least one
+    # 120 ms of work against a 100 ms bound: back in 20 ms, no sooner than one answer (30).
+    assert shed.value.headers["retry-after-ms"] == "30" and shed.value.retry_after_ms == 30
     assert "3 requests in flight" in shed.value.detail
     assert gate.shed == 1 and gate.in_flight == 3
     # A batch answers all three at once after 45 ms: 15 ms a place now.
@@ -72,6 +74,35 @@ def test_the_queue_bound_holds_whatever_the_estimate() -> None:
     gate.admit(), gate.admit()
     with pytest.raises(Overloaded, match="queues at most 2"):
         gate.admit()
+
+
+def test_shed_requests_are_told_to_come_back_one_answer_apart() -> None:
+    """The ms hints are a schedule: a burst of refusals gets places a service time apart
+    (so clients that honour them return as answers free places, not all at once), capped at
+    ``max_queue`` service times ahead (a client that ignores them cannot push it forever)."""
+    clock = FakeClock()
+    gate = AdmissionGate("localizer", max_wait_ms=55, max_queue=8, clock=clock)
+    first = gate.admit()
+    clock.now += 0.010
+    gate.release(first)  # 10 ms an answer
+    held = [gate.admit() for _ in range(5)]  # waits 10..50 ms: admitted
+    hints = []
+    for _ in range(12):
+        with pytest.raises(Overloaded) as shed:
+            gate.admit()
+        hints.append(shed.value.retry_after_ms)
+    # 60 ms predicted against 55: the first back in 10 ms (no sooner than an answer), then
+    # one answer (10 ms) apart...
+    assert hints[:8] == [10, 20, 30, 40, 50, 60, 70, 80]
+    assert hints[8:] == [80, 80, 80, 80]  # ...until 8 answers (max_queue) ahead
+    clock.now += 0.050  # the five answered, and time went on: the schedule starts from now
+    for t in held:
+        gate.release(t)
+    again = [gate.admit() for _ in range(5)]
+    with pytest.raises(Overloaded) as shed:
+        gate.admit()
+    assert shed.value.retry_after_ms == 40  # the next free place: 90 ms after the burst
+    assert len(again) == 5
 
 
 def test_failures_do_not_teach_the_gate_and_idle_time_is_not_work() -> None:
@@ -145,6 +176,7 @@ def test_the_service_sheds_at_once_with_retry_after(make_client: MakeClient) -> 
         assert problem["type"] == "overloaded"
         assert headers["content-type"].startswith("application/problem+json")
         assert int(headers["retry-after"]) >= 1
+        assert int(headers["retry-after-ms"]) == problem["retry_after_ms"] >= 1
         assert seconds < 0.4  # refused before any model work, not after a forward
     metrics = client.get("/metrics").text
     assert 'thinkbot_shed_requests_total{gate="localizer"} 5.0' in metrics
@@ -168,6 +200,24 @@ def test_the_client_waits_retry_after_then_succeeds(monkeypatch: pytest.MonkeyPa
     answer = client.localize(LocalizeRequest.model_validate(_body()))
     assert answer.best.x == 1 and calls == 2
     assert waits == [2.0]  # the server's Retry-After, not the client's own backoff
+
+
+def test_the_client_waits_the_ms_hint_when_there_is_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    waits: list[float] = []
+    monkeypatch.setattr(time, "sleep", waits.append)
+    overloaded = {"type": "overloaded", "title": "busy", "status": 503, "detail": "queue full"}
+    answers = iter(
+        [
+            httpx.Response(
+                503, headers={"retry-after": "1", "retry-after-ms": "25"}, json=overloaded
+            ),
+            httpx.Response(200, json=GOOD_ANSWER),
+        ]
+    )
+    http = httpx.Client(transport=httpx.MockTransport(lambda _: next(answers)))
+    client = ThinkBotClient("http://127.0.0.1:9", http_client=http, retry=RetryPolicy())
+    client.localize(LocalizeRequest.model_validate(_body()))
+    assert waits == [0.025]  # 25 ms, not the header's rounded-up second
 
 
 def test_overloaded_after_the_last_retry_is_its_own_error(monkeypatch: pytest.MonkeyPatch) -> None:
