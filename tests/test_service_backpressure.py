@@ -147,8 +147,10 @@ def _body() -> dict[str, Any]:
 
 def test_the_service_sheds_at_once_with_retry_after(make_client: MakeClient) -> None:
     settings = Settings(backpressure=Backpressure(localize_max_wait_ms=150))
-    client = make_client(settings, localizer=SlowLocalizer(0.4))
-    assert client.post("/localize", json=_body()).status_code == 200  # teaches 0.4 s a place
+    # A second a map: a margin for a loaded machine, where a thread can wait a few hundred ms
+    # for a CPU (at load 8 a 0.4 s localizer let a late thread find the queue empty).
+    client = make_client(settings, localizer=SlowLocalizer(1.0))
+    assert client.post("/localize", json=_body()).status_code == 200  # teaches 1 s a place
     answers: list[tuple[int, float, httpx.Headers, dict[str, Any]]] = []
     lock = threading.Lock()
     barrier = threading.Barrier(6)
@@ -171,13 +173,13 @@ def test_the_service_sheds_at_once_with_retry_after(make_client: MakeClient) -> 
     ok = [a for a in answers if a[0] == 200]
     shed = [a for a in answers if a[0] == 503]
     assert len(ok) + len(shed) == 6
-    assert len(ok) == 1, [a[0] for a in answers]  # one in flight already predicts 0.8 s > 0.15
+    assert len(ok) == 1, [a[0] for a in answers]  # one in flight already predicts 2 s > 0.15
     for _, seconds, headers, problem in shed:
         assert problem["type"] == "overloaded"
         assert headers["content-type"].startswith("application/problem+json")
         assert int(headers["retry-after"]) >= 1
         assert int(headers["retry-after-ms"]) == problem["retry_after_ms"] >= 1
-        assert seconds < 0.4  # refused before any model work, not after a forward
+        assert seconds < 1.0  # refused before any model work, not after a forward
     metrics = client.get("/metrics").text
     assert 'thinkbot_shed_requests_total{gate="localizer"} 5.0' in metrics
 
