@@ -206,6 +206,12 @@ def main() -> None:
         "(sharing the event loop's GIL), as before its own process was the default",
     )
     parser.add_argument(
+        "--processes",
+        type=int,
+        default=1,
+        help="THINKBOT_LOCALIZER_PROCESSES: localizer child processes, each one map at a time",
+    )
+    parser.add_argument(
         "--wrk-seconds", type=int, default=8, help="seconds per concurrency level for wrk"
     )
     parser.add_argument("--json", type=Path, default=None)
@@ -229,6 +235,7 @@ def main() -> None:
         "THINKBOT_LOCALIZER__THREADS": str(args.threads),
         "THINKBOT_LOCALIZER__BATCH_INVARIANT": "false" if args.stacked else "true",
         "THINKBOT_LOCALIZER_PROCESS": "false" if args.thread_localizer else "true",
+        "THINKBOT_LOCALIZER_PROCESSES": str(args.processes),
     }
     port = free_port()
     url = f"http://127.0.0.1:{port}/localize"
@@ -274,6 +281,12 @@ def main() -> None:
         "http_c64_over_in_process_batched_wrk": round(wrk_by_c[64]["ok_per_s"] / batched, 3),
         "http_c1_p50_over_localize_call_wrk": round(wrk_by_c[1]["p50_ms"] / call, 3),
         "c64_accepted_p99_ms_wrk": wrk_by_c[64]["p99_ms"],
+        # Beside the target's baseline, not instead of it: the service runs each map alone
+        # (batch_invariant), so its ceiling is one localize call at a time.
+        "http_c64_over_in_process_one_at_a_time": round(by_c[64]["ok_per_s"] * call / 1000, 3),
+        "http_c64_over_in_process_one_at_a_time_wrk": round(
+            wrk_by_c[64]["ok_per_s"] * call / 1000, 3
+        ),
     }
     targets = {
         "http_c64_over_in_process_batched >= 0.8": ratios["http_c64_over_in_process_batched"]

@@ -114,11 +114,11 @@ def _child_main(conn: Connection, config_json: str, limits_json: str) -> None:
     localizer.close()
 
 
-class ProcessLocalizer:
-    """The service's localizer in a child process (``THINKBOT_LOCALIZER_PROCESS=true``, the
-    default). ``await start()`` once (returns when the child's models are loaded; raises
-    with the child's reason when they fail), then ``await localize_json(body)`` per request
-    from the event loop; ``localize`` (the ``Localizer`` protocol) is for other callers."""
+class _Child:
+    """One localizer child process and its pipe (``ProcessLocalizer`` holds one or more).
+    ``await start()`` once (returns when the child's models are loaded; raises with the
+    child's reason when they fail), then ``await localize_json(body)`` per request from the
+    event loop."""
 
     def __init__(self, config: LocalizerConfig, limits: Limits) -> None:
         self._config = config
@@ -129,14 +129,19 @@ class ProcessLocalizer:
         self._pending: dict[bytes, asyncio.Future[tuple[Any, ...]]] = {}
         self._sent = 0
         self._read_task: asyncio.Task[None] | None = None
-        self._loop: asyncio.AbstractEventLoop | None = None
         self.failure: str | None = None  # why the child stopped answering, once it has
+        self.answered = 0  # answers read back (tests check that every child gets work)
         self._closing = False
         self._problems = _problem_classes()
 
     @property
     def pid(self) -> int | None:
         return None if self._process is None else int(self._process.pid)
+
+    @property
+    def in_flight(self) -> int:
+        """Requests sent to this child and not answered yet."""
+        return len(self._pending)
 
     async def start(self) -> None:
         ctx = multiprocessing.get_context("spawn")  # fork would copy the loop's threads' state
@@ -151,7 +156,6 @@ class ProcessLocalizer:
         child_conn.close()
         sock = socket.socket(fileno=os.dup(parent_conn.fileno()))
         parent_conn.close()
-        self._loop = asyncio.get_running_loop()
         self._reader, self._writer = await asyncio.open_unix_connection(sock=sock)
         first = await self._read_frame()
         if first is None or first[0] != "ready":
@@ -175,6 +179,7 @@ class ProcessLocalizer:
             if frame is None:
                 break
             future = self._pending.pop(frame[0], None)
+            self.answered += 1
             if future is not None and not future.done():  # a cancelled one's is dropped
                 future.set_result(frame[1:])
         if self._closing:
@@ -209,15 +214,6 @@ class ProcessLocalizer:
         headers = rest[1] if len(rest) > 1 else None
         raise self._problems.get(slug, InternalError)(detail, errors=errors, headers=headers)
 
-    def localize(self, request: LocalizeRequest, grid: np.ndarray) -> LocalizeResponse:
-        """The ``Localizer`` protocol, from another thread than the event loop's (``grid`` is
-        decoded again by the child from the request)."""
-        if self._loop is None:
-            raise RuntimeError("the localizer process is not started")
-        body = request.model_dump_json(exclude_unset=True).encode()
-        answer = asyncio.run_coroutine_threadsafe(self.localize_json(body), self._loop)
-        return LocalizeResponse.model_validate_json(answer.result()[0])
-
     async def aclose(self) -> None:
         self._closing = True
         if self._writer is not None:
@@ -236,7 +232,75 @@ class ProcessLocalizer:
                 process.kill()
                 await asyncio.to_thread(process.join)
 
-    def close(self) -> None:
-        """The ``Localizer`` protocol's close; the service calls ``aclose``."""
+    def terminate(self) -> None:
         if self._process is not None and self._process.is_alive():
             self._process.terminate()
+
+
+class ProcessLocalizer:
+    """The service's localizer in child processes of its own (``THINKBOT_LOCALIZER_PROCESS``,
+    on by default; ``THINKBOT_LOCALIZER_PROCESSES`` of them, 1 by default). ``await start()``
+    once (returns when every child's models are loaded; raises with a child's reason when
+    they fail), then ``await localize_json(body)`` per request from the event loop, which
+    goes to the child with the fewest requests in flight; ``localize`` (the ``Localizer``
+    protocol) is for other callers.
+
+    Why more than one (issue 14): each child answers one map at a time, each map alone
+    (batch-invariant: a stacked forward's bits depend on the batch), so one child is the
+    rate of one localize call on one CPU; on a machine with CPUs to spare, more children
+    answer more maps at once, each still alone, so every answer is the same bytes.
+    """
+
+    def __init__(self, config: LocalizerConfig, limits: Limits, processes: int = 1) -> None:
+        if processes < 1:
+            raise ValueError(f"processes must be >= 1, got {processes}")
+        self.children = [_Child(config, limits) for _ in range(processes)]
+        self._loop: asyncio.AbstractEventLoop | None = None
+
+    @property
+    def pid(self) -> int | None:
+        """The first child's process id (None once stopped)."""
+        return self.children[0].pid
+
+    @property
+    def pids(self) -> list[int]:
+        return [pid for pid in (c.pid for c in self.children) if pid is not None]
+
+    @property
+    def failure(self) -> str | None:
+        """Why a child stopped answering, once one has (then the service is not ready)."""
+        return next((c.failure for c in self.children if c.failure is not None), None)
+
+    async def start(self) -> None:
+        self._loop = asyncio.get_running_loop()
+        started = await asyncio.gather(*(c.start() for c in self.children), return_exceptions=True)
+        failed = [r for r in started if isinstance(r, BaseException)]
+        if failed:
+            await self.aclose()
+            raise failed[0]
+
+    async def localize_json(self, body: bytes) -> tuple[bytes, str]:
+        """The answer's JSON bytes and the model that answered; a ``ProblemError`` as in
+        process (``run_localize``'s own)."""
+        failure = self.failure
+        if failure is not None:
+            raise NotReady(failure)
+        child = min(self.children, key=lambda c: c.in_flight)
+        return await child.localize_json(body)
+
+    def localize(self, request: LocalizeRequest, grid: np.ndarray) -> LocalizeResponse:
+        """The ``Localizer`` protocol, from another thread than the event loop's (``grid`` is
+        decoded again by the child from the request)."""
+        if self._loop is None:
+            raise RuntimeError("the localizer process is not started")
+        body = request.model_dump_json(exclude_unset=True).encode()
+        answer = asyncio.run_coroutine_threadsafe(self.localize_json(body), self._loop)
+        return LocalizeResponse.model_validate_json(answer.result()[0])
+
+    async def aclose(self) -> None:
+        await asyncio.gather(*(c.aclose() for c in self.children))
+
+    def close(self) -> None:
+        """The ``Localizer`` protocol's close; the service calls ``aclose``."""
+        for child in self.children:
+            child.terminate()

@@ -104,6 +104,15 @@ class Settings(BaseSettings):
         "times an answer, waits behind the loop each time it is busy (service/localize_process.py)."
         " false keeps it in a worker thread, as a test's injected localizer always is.",
     )
+    localizer_processes: int = Field(
+        default=1,
+        ge=1,
+        le=16,
+        description="How many localizer child processes (with localizer_process): each "
+        "answers one map at a time, each map alone (the same bytes whichever child), and a "
+        "request goes to the one with the fewest in flight. More answer more maps at once on "
+        "a machine with CPUs to spare; each holds its own copy of the models (~260 MB).",
+    )
     completer: CompleterConfig = Field(default_factory=CompleterConfig)
     llm: LLMConfig = Field(default_factory=LLMConfig)
     localizer: LocalizerConfig = Field(default_factory=LocalizerConfig)

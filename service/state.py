@@ -58,7 +58,9 @@ class ModelHolder:
                 self._built_completer = completer
             localizer = self._injected_localizer
             if localizer is None and settings.localizer_process:
-                process = ProcessLocalizer(settings.localizer, settings.limits)
+                process = ProcessLocalizer(
+                    settings.localizer, settings.limits, settings.localizer_processes
+                )
                 self._built_localizer = process
                 await process.start()
                 localizer = process

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -79,6 +80,33 @@ def test_problems_cross_the_process_boundary_unchanged(make_client: MakeClient) 
         assert pa["type"] == pb["type"] and pa["detail"] == pb["detail"]
         assert pa.get("errors") == pb.get("errors")
         assert a.headers["content-type"].startswith("application/problem+json")
+
+
+def test_two_children_share_the_requests_and_answer_the_same_bytes(
+    make_client: MakeClient,
+) -> None:
+    # No shedding by wait: the bursts are about where requests go, not about the gate.
+    client = make_client(Settings(localizer_processes=2, backpressure={"localize_max_wait_ms": 0}))
+    pool = _process_of(client)
+    assert len(set(pool.pids)) == 2 and os.getpid() not in pool.pids
+    answers: list[Any] = []
+    lock = threading.Lock()
+
+    def send() -> None:
+        answer = client.post("/localize", json=_body())
+        with lock:
+            answers.append(answer)
+
+    for _ in range(3):  # bursts of six at once: the second child gets the overflow
+        threads = [threading.Thread(target=send) for _ in range(6)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    assert all(a.status_code == 200 for a in answers), [a.text for a in answers][:1]
+    assert all(child.answered > 0 for child in pool.children), [c.answered for c in pool.children]
+    first = _without_latency(answers[0].json())
+    assert all(_without_latency(a.json()) == first for a in answers)
 
 
 def test_a_child_that_died_is_reported(make_client: MakeClient) -> None:
