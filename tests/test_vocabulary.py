@@ -128,6 +128,12 @@ def test_every_phrase_resolves_to_wire_classes_and_every_written_name_reads_back
                 assert _names_class(name, cls), f"{name!r} does not read as {cls}"
     for cls in GRIDHOME_CLASSES:
         assert _names_class(written_names(cls)[0], cls), cls
+    # "X of Y" is read by its head noun X unless the whole phrase is in the table: "a bottle
+    # of soap" was a wine bottle (GridHome valid_seen 108, "a pair of bottles of soap").
+    for cls, names in WRITTEN_NAMES.items():
+        for name in names:
+            if " of " in name:
+                assert cls in PHRASES.get(name.lower(), ()), name
 
 
 def test_camel_words_and_sliced_pieces() -> None:

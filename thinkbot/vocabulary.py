@@ -535,6 +535,13 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "soap bar": (C.SoapBar,),
     "soap bottle": (C.SoapBottle,),
     "soap dispenser": (C.SoapBottle,),
+    "bottle of soap": (C.SoapBottle,),  # not the head noun's "bottle" (a wine bottle first)
+    "bottle of wine": (C.WineBottle,),
+    "set of keys": (C.KeyChain,),
+    "tv remote": (C.RemoteControl,),
+    "roll of toilet paper": (C.ToiletPaper,),
+    "cooking pot": (C.Pot,),
+    "loaf of bread": (C.Bread,),
     "dispenser": (C.SoapBottle,),
     "dish soap": (C.SoapBottle,),
     "spray": (C.SprayBottle,),
