@@ -12,12 +12,17 @@ steps with the ``openai`` backend, whose requests carry the response schema:
 - ``guarded``: no examples, the guard on (a rejected answer falls back to the knowledge
   backend); the same prompt as ``unguarded``, so the two rows score one generation per step;
 - ``guarded+retrieval``: the guard on and the ``k`` ALFRED train steps most similar to the
-  current step shown as examples.
+  current step shown as examples;
+- ``guarded+retrieval+parse``: as ``guarded+retrieval`` with ``LLMConfig.parse_hints``: the
+  prompt says what the step's words state as the parser reads them (the part the guard makes
+  the model keep), and the examples are the nearest of those doing the same action.
 
 Per row: ``step_exact`` (the served answer equals the gold sub-goals), ``own_served`` (the
 share of steps where the LLM's answer is served, not the fallback), ``own_exact`` (exact among
-those), p50/p95 latency per request with the prefix cache warm (one request is sent before
-the row), and the mean prompt and completion tokens. The knowledge backend on the same steps
+those), ``own_differs`` (served answers that differ from the knowledge reasoner's answer to the
+same request: what the model adds) and how many of those are exact, p50/p95 latency per
+request with the prefix cache warm (one request is sent before the row), and the mean prompt
+and completion tokens. The knowledge backend on the same steps
 is the baseline row. Steps: whole annotations spread evenly over the split (every n-th), in
 order, until ``--steps`` are reached. Writes the summary JSON and one JSON line per step.
 """
@@ -43,7 +48,7 @@ from thinkbot.models.completer.knowledge import KnowledgeCompleter
 from thinkbot.models.completer.llm import OpenAICompleter, bundled_gemma_gguf, bundled_gguf
 from thinkbot.models.completer.retrieval import ExampleIndex
 
-ROWS = ("unguarded", "guarded", "guarded+retrieval")
+ROWS = ("unguarded", "guarded", "guarded+retrieval", "guarded+retrieval+parse")
 MODELS = {"smollm2": bundled_gguf, "gemma3": bundled_gemma_gguf}
 OUT = Path(__file__).with_name("results")
 
@@ -104,12 +109,18 @@ async def run_row(
     memo: dict[str, Any],
     sink: Any,
 ) -> dict[str, Any]:
-    llm = LLMConfig(base_url=base, model=model, timeout_s=args.timeout, max_tokens=args.max_tokens)
+    llm = LLMConfig(
+        base_url=base,
+        model=model,
+        timeout_s=args.timeout,
+        max_tokens=args.max_tokens,
+        parse_hints=row.endswith("+parse"),
+    )
     completer = OpenAICompleter(
         CompleterConfig(deadline_s=args.timeout),
         llm,
         KnowledgeCompleter(),
-        examples=index if row == "guarded+retrieval" else None,
+        examples=index if "retrieval" in row else None,
         k=args.k,
     )
     rec = Recorder(completer, memo)
@@ -117,7 +128,7 @@ async def run_row(
     # Warm the prefix cache (and the json_schema -> json_object switch) before timing.
     warm = steps[0].request.model_copy(update={"current_step": 0, "completed": []})
     await completer.complete(warm)
-    exact = own = own_exact = 0
+    exact = own = own_exact = differ = differ_exact = 0
     lat: list[float] = []
     ptok: list[int] = []
     ctok: list[int] = []
@@ -130,11 +141,15 @@ async def run_row(
         ans = await completer.complete(req)
         wall = time.perf_counter() - t0
         pred = [_as_gold(sg) for sg in ans.subgoals]
+        knowledge = [_as_gold(sg) for sg in completer.knowledge.answer(req).subgoals]
         ok = pred == st.gold
         served = not ans.fallback.used
         exact += ok
         own += served
         own_exact += ok and served
+        if served and pred != knowledge:  # the model said something the reasoner did not
+            differ += 1
+            differ_exact += ok
         gen = rec.last
         # A replayed generation is timed as when it ran (the same prompt, the same tokens);
         # a step that never reached the LLM is timed as it was served.
@@ -153,6 +168,7 @@ async def run_row(
                     "text": (st.request.instructions or [""])[st.index],
                     "gold": st.gold,
                     "pred": pred,
+                    "knowledge_pred": knowledge,
                     "exact": ok,
                     "own_served": served,
                     "fallback": ans.fallback.reason,
@@ -176,6 +192,8 @@ async def run_row(
         "step_exact": round(exact / n, 4),
         "own_served": round(own / n, 4),
         "own_exact": round(own_exact / own, 4) if own else None,
+        "own_differs": differ,
+        "own_differs_exact": differ_exact,
         "p50_s": round(statistics.median(lat), 3),
         "p95_s": round(lat[int(0.95 * (n - 1))], 3),
         "prompt_tokens": round(statistics.mean(ptok), 1) if ptok else None,
@@ -208,6 +226,7 @@ async def knowledge_row(steps: list[Step]) -> dict[str, Any]:
 
 def table(rows: list[dict[str, Any]]) -> str:
     names = ["model", "row", "steps", "step_exact", "own served", "exact of own"]
+    names += ["own, not the reasoner's", "exact of those"]
     names += ["p50 s", "p95 s", "prompt tok", "gen tok"]
     out = ["| " + " | ".join(names) + " |", "|" + "---|" * len(names)]
     for r in rows:
@@ -218,6 +237,8 @@ def table(rows: list[dict[str, Any]]) -> str:
             r["step_exact"],
             r["own_served"],
             r["own_exact"],
+            r.get("own_differs"),
+            r.get("own_differs_exact"),
             r["p50_s"],
             r["p95_s"],
             r["prompt_tokens"],
@@ -244,7 +265,7 @@ async def main_async(args: Any) -> int:
             memo: dict[str, Any] = {}
             try:
                 # The target row first; unguarded replays the guarded row's generations.
-                for row in ("guarded+retrieval", "guarded", "unguarded"):
+                for row in ("guarded+retrieval+parse", "guarded+retrieval", "guarded", "unguarded"):
                     if row not in args.rows:
                         continue
                     r = await run_row(model, row, base, steps, index, args, memo, sink)
@@ -287,13 +308,32 @@ def _unguarded(r: dict[str, Any]) -> dict[str, Any]:
     return {**r, "pred": pred if served else r["pred"], "exact": exact, "own_served": served}
 
 
-def summarize(records: list[Path]) -> list[dict[str, Any]]:
-    """Rows recomputed from per-step records alone (a run cut short is tabled as far as it got)."""
+def _knowledge_preds(args: Any, n: int) -> dict[tuple[str, int], list[list[Any]]]:
+    """The knowledge reasoner's answer to each of the first ``n`` sampled steps (for records
+    written before they carried it)."""
+    kb = KnowledgeCompleter()
+    return {
+        (st.episode, st.index): [list(_as_gold(sg)) for sg in kb.answer(st.request).subgoals]
+        for st in sample_steps(args.alfred, args.split, n, args.spread)
+    }
+
+
+def summarize(records: list[Path], args: Any = None) -> list[dict[str, Any]]:
+    """Rows recomputed from per-step records alone (a run cut short is tabled as far as it got).
+
+    "own, not the reasoner's": served answers of the model that differ from what the
+    knowledge reasoner answers to the same request (with ``args``, recomputed for records
+    that do not carry it), and how many of those are exact: what the model adds."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for path in records:
         for line in path.read_text().splitlines():
             r = json.loads(line)
             groups.setdefault((r["model"], r["row"]), []).append(r)
+    missing = [r for rs in groups.values() for r in rs if "knowledge_pred" not in r]
+    if missing and args is not None:
+        known = _knowledge_preds(args, max(len(rs) for rs in groups.values()))
+        for r in missing:
+            r["knowledge_pred"] = known.get((r["episode"], r["step"]))
     for (model, row), rs in list(groups.items()):
         if row == "guarded" and (model, "unguarded") not in groups:
             # The unguarded row serves the same generation unchecked: re-score it from the text.
@@ -313,6 +353,7 @@ def summarize(records: list[Path]) -> list[dict[str, Any]]:
                 "step_exact": round(sum(r["exact"] for r in rs) / n, 4),
                 "own_served": round(len(own) / n, 4),
                 "own_exact": round(sum(r["exact"] for r in own) / len(own), 4) if own else None,
+                **_differs(own),
                 "p50_s": round(statistics.median(lat), 3),
                 "p95_s": round(lat[int(0.95 * (n - 1))], 3),
                 "prompt_tokens": round(statistics.mean(ptok), 1) if ptok else None,
@@ -320,6 +361,13 @@ def summarize(records: list[Path]) -> list[dict[str, Any]]:
             }
         )
     return rows
+
+
+def _differs(own: list[dict[str, Any]]) -> dict[str, int | None]:
+    if any(r.get("knowledge_pred") is None for r in own):
+        return {"own_differs": None, "own_differs_exact": None}
+    differ = [r for r in own if [list(p) for p in r["pred"]] != r["knowledge_pred"]]
+    return {"own_differs": len(differ), "own_differs_exact": sum(r["exact"] for r in differ)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -341,7 +389,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = p.parse_args(argv)
     if args.summarize:
-        print(table(summarize(args.summarize)))
+        print(table(summarize(args.summarize, args)))
         return 0
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     return asyncio.run(main_async(args))

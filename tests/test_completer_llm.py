@@ -476,7 +476,7 @@ def test_a_valid_schema_constrained_answer_is_served_with_retrieved_examples(
     base = f"http://127.0.0.1:{server.server_address[1]}/llamacpp/v1"
     completer = OpenAICompleter(
         CompleterConfig(deadline_s=30),
-        LLMConfig(base_url=base, timeout_s=10),
+        LLMConfig(base_url=base, timeout_s=10, parse_hints=False),  # nearest by text alone
         KnowledgeCompleter(),
         examples=index,
         k=3,
@@ -534,3 +534,44 @@ def test_lazy_grammar_decodes_the_same_tokens_as_the_full_grammar(
     assert install()
     lazy = decode()
     assert lazy == full and lazy.startswith('{"action": "'), (full, lazy)
+
+
+def test_parse_hints_say_what_the_words_state_and_pick_examples_of_that_action(
+    index: ExampleIndex,
+) -> None:
+    # Nearest by text alone, "Pick up the mug on the desk." finds put steps too; with the
+    # parse hints only pickups are shown, and the prompt says what the words state.
+    step = "Pick up the mug on the desk."
+    assert any(
+        all(a != "PickupObject" for a, _, _ in ex.subgoals) for _, ex in index.nearest(step, 8)
+    ), "the test needs a step whose nearest examples include another action"
+    _Capture.plan = ["PickupObject Mug"]
+    _Capture.bodies = []
+    server = ThreadingHTTPServer(("127.0.0.1", 0), _Capture)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    base = f"http://127.0.0.1:{server.server_address[1]}/v1"
+    request = CompleteRequest(
+        task="Put a mug on the table.",
+        instructions=[step, "Put it on the table."],
+        current_step=0,
+        observed=[{"object": "Mug", "x": 3, "y": 4}, {"object": "Desk", "x": 3, "y": 5}],
+        options={"backend": "openai"},
+    )
+    completer = OpenAICompleter(
+        CompleterConfig(deadline_s=30),
+        LLMConfig(base_url=base, timeout_s=10, parse_hints=True),
+        KnowledgeCompleter(),
+        examples=index,
+        k=8,
+    )
+    try:
+        answer = _complete_once(completer, request)
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert not answer.fallback.used, answer.fallback
+    shown = completer.last_examples
+    assert len(shown) == 8
+    assert all(any(a == "PickupObject" for a, _, _ in ex.subgoals) for ex in shown), shown
+    user = _Capture.bodies[-1]["messages"][1]["content"]
+    assert "The words of the current step state: PickupObject Mug." in user

@@ -23,6 +23,14 @@ class LLMConfig(BaseModel):
     local_model_path: str | None = Field(
         default=None, description="transformers folder or GGUF file; the bundled SmolLM2 if unset."
     )
+    parse_hints: bool = Field(
+        default=True,
+        description=(
+            "Tell the model what the step's words state as the parser reads them (what the "
+            "guard makes it keep) and show it only examples doing the same action: SmolLM2's "
+            "own answer served on 58 of 100 ALFRED steps against 27 (README, LLM backends)."
+        ),
+    )
 
 
 class CompleterConfig(BaseModel):

@@ -80,7 +80,9 @@ class _LLMCompleter:
     def _setup(self) -> None:
         """What a backend needs beyond the shared state (none here)."""
 
-    async def _retrieve(self, request: CompleteRequest) -> list[Example]:
+    async def _retrieve(
+        self, request: CompleteRequest, stated: list[SubGoal] | None = None
+    ) -> list[Example]:
         if self.examples is None or self.k <= 0:
             return []
         if not self.examples.loaded:
@@ -90,7 +92,17 @@ class _LLMCompleter:
             return []
         step = current_step_text(request)
         # The encoder runs on a worker thread: the event loop keeps serving meanwhile.
-        found = await asyncio.to_thread(self.examples.nearest, step, self.k)
+        keep = None
+        if stated:
+            # A step the words read as a pickup gets pickup examples: nearest by text alone,
+            # "Pick up the mug on the desk" finds "Put the mug on the desk" and the model
+            # copies its put (bench/results/llm_summary.md).
+            action = stated[0].action.value
+
+            def keep(ex: Example) -> bool:
+                return any(a == action for a, _, _ in ex.subgoals)
+
+        found = await asyncio.to_thread(self.examples.nearest, step, self.k, keep)
         # Most similar last: a small model copies the example nearest to the question.
         return [ex for _, ex in reversed(found)]
 
@@ -116,9 +128,12 @@ class _LLMCompleter:
         deadline = self.config.deadline_s
         try:
             async with asyncio.timeout(deadline):
-                examples = await self._retrieve(request)
+                hints = self._stated(request) if self.llm.parse_hints else []
+                examples = await self._retrieve(request, hints)
                 self.last_examples = examples
-                text, p_tok, c_tok = await self._generate(build_messages(request, examples))
+                hinted = [subgoal_text(*_key(sg)) for sg in hints]
+                messages = build_messages(request, examples, hinted)
+                text, p_tok, c_tok = await self._generate(messages)
         except TimeoutError:
             return self._fallback(request, f"no answer within the {deadline:g} s deadline", start)
         except LLMError as exc:
@@ -145,7 +160,7 @@ class _LLMCompleter:
         # (as the parser reads them) it must keep, object for object. On 65 served ALFRED
         # valid_seen answers of SmolLM2 with retrieval, none that changed a stated
         # sub-goal's object was right (bench/results/llm_summary.md).
-        stated = [sg for sg in self.knowledge.answer(request).subgoals if not sg.recovered]
+        stated = self._stated(request)
         missing = {sg.action for sg in stated} - {sg.action for sg in result.subgoals}
         if missing:
             names = ", ".join(sorted(a.value for a in missing))
@@ -165,6 +180,10 @@ class _LLMCompleter:
         chain = said + (" [" + " | ".join(notes) + "]" if notes else "")
         subgoals = result.subgoals[: request.options.max_subgoals]
         return self._response(request, chain, subgoals, start, None)
+
+    def _stated(self, request: CompleteRequest) -> list[SubGoal]:
+        """The sub-goals the step's words state, as the knowledge parser reads them."""
+        return [sg for sg in self.knowledge.answer(request).subgoals if not sg.recovered]
 
     def _response(
         self,

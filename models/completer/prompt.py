@@ -76,12 +76,15 @@ def _held(request: CompleteRequest) -> str:
     return held or "nothing"
 
 
-def agent_message(request: CompleteRequest, examples: Sequence[Example] = ()) -> str:
+def agent_message(
+    request: CompleteRequest, examples: Sequence[Example] = (), stated: Sequence[str] = ()
+) -> str:
     """The agent message for ``request``; deterministic (sorted observed objects).
 
     Episode-stable lines come first (task, steps, room, observed objects), then the task
     progress (it only grows along an episode), then the ``examples`` retrieved for this step,
-    then the current step and what is held.
+    then the current step and what is held, and, when given, the sub-goals the step's words
+    state as the parser reads them (``stated``, as ``subgoal_text`` writes them).
     """
     steps = request.instructions or [request.task]
     current = min(request.current_step, len(steps) - 1)
@@ -113,17 +116,22 @@ def agent_message(request: CompleteRequest, examples: Sequence[Example] = ()) ->
     lines.append(
         f"Current step: {current + 1}. {steps[current].strip()} (holding: {_held(request)})"
     )
+    if stated:
+        lines.append(
+            f"The words of the current step state: {'; '.join(stated)}. Keep these and add "
+            "only what the words leave out."
+        )
     lines.append("Recover the sub-goals of the current step. Answer with JSON only.")
     return "\n".join(lines)
 
 
 def build_messages(
-    request: CompleteRequest, examples: Sequence[Example] = ()
+    request: CompleteRequest, examples: Sequence[Example] = (), stated: Sequence[str] = ()
 ) -> list[dict[str, str]]:
     """Chat messages for an OpenAI-compatible endpoint or a chat template."""
     return [
         {"role": "system", "content": SYSTEM_PROMPT},
-        {"role": "user", "content": agent_message(request, examples)},
+        {"role": "user", "content": agent_message(request, examples, stated)},
     ]
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -115,9 +116,17 @@ class ExampleIndex:
                 self._embed = _Embedder()
             return self._embed([text])[0]
 
-    def nearest(self, step: str, k: int) -> list[tuple[float, Example]]:
-        """(cosine, example) for the ``k`` nearest, most similar first."""
+    def nearest(
+        self, step: str, k: int, keep: Callable[[Example], bool] | None = None
+    ) -> list[tuple[float, Example]]:
+        """(cosine, example) for the ``k`` nearest (of those ``keep`` accepts, when given),
+        most similar first."""
         scores = self._vectors @ self.embed(step)  # (N,)
+        if keep is not None:
+            mask = np.fromiter((keep(e) for e in self.examples), bool, len(self.examples))
+            if mask.any():  # nothing of the kind: the nearest of all rather than none
+                scores = np.where(mask, scores, -np.inf)
+                k = min(k, int(mask.sum()))
         k = min(k, len(scores))
         top = np.argpartition(-scores, k - 1)[:k]
         top = top[np.argsort(-scores[top], kind="stable")]
