@@ -380,6 +380,10 @@ class Beliefs:
         """A closed container the search ended at was reported to the completer."""
         self._reported.add(container_id)
 
+    def containers_reported(self) -> int:
+        """Closed containers the search ended at and reported to the completer."""
+        return len(self._reported)
+
     def containers_ruled_out(self) -> int:
         """Containers opened empty plus closed ones reported: a re-ask after one more of
         these is progress through the likely places, not a retry."""

@@ -348,12 +348,22 @@ class Episode:
             asks = free = 0
             while asks < MAX_ASKS_PER_STEP:
                 before = self.beliefs.containers_ruled_out()
+                reported = self.beliefs.containers_reported()
                 subgoals = self.ask(step_idx)
                 if not subgoals or self._run_subgoals(step_idx, subgoals, instruction):
                     self.observer.on_step(step_idx, done=True)
                     break
                 # A re-ask after ruling out one more container (opened empty, or newly
                 # reported closed) is progress through the likely places, not a retry.
+                # A search that ended at a closed container not reported before hands it
+                # to the completer to open: that re-ask is half of searching one
+                # container (the open comes next), so it spends no free ask; the reported
+                # set only grows, so these are bounded by the room's containers. Counted,
+                # the heatmap's way through containers (report, open in vain) spent two
+                # free asks per container where the completer's list spent one, and ran
+                # out after four (GridHome valid_seen hard 32, 14, 75).
+                if self.beliefs.containers_reported() > reported:
+                    continue
                 news = self.beliefs.containers_ruled_out() > before
                 if news and free < MAX_FREE_ASKS_PER_STEP:
                     free += 1

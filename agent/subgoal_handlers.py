@@ -163,6 +163,7 @@ def pick_up(ep: Episode, job: SubGoalJob) -> bool:
         return True  # a re-ask repeated a pickup that already happened
     opened = ep.beliefs.opened_for(base)
     done = ep.run.subgoals_done
+    delivered = ep.delivered()
     if (
         # Only right after opening a container for it: once the completer has
         # no container left to propose, a plain pickup means search the room.
@@ -170,14 +171,15 @@ def pick_up(ep: Episode, job: SubGoalJob) -> bool:
         and done[-1].action is Action.OPEN
         and opened
         and opened <= ep.beliefs.emptied_for(base)
-        and not ep.beliefs.instances(base)
+        # One already delivered (the first of two watches) is not the one to take: the
+        # search would leave the drawer open and walk back to close it after the pickup.
+        and not [oid for oid, _, _ in ep.beliefs.instances(base) if oid not in delivered]
     ):
         # The completer sent us to a container for it and it is not inside: ask
         # again rather than search the room for something believed to be in there.
         raise NotFound(f"{cls} is not in {', '.join(sorted(opened))}")
     # The instance that went through the chain (heated, cooled, washed, sliced) is the
     # one to take on, not another of its class nearer by.
-    delivered = ep.delivered()
     chained = ep.beliefs.chained(base)
     prefer = chained if chained is not None and chained not in delivered else None
     oid = ep.reach(cls, job.text, job.instruction, exclude=delivered, prefer=prefer)

@@ -517,3 +517,22 @@ def test_a_search_that_ends_at_a_closed_box_lifts_its_lid(client: ThinkBotClient
     opened = [s for s in run.subgoals_done if s.action is Action.OPEN]
     assert [s.object.value for s in opened] == ["Box"] and opened[0].recovered, run.log
     assert not any("closed container" in line for line in run.log), run.log
+
+
+def test_the_heatmaps_way_through_closed_containers_does_not_run_out_of_asks(
+    client: ThinkBotClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """GridHome valid_seen hard 32: the mug is in one of many cabinets. With the search
+    choosing every next container (the completer defers to it after each one opened in
+    vain), each container costs a report (the search ended at it, closed) and an open in
+    vain: two re-asks where the completer's own list costs one. The report's re-ask spends
+    no free ask, so the asks last through the cabinets (they ran out after 12)."""
+    from thinkbot.agent.episodes import gridhome_episodes
+    from thinkbot.agent.evaluation import run_episode
+    from thinkbot.models.completer.reasoner import hiding
+
+    monkeypatch.setattr(hiding, "DEFER_LIMIT", 99)
+    ep = next(gridhome_episodes("valid_seen", 1, hard=True, start=32))
+    record = run_episode(Executor(client, get_ablation("full")), ep)
+    assert record.success, record.run.log
+    assert record.run.complete_calls > 12  # more asks than the bound on counted ones

@@ -15,15 +15,18 @@ from thinkbot.agent.ablations import get_ablation
 from thinkbot.agent.executor import Episode, Executor
 from thinkbot.agent.gridhome import GridHomeBody
 from thinkbot.agent.navigation import GridPose
-from thinkbot.agent.subgoal_handlers import AtClosedContainer, NotFound
+from thinkbot.agent.subgoal_handlers import HANDLERS, AtClosedContainer, NotFound, SubGoalJob
 from thinkbot.agent.trace import NO_OBSERVER
 from thinkbot.client.maps import encode_heatmap
 from thinkbot.client.schema import (
+    Action,
     CompleteRequest,
     CompleteResponse,
     LocalizeRequest,
     LocalizeResponse,
+    ObjectClass,
     ScoredCell,
+    SubGoal,
 )
 from thinkbot.sim.scenes import Placement, build_state, from_ascii
 from thinkbot.sim.world import Pose
@@ -179,3 +182,46 @@ def test_heat_on_a_drawer_under_an_open_top_is_looked_at_first(
     look = ep._search_target("pick up the key chain", "KeyChain", "")
     assert look is not None and ep.box_look is None, look
     assert look[1] == (1, 2)
+
+
+DRESSER_ROOM = [
+    "###########",
+    "#.........#",
+    "#.s.....R.#",
+    "#.........#",
+    "#.D.......#",
+    "###########",
+]
+
+
+def test_a_pickup_after_a_drawer_opened_in_vain_asks_again_with_one_delivered() -> None:
+    """The first watch is on the dresser, the second is nowhere in sight; the completer
+    sent the agent to a drawer for it, which is empty. The pickup asks again (and the
+    drawer is closed on the spot) instead of taking the delivered watch for the one
+    wanted and searching on with the drawer open (ALFRED valid_seen Watch-Dresser-205:
+    the agent walked 25 actions back to close it after finding the watch elsewhere)."""
+    state = build_state(
+        from_ascii(DRESSER_ROOM), Pose(3, 2, "W"), [Placement("KeyChain", "SideTable|1")]
+    )
+    ex = Executor(FixedHeat(np.ones((6, 11), dtype=np.float32)), get_ablation("full"))  # type: ignore[arg-type]
+    ep = Episode(
+        ex, GridHomeBody(state), "Put two key chains on the dresser.", [], NO_OBSERVER, None
+    )
+
+    def do(action: Action, obj: str, later: list[SubGoal] | None = None) -> bool:
+        sg = SubGoal(action=action, object=ObjectClass(obj))
+        ok = HANDLERS[action](ep, SubGoalJob(0, sg, later or [], ""))
+        if ok:
+            ep.run.subgoals_done.append(ep._where_done(sg))
+        return ok
+
+    assert do(Action.PICKUP, "KeyChain")
+    assert do(Action.GOTO, "Dresser")
+    assert do(Action.PUT, "Dresser")
+    assert do(Action.GOTO, "Drawer")  # walked on: the first key chain is delivered
+    assert ep.delivered()
+    pickup = SubGoal(action=Action.PICKUP, object=ObjectClass.KeyChain)
+    assert do(Action.OPEN, "Drawer", [pickup])
+    assert ep.beliefs.emptied_for("KeyChain")
+    with pytest.raises(NotFound, match="not in Drawer"):
+        do(Action.PICKUP, "KeyChain")

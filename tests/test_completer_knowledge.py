@@ -342,7 +342,10 @@ def _at(action: str, obj: str, x: int, y: int, receptacle: str | None = None) ->
 
 
 def _answer(
-    steps: list[str], done: list[SubGoal], observed: dict[str, list[tuple[int, int]]]
+    steps: list[str],
+    done: list[SubGoal],
+    observed: dict[str, list[tuple[int, int]]],
+    not_found: tuple[C, ...] = (),
 ) -> list[SubGoal]:
     request = CompleteRequest(
         task="Put a mug in the sink.",
@@ -352,6 +355,7 @@ def _answer(
         observed=[
             ObservedObject(object=C(n), x=x, y=y) for n, cs in observed.items() for x, y in cs
         ],
+        not_found=list(not_found),
     )
     return list(KnowledgeCompleter().answer(request).subgoals)
 
@@ -364,7 +368,12 @@ def test_a_cabinet_opened_empty_is_not_proposed_again() -> None:
         _at("OpenObject", "Cabinet", 3, 2),
         _at("CloseObject", "Cabinet", 3, 2),
     ]
+    # One likely container opened in vain: the agent's search (the heatmap) says where to
+    # look next, not the next container on the list.
     out = _answer(steps, emptied_one, seen)
+    assert [(sg.action, sg.object) for sg in out] == [(A.PICKUP, C.Mug)], out
+    # Once that search gave up on the mug, the list goes on: the other cabinet.
+    out = _answer(steps, emptied_one, seen, not_found=(C.Mug,))
     opens = [sg for sg in out if sg.action is A.OPEN]
     assert opens and opens[0].object is C.Cabinet, out
     assert opens[0].position is not None and (opens[0].position.x, opens[0].position.y) == (9, 2)
@@ -374,6 +383,9 @@ def test_a_cabinet_opened_empty_is_not_proposed_again() -> None:
         _at("OpenObject", "Cabinet", 9, 2),
         _at("CloseObject", "Cabinet", 9, 2),
     ]
+    out = _answer(steps, emptied_both, seen, not_found=(C.Mug,))
+    assert [sg.object for sg in out if sg.action is A.OPEN] == [C.Fridge], out
+    # After a second one in vain the list goes on without waiting for the search.
     out = _answer(steps, emptied_both, seen)
     assert [sg.object for sg in out if sg.action is A.OPEN] == [C.Fridge], out
     # The plain progress (no cells) keeps proposing the class as before.

@@ -2,7 +2,8 @@
 
 An object on an open surface would have been observed, so an unobserved one is inside a
 container: the closed one the agent stands at, the one the step names, the one it was
-last seen in, or the one where such objects are usually kept.
+last seen in, or the one where such objects are usually kept. Once one such usual place
+was opened in vain, the next is the agent's search's to find (``CASCADE_AFTER_SEARCH``).
 """
 
 from __future__ import annotations
@@ -13,18 +14,31 @@ from thinkbot.models.completer.parser import ParsedStep, Verb
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.progress import Progress
 
+# After the first likely container was opened in vain for an unobserved object, the next
+# place to look is the agent's search's to choose once (the localizer's heatmap over the
+# whole map, closed containers included, asked again after each look), not the next
+# container on the knowledge base's list; after a second in vain, or once that search gave
+# up (the request's ``not_found``), the list goes on. ALFRED valid_seen, where few objects
+# are hidden: the list sent the agent through drawer after drawer while the knife lay on
+# the counter (PotatoSliced-Microwave-18). Deferring at every later container too cost
+# GridHome's hard subset, where they are hidden, 2.7 PLWSR (models/localizer/results/).
+CASCADE_AFTER_SEARCH = True
+DEFER_LIMIT = 1  # the search chooses after 1 to this many likely containers in vain
+
 
 def likely_container(draft: PlanDraft, obj: ObjectClass, step: ParsedStep) -> ObjectClass | None:
     """The observed container an unobserved ``obj`` is most likely kept in (the step's
     own, when it names one), skipping every instance already opened and found empty."""
     options = [c for c in likely_containers(obj) if draft.seen.unsearched(c)]
     done = [c for c in likely_containers(obj) if draft.seen.seen(c) and c not in options]
+    named = [c for c in step.classes() if c in options]
+    if CASCADE_AFTER_SEARCH and not named and _searching(draft, obj):
+        return None
     if done:
         draft.think(
             f"Every {', '.join(c.value for c in done)} I observe was opened without the "
             f"{obj.value}: I try the next likely place."
         )
-    named = [c for c in step.classes() if c in options]
     choice = (named or options)[0] if (named or options) else None
     if choice is not None:
         draft.think(
@@ -101,3 +115,20 @@ def _in_the_open(draft: PlanDraft, obj: ObjectClass, progress: Progress, slicing
         and not slicing
         and not progress.searched_here
     )
+
+
+def _searching(draft: PlanDraft, obj: ObjectClass) -> bool:
+    """Whether 1 to DEFER_LIMIT likely containers were opened in vain for ``obj`` and the
+    agent has not searched the room for it and given up: then its search decides where to
+    look next."""
+    if draft.seen.searched_in_vain(obj):
+        return False
+    likely = likely_containers(obj)
+    tried = [c for c, _ in draft.seen.emptied if c in likely]
+    if not 1 <= len(tried) <= DEFER_LIMIT:
+        return False
+    draft.think(
+        f"A likely container was opened without the {obj.value}: I search the room for it "
+        "before I open the next one."
+    )
+    return True
