@@ -221,3 +221,111 @@ def test_the_walk_names_which_of_the_next_steps_places_is_meant() -> None:
     # "Past the side table" only locates the walk: the low table stays as the keys say.
     got = _ask(task, ["Walk past the side table to the low table.", take], 0, [], room_keys)
     assert got == [("GotoLocation", "SideTable", None)]
+
+
+def test_a_colour_between_a_size_word_and_a_noun_keeps_the_name() -> None:
+    # "the small black table" is the "small table": a side table, with a dining table in view.
+    room = {"SideTable": (2, 2), "DiningTable": (8, 8), "Apple": (5, 5)}
+    steps = ["Walk to the small black table.", "Put the apple on the table."]
+    done = [{"action": "PickupObject", "object": "Apple"}]
+    assert _ask("Put an apple on a table.", steps, 0, done, room) == [
+        ("GotoLocation", "SideTable", None)
+    ]
+    # Without the size word the colour names nothing: "table" is the dining table.
+    steps = ["Walk to the black table.", "Put the apple on the table."]
+    assert _ask("Put an apple on a table.", steps, 0, done, room) == [
+        ("GotoLocation", "DiningTable", None)
+    ]
+
+
+def test_a_take_said_on_the_sink_is_from_the_counter_when_the_object_lies_away() -> None:
+    kitchen = {"SinkBasin": (5, 5), "CounterTop": (5, 9), "Knife": (5, 9), "Fridge": (1, 1)}
+    steps = ["Walk to the sink.", "Pick up the knife on the sink."]
+    got = _ask("Put a knife in the fridge.", steps, 0, [], kitchen)
+    assert got == [("GotoLocation", "CounterTop", None)]
+    # Seen at the basin, or said to be in it, the knife is in the sink.
+    at_sink = {**kitchen, "Knife": (5, 6)}
+    assert _ask("Put a knife in the fridge.", steps, 0, [], at_sink) == [
+        ("GotoLocation", "SinkBasin", None)
+    ]
+    inside = ["Walk to the sink.", "Pick up the knife in the sink."]
+    assert _ask("Put a knife in the fridge.", inside, 0, [], kitchen) == [
+        ("GotoLocation", "SinkBasin", None)
+    ]
+
+
+def test_a_walk_ends_at_the_last_place_it_names() -> None:
+    kitchen = {"DiningTable": (2, 2), "CoffeeMachine": (9, 9), "CounterTop": (9, 8)}
+    kitchen["Mug"] = (9, 9)
+    steps = [
+        "Walk to the end of the white table, then turn left and walk to the coffee maker.",
+        "Put the mug down.",
+    ]
+    done = [{"action": "PickupObject", "object": "Mug"}]
+    got = _ask("Put a mug in the coffee maker.", steps, 0, done, kitchen)
+    assert got == [("GotoLocation", "CoffeeMachine", None)]
+
+
+def test_what_a_place_is_with_or_below_is_a_landmark() -> None:
+    # "the table with the plate on it": the table, not the plate.
+    room = {"DiningTable": (2, 2), "Plate": (2, 3), "Pan": (8, 8), "StoveBurner": (8, 8)}
+    steps = [
+        "Carry the pan to the table with the plate on it.",
+        "Put the pan on the table on the edge of the plate.",
+    ]
+    done = [{"action": "PickupObject", "object": "Pan"}]
+    assert _ask("Put a pan on the table.", steps, 0, done, room) == [
+        ("GotoLocation", "DiningTable", None)
+    ]
+    # "the cabinets below the right side sink": side words do not hide the "below".
+    bath = {"Cabinet": (2, 2), "SinkBasin": (2, 1), "SprayBottle": (8, 8), "Toilet": (8, 9)}
+    steps = ["Face the cabinets below the right side sink.", "Open the door, put the bottle in."]
+    done = [{"action": "PickupObject", "object": "SprayBottle"}]
+    assert _ask("Put a spray bottle in the cabinet.", steps, 0, done, bath) == [
+        ("GotoLocation", "Cabinet", None)
+    ]
+
+
+def test_the_pan_with_the_apple_in_it_is_the_pot_the_apple_went_into() -> None:
+    kitchen = {"Pan": (3, 3), "Pot": (17, 11), "Fridge": (1, 9), "CounterTop": (4, 4)}
+    steps = ["Put the apple in the pan.", "Pick up the pan with the apple in it."]
+    done = done_subgoals(("PutObject", "AppleSliced", "Pot"), ("GotoLocation", "CounterTop"))
+    got = _ask("Put a pan with an apple in it in the fridge.", steps, 1, done, kitchen)
+    assert got == [("PickupObject", "Pot", None)]
+    # Nothing handled yet: "pan" is the Pan.
+    got = _ask("Put a pan in the fridge.", ["Pick up the pan."], 0, [], kitchen)
+    assert got == [("PickupObject", "Pan", None)]
+
+
+def test_a_take_place_searched_for_in_vain_is_the_furniture_in_sight() -> None:
+    # No desk in the room (searched for, not found): "the desk" is the table in sight.
+    room = {"DiningTable": (5, 5), "Sofa": (9, 9)}
+    steps = ["Walk to the desk.", "Pick up the watch on the desk."]
+    task = "Put a watch on the sofa."
+    got = _ask(task, steps, 0, [], room, not_found=["Desk"])
+    assert got == [("GotoLocation", "DiningTable", None)]
+    # Not searched for yet: the desk is looked for first.
+    assert _ask(task, steps, 0, [], room) == [("GotoLocation", "Desk", None)]
+
+
+def test_walking_to_the_sink_is_to_the_basin_when_the_object_lies_in_it() -> None:
+    kitchen = {"SinkBasin": (11, 12), "CounterTop": (8, 12), "Egg": (10, 12), "Fridge": (1, 1)}
+    steps = ["Turn left and go to the sink.", "Pick up the egg from behind the knife."]
+    # Beside the basin: the egg is on the counter the sink stands in.
+    assert _ask("Put an egg in the fridge.", steps, 0, [], kitchen) == [
+        ("GotoLocation", "CounterTop", None)
+    ]
+    # On the basin's own cell: it is in the sink.
+    in_basin = {**kitchen, "Egg": (11, 12)}
+    assert _ask("Put an egg in the fridge.", steps, 0, [], in_basin) == [
+        ("GotoLocation", "SinkBasin", None)
+    ]
+
+
+def test_the_part_of_a_place_keeps_the_preposition_before_it() -> None:
+    # "in the middle of the sink": in the sink, though the knife lies away from the basin.
+    kitchen = {"SinkBasin": (5, 5), "CounterTop": (5, 9), "Knife": (5, 9), "Fridge": (1, 1)}
+    steps = ["Walk to the sink.", "Pick up the knife in the middle of the sink."]
+    assert _ask("Put a knife in the fridge.", steps, 0, [], kitchen) == [
+        ("GotoLocation", "SinkBasin", None)
+    ]

@@ -11,6 +11,7 @@ import re
 from dataclasses import dataclass
 from enum import StrEnum
 from functools import lru_cache
+from typing import Final
 
 from thinkbot.client.schema import ObjectClass
 from thinkbot.models.completer.knowledge_base import NAMES
@@ -202,6 +203,7 @@ _LANDMARK_WORDS = frozenset(
         "beyond",
         "besides",
         "opposite",
+        "with",  # "the table with the plate on it": the plate tells which table
     ]
 )
 _PLACE_WORDS = frozenset(
@@ -210,17 +212,29 @@ _PLACE_WORDS = frozenset(
 
 
 _SIDE_WORDS = frozenset(["left", "right", "front", "side", "back", "top", "bottom"])
+_PART_WORDS = frozenset(["side", "middle", "center", "centre", "bottom", "back", "corner", "end"])
 
 
 def _before(words: tuple[str, ...], start: int) -> list[str]:
     """The (up to 3) words before a mention, nearest first, without adjectives of side:
     "the left cabinet" keeps nothing of "left", "left of the sink" keeps "left"."""
-    out = []
-    for j in range(start - 1, max(-1, start - 4), -1):
+    out: list[str] = []
+    j = start - 1
+    while j >= 0:
         w = words[j]
-        if w in _SIDE_WORDS and (j + 1 >= len(words) or words[j + 1] != "of"):
+        if w == "of" and j > 0 and words[j - 1] in _PART_WORDS:
+            # "in the middle of the sink", "on the left side of the table": the part is of
+            # the thing, so the word before the part says where the thing is.
+            j -= 2
+            while j >= 0 and words[j] in ("the", "a", *_SIDE_WORDS):
+                j -= 1
             continue
+        j -= 1
+        if w in _SIDE_WORDS and (j + 2 >= len(words) or words[j + 2] != "of"):
+            continue  # not counted: "below the right side sink" still reads "below"
         out.append(w)
+        if len(out) == 3:
+            break
     return out
 
 
@@ -247,25 +261,43 @@ def _is_inside(words: tuple[str, ...], start: int) -> bool:
     return False
 
 
+_DESCRIPTIVE: Final = frozenset(
+    [
+        *("black", "white", "red", "blue", "green", "yellow", "brown", "grey", "gray"),
+        *("pink", "purple", "orange", "silver", "golden", "beige", "tan", "dark"),
+        *("wooden", "wood", "metal", "metallic", "plastic", "ceramic", "marble", "granite"),
+        *("round", "square", "rectangular", "oval", "circular"),
+    ]
+)
+"""Colours, materials and shapes: they describe a thing and never name one, so a name is
+read across them. "The small black table" is the "small table" (a side table), "the big
+wooden spoon" the "big spoon" (a ladle): the size word that makes the name stays, the
+description between it and the noun does not break it. Size words are not here: they are
+part of names ("small table", "large knife", "tall lamp")."""
+
+
 def find_mentions(words: tuple[str, ...]) -> tuple[Mention, ...]:
-    """Longest-first phrase matches over the words, left to right, non-overlapping."""
+    """Longest-first phrase matches over the words, left to right, non-overlapping.
+
+    Matching reads past ``_DESCRIPTIVE`` words between the words of a name (never at its
+    start: "black" alone names nothing); the mention's span covers them."""
     found: list[Mention] = []
-    i = 0
-    n = len(words)
-    while i < n:
-        for size in range(min(_MAX_PHRASE_WORDS, n - i), 0, -1):
-            phrase = " ".join(words[i : i + size])
+    core = [j for j, w in enumerate(words) if w not in _DESCRIPTIVE]
+    k = 0
+    n = len(core)
+    while k < n:
+        for size in range(min(_MAX_PHRASE_WORDS, n - k), 0, -1):
+            phrase = " ".join(words[j] for j in core[k : k + size])
             classes = NAMES.get(phrase)
             if classes is not None:
+                i, end = core[k], core[k + size - 1] + 1
                 found.append(
-                    Mention(
-                        i, i + size, phrase, classes, _is_landmark(words, i), _is_inside(words, i)
-                    )
+                    Mention(i, end, phrase, classes, _is_landmark(words, i), _is_inside(words, i))
                 )
-                i += size
+                k += size
                 break
         else:
-            i += 1
+            k += 1
     return _heads(words, found)
 
 

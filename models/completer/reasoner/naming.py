@@ -74,8 +74,17 @@ def _class_meant(draft: PlanDraft, mention: Mention, progress: Progress) -> Obje
     usable = tuple(c for c in mention.candidates if has(c, Cap.PICKUP))
     sliced = [c for c in usable if c in progress.sliced]
     by_goal = _narrower_goal_name(draft, mention, usable)
+    handled = [c for c in usable if c in progress.handled]
     if sliced:
         cls = sliced[0]
+    elif len(usable) > 1 and len(handled) == 1:
+        # The same instance to the end: of a name's classes, the one the task already
+        # handled (put the apple into, took before) is the one meant again.
+        draft.think(
+            f'"{mention.phrase}" could name {" or ".join(c.value for c in usable)}; the '
+            f"{handled[0].value} is the one handled before."
+        )
+        return handled[0]
     elif by_goal is not None:
         draft.think(
             f'"{mention.phrase}" could name {" or ".join(c.value for c in usable)}; '
@@ -113,11 +122,19 @@ def receptacles_named(
     exclude: ObjectClass | None,
     seen: SeenObjects | None,
     anchor: ObjectClass | None = None,
+    *,
+    walk: bool = False,
 ) -> list[tuple[Mention, ObjectClass]]:
     """Receptacles named in the step, places first and landmarks last (each resolved
-    against ``seen`` nearest ``anchor``, or its first candidate without ``seen``)."""
+    against ``seen`` nearest ``anchor``, or its first candidate without ``seen``).
+
+    In a ``walk`` the places come last named first: a walk tells the way and ends where
+    it ends ("walk to the end of the white table, then turn left and walk to the coffee
+    maker"). ALFRED train, walks naming two different places: the expert stood at the
+    last one 3,677 times and at the first 1,946."""
     out = []
-    for m in sorted(step.mentions, key=lambda m: m.landmark):
+    mentions = step.mentions[::-1] if walk else step.mentions
+    for m in sorted(mentions, key=lambda m: m.landmark):
         if exclude is not None and exclude in m.candidates:
             continue  # "carry the pan to the table": this mention is the held pan
         usable = tuple(c for c in m.candidates if has(c, Cap.RECEPTACLE))
@@ -132,10 +149,12 @@ def fixed_places_named(
     exclude: ObjectClass | None,
     anchor: ObjectClass | None = None,
     landmarks: bool = True,
+    *,
+    walk: bool = False,
 ) -> list[ObjectClass]:
     """Fixed receptacles (not movable ones) named in the step, places first."""
     return [
         c
-        for m, c in receptacles_named(step, exclude, draft.seen, anchor)
+        for m, c in receptacles_named(step, exclude, draft.seen, anchor, walk=walk)
         if not has(c, Cap.PICKUP) and (landmarks or not m.landmark)
     ]

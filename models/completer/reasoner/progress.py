@@ -40,6 +40,9 @@ class Progress:
     delivered: list[tuple[ObjectClass, Cell]] = field(default_factory=list)
     searched_here: bool = False  # the container gone to was opened and closed empty
     from_cooler: set[ObjectClass] = field(default_factory=set)  # taken from a fridge
+    # Every class a done sub-goal acted on or put into: "the pan with the apple in it" is
+    # the Pot the apple went into, not another pan in sight.
+    handled: set[ObjectClass] = field(default_factory=set)
 
     @classmethod
     def of(cls, completed: list[SubGoal]) -> Progress:
@@ -47,6 +50,9 @@ class Progress:
         reading = _Reading(cls())
         for sg in completed:
             pos = (sg.position.x, sg.position.y) if sg.position is not None else None
+            reading.progress.handled.add(sg.object)
+            if sg.receptacle is not None:
+                reading.progress.handled.add(sg.receptacle)
             read = _READ_ACTION.get(sg.action)
             if read is not None:  # an action this reader does not know changes nothing
                 read(reading, sg, pos)

@@ -53,7 +53,9 @@ class GoTo(Skill):
         """Where the next step's skill wants me to stand (the walk's own place when this
         is the last step)."""
         progress, nxt = turn.progress, turn.nxt
-        named_here = [c for _, c in receptacles_named(turn.step, progress.holding, draft.seen)]
+        named_here = [
+            c for _, c in receptacles_named(turn.step, progress.holding, draft.seen, walk=True)
+        ]
         if nxt is None:
             return named_here[0] if named_here else None
         then = draft.skills.choose(nxt, progress, draft.goal)

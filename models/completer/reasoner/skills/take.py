@@ -75,8 +75,9 @@ class Take(Skill):
                     f"says the {place.value}."
                 )
             draft.think(f"The next step says the {what} is at the {place.value}.")
-            return _where_seen(draft, obj, place)
-        here = fixed_places_named(draft, walk.step, obj, obj)
+            place = _where_seen(draft, obj, place)
+            return _counter_beside(draft, obj, place, walk.then) or place
+        here = fixed_places_named(draft, walk.step, obj, obj, walk=True)
         if here:
             place = _where_seen(draft, obj, here[0])
             # "the sink basin", not "sink"
@@ -86,6 +87,7 @@ class Take(Skill):
                 and place in BESIDE_COUNTER
                 and not said_exactly
                 and seen.seen(COUNTER)
+                and not _on_its_cell(draft, obj, place)
             ):
                 # The next step does not say the sink: the sink only names the spot.
                 draft.think(
@@ -132,6 +134,16 @@ def _where_seen(draft: PlanDraft, obj: ObjectClass | None, place: ObjectClass) -
     piece of furniture people call by that name (``STAND_INS``): then that is the place the
     words meant ("the desk" for the table the mug stands on, "the cabinet" for a shelf)."""
     seen = draft.seen
+    if seen.searched_in_vain(place):
+        # Searched for and not found (the request's ``not_found``): an observed stand-in
+        # is what the words meant, as for a put (``put._stand_in``).
+        other = next((o for o in STAND_INS.get(place, ()) if seen.seen(o)), None)
+        if other is not None:
+            draft.think(
+                f"No {place.value} was found where I searched; the {seen.located(other)} "
+                f"is what the step calls the {place.value}."
+            )
+            return other
     if obj is None or seen.seen(place) or not seen.seen(obj):
         return place
     rec = seen.nearest_receptacle(obj)
@@ -142,6 +154,44 @@ def _where_seen(draft: PlanDraft, obj: ObjectClass | None, place: ObjectClass) -
         f"{seen.located(rec)}: that is the place the step means."
     )
     return rec
+
+
+def _counter_beside(
+    draft: PlanDraft, obj: ObjectClass | None, place: ObjectClass, step: ParsedStep
+) -> ObjectClass | None:
+    """The counter, when a take names the basin built into it ("the knife on the sink")
+    but the object is observed away from the basin: people name the sink for the counter
+    around it. Not when the step says the object is inside ("from the sink", "in the
+    sink"): then it is in the basin. Only a basin: what stands in it maps onto its cell,
+    while a pan on the stove maps cells away from the burner it stands on (valid_seen: 15
+    stove walks broke when burners were read this way too). ALFRED train, walks before a
+    take that names the sink with "on": the expert went to the counter 148 times and the
+    basin 93; with the object more than a cell from the basin, 126 and 12."""
+    seen = draft.seen
+    if (
+        obj is None
+        or place not in BESIDE_COUNTER
+        or not has(place, Cap.WASHER)
+        or not seen.seen(obj)
+        or not seen.seen(COUNTER)
+        or _said_in(step, place)
+        or seen.near(obj, place)
+    ):
+        return None
+    draft.think(
+        f"The {obj.value} is observed away from the {place.value}: it is on the "
+        f"{COUNTER.value} around it."
+    )
+    return COUNTER
+
+
+def _on_its_cell(draft: PlanDraft, obj: ObjectClass, place: ObjectClass) -> bool:
+    """Whether ``obj`` is observed on the very cell of ``place`` (a basin's contents map
+    onto it): then "walk to the sink" is to the basin, not to the counter beside it.
+    ALFRED train, walks that name the sink where the next step does not: with the object
+    on the basin's cell the expert went to the basin 18 times and to the counter 4."""
+    cells = draft.seen.cells
+    return bool(set(cells.get(obj, ())) & set(cells.get(place, ())))
 
 
 def _said_in(step: ParsedStep, container: ObjectClass) -> bool:
