@@ -329,3 +329,34 @@ def test_the_part_of_a_place_keeps_the_preposition_before_it() -> None:
     assert _ask("Put a knife in the fridge.", steps, 0, [], kitchen) == [
         ("GotoLocation", "SinkBasin", None)
     ]
+
+
+def test_the_sink_not_yet_seen_is_not_the_tub_in_sight() -> None:
+    # ALFRED valid_seen 178: the rag taken from the tub, the sink not yet seen. "The sink"
+    # is a sink first: the walk goes to the sink, not back to the tub.
+    bath = {"BathtubBasin": (7, 14), "Toilet": (8, 8)}
+    steps = [
+        "Cross the room to face the sink on the left.",
+        "Put the cloth in the sink, turn the water on and off and pick the cloth up again.",
+    ]
+    done = done_subgoals(("GotoLocation", "BathtubBasin"), ("PickupObject", "Cloth"))
+    got = _ask("Put a clean cloth on the toilet.", steps, 0, done, bath)
+    assert got == [("GotoLocation", "SinkBasin", None)]
+    # The tub named as the tub is the tub.
+    steps = ["Walk to the tub.", "Rinse the cloth in the tub."]
+    got = _ask("Put a clean cloth on the toilet.", steps, 0, done, bath)
+    assert got == [("GotoLocation", "BathtubBasin", None)]
+
+
+def test_the_walk_ends_where_the_put_step_puts_among_the_places_it_names() -> None:
+    # "the drawers and shelves", then "open the top drawer below the black shelf, put the
+    # card inside": the drawer, the put's own place, not the shelf the walk named last.
+    room = {"Drawer": (4, 3), "Shelf": (3, 2), "DiningTable": (9, 9)}
+    steps = [
+        "Walk to the drawers and shelves that are built into the wall.",
+        "Open the top drawer, the one directly below the black empty shelf space, and place"
+        " the credit card inside.",
+    ]
+    done = [{"action": "PickupObject", "object": "CreditCard"}]
+    got = _ask("Place a credit card into a drawer.", steps, 0, done, room)
+    assert got == [("GotoLocation", "Drawer", None)]

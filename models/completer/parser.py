@@ -230,6 +230,8 @@ def _before(words: tuple[str, ...], start: int) -> list[str]:
                 j -= 1
             continue
         j -= 1
+        if w in _DESCRIPTIVE:
+            continue  # "below the black shelf" reads "below"
         if w in _SIDE_WORDS and (j + 2 >= len(words) or words[j + 2] != "of"):
             continue  # not counted: "below the right side sink" still reads "below"
         out.append(w)

@@ -48,10 +48,15 @@ class Clean(ApplianceSkill):
         """The usual washer, unless the steps name another that is observed where the
         usual one is not (a bathroom's tub)."""
         usual = usual_appliance(Cap.WASHER)
+        # Only a name whose own first sense is that washer: "the sink" may be a tub, but
+        # it is a sink first, not yet seen (ALFRED valid_seen 178-180: "face the sink on
+        # the left" led to the tub in sight, and the rag was never cleaned).
         named = [
-            c
-            for c in walk.then.classes() + walk.step.classes()
-            if has(c, Cap.WASHER) and c is not usual and draft.seen.seen(c)
+            m.candidates[0]
+            for m in (*walk.then.mentions, *walk.step.mentions)
+            if has(m.candidates[0], Cap.WASHER)
+            and m.candidates[0] is not usual
+            and draft.seen.seen(m.candidates[0])
         ]
         return named[0] if named and not draft.seen.seen(usual) else usual
 

@@ -219,8 +219,13 @@ class Put(Skill):
                 return box
         # The step's own name for the place wins when it agrees with the next step.
         # Landmarks of the next step ("the cabinet under the sink") are not places.
-        named = {cc for mm, _ in there if not mm.landmark for cc in mm.candidates}
-        for c in named_in_walk:
-            if c in named:
-                return c
+        # The put step's own order: of the places the walk names, the one the put step
+        # names first ("the drawers and shelves", then "open the top drawer below the
+        # shelf": the drawer). ALFRED train, every 5th annotation: plan 0.5580 -> 0.5595.
+        for mm, _ in there:
+            if mm.landmark:
+                continue
+            for c in named_in_walk:
+                if c in mm.candidates:
+                    return c
         return there[0][1]
