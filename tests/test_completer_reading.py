@@ -360,3 +360,12 @@ def test_the_walk_ends_where_the_put_step_puts_among_the_places_it_names() -> No
     done = [{"action": "PickupObject", "object": "CreditCard"}]
     got = _ask("Place a credit card into a drawer.", steps, 0, done, room)
     assert got == [("GotoLocation", "Drawer", None)]
+
+
+def test_a_rack_is_the_cart_in_a_bathroom_that_has_one() -> None:
+    bath = {"Cart": (12, 12), "Shelf": (8, 4), "SoapBar": (8, 4)}
+    steps = ["Turn around and walk to the rack.", "Place the soap on the middle rack."]
+    done = done_subgoals(("GotoLocation", "Shelf"), ("PickupObject", "SoapBar"))
+    assert _ask("Put the soap on the rack.", steps, 0, done, bath) == [
+        ("GotoLocation", "Cart", None)
+    ]

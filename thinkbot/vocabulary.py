@@ -572,6 +572,9 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "towel": (C.HandTowel, C.Towel),
     "hand towel": (C.HandTowel, C.Towel),
     "towel rack": (C.TowelHolder, C.HandTowelHolder),
+    # A rack alone is a cart or a shelf (ALFRED train: 208 puts and walks before them end
+    # at a Cart, 73 at a Shelf; "the top rack" of a fridge is its shelf).
+    "rack": (C.Cart, C.Shelf),
     "towel bar": (C.TowelHolder, C.HandTowelHolder),
     "towel holder": (C.TowelHolder, C.HandTowelHolder),
     "towel ring": (C.HandTowelHolder, C.TowelHolder),
