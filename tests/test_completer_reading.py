@@ -369,3 +369,19 @@ def test_a_rack_is_the_cart_in_a_bathroom_that_has_one() -> None:
     assert _ask("Put the soap on the rack.", steps, 0, done, bath) == [
         ("GotoLocation", "Cart", None)
     ]
+
+
+@pytest.mark.parametrize(
+    ("said", "meant"),
+    [
+        ("magazine", "Book"),
+        ("candlestick", "Candle"),
+        ("scoop", "Ladle"),
+        ("grinder", "PepperShaker"),
+    ],
+)
+def test_names_annotators_give_that_no_class_bears(said: str, meant: str) -> None:
+    room = {meant: (3, 3), "CounterTop": (3, 4), "Fridge": (9, 9)}
+    done = [{"action": "GotoLocation", "object": "CounterTop"}]
+    got = _ask(f"Put the {said} in the fridge.", [f"Pick up the {said}."], 0, done, room)
+    assert got == [("PickupObject", meant, None)]

@@ -580,6 +580,17 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "towel ring": (C.HandTowelHolder, C.TowelHolder),
     "hand towel holder": (C.HandTowelHolder, C.TowelHolder),
     "rag": (C.Cloth,),
+    # Names ALFRED's annotators use for a class where nothing else bears the name (ALFRED
+    # train, the classes taken in steps that say it): magazine 15 Book, candlestick 17
+    # Candle, goblet 23 Cup, scoop 38 Ladle, grinder 16 PepperShaker (3 SaltShaker), tube
+    # 61 ToiletPaper (an empty roll).
+    "magazine": (C.Book, C.Newspaper),
+    "candlestick": (C.Candle,),
+    "goblet": (C.Cup, C.Mug),
+    "scoop": (C.Ladle,),
+    "grinder": (C.PepperShaker, C.SaltShaker),
+    "pepper grinder": (C.PepperShaker,),
+    "tube": (C.ToiletPaper,),
     "washcloth": (C.Cloth,),
     "wash cloth": (C.Cloth,),
     "cloth": (C.Cloth,),
