@@ -385,3 +385,12 @@ def test_names_annotators_give_that_no_class_bears(said: str, meant: str) -> Non
     done = [{"action": "GotoLocation", "object": "CounterTop"}]
     got = _ask(f"Put the {said} in the fridge.", [f"Pick up the {said}."], 0, done, room)
     assert got == [("PickupObject", meant, None)]
+
+
+def test_the_task_sentences_narrower_name_wins_over_another_class_in_sight() -> None:
+    # "two bars of soap": the soap bottle in the sink is not what "the soap" means.
+    bath = {"SoapBottle": (3, 5), "SinkBasin": (3, 5), "Toilet": (13, 13)}
+    done = [{"action": "GotoLocation", "object": "SinkBasin"}]
+    task = "Place two bars of soap on the back of the toilet."
+    got = _ask(task, ["Pick up the soap in the sink."], 0, done, bath)
+    assert got == [("PickupObject", "SoapBar", None)]

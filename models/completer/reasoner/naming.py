@@ -88,7 +88,7 @@ def _class_meant(draft: PlanDraft, mention: Mention, progress: Progress) -> Obje
     elif by_goal is not None:
         draft.think(
             f'"{mention.phrase}" could name {" or ".join(c.value for c in usable)}; '
-            f"the task sentence names the {by_goal.value}, and one is observed."
+            f"the task sentence names the {by_goal.value}."
         )
         return by_goal
     elif at is not None and progress.is_closed(at) and not any(seen.near(c, at) for c in usable):
@@ -105,14 +105,16 @@ def _narrower_goal_name(
 ) -> ObjectClass | None:
     """The class the task sentence gives a step's vaguer name: "soap" is the SoapBar
     when the task says "two bars of soap", "knife" the ButterKnife of "a butter
-    knife", provided one is observed."""
+    knife", observed or not: a soap bottle in sight is no bar of soap, and the search
+    goes on for one (ALFRED valid_seen first 200 episodes: SR 81.5 -> 82.5, 135-136; GridHome
+    valid_seen 97.0 -> 98.0, 18 and 160; none lost)."""
     if len(usable) < 2:
         return None
     for named in (draft.goal.obj, draft.goal.vessel):
         if not named or len(named) >= len(mention.candidates):
             continue  # only a narrower name in the task says more than the step
         cls = named[0]
-        if cls in usable and draft.seen.seen(cls):
+        if cls in usable:
             return cls
     return None
 
