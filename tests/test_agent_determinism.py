@@ -126,10 +126,13 @@ def test_a_localize_answer_does_not_depend_on_concurrent_requests() -> None:
 def test_an_episode_gives_the_same_row_under_any_string_hash_seed() -> None:
     """Each process (a Ray worker, a rerun) hashes strings with its own seed, so nothing the
     agent decides may follow a set's iteration order. GridHome valid_seen episode 5, under
-    the earlier window search policy, closes three containers it opened in vain; in hash
+    the earlier window search policy, closed three containers it opened in vain; in hash
     order its path was 136, 146 or 152 steps depending on PYTHONHASHSEED (0, 3, 1). Under
-    the look policy (the default) it opens none of them and takes 39 steps."""
-    for policy, path_len in (("window", 152), ("look", 39)):
+    the look policy (the default) it opened none of them and took 39 steps. The lengths are
+    those of main at b1f6e89 (68 and 40): the search's choice after the first container in
+    vain (b80ca92) and the completer's reading rules of 2026-12-21 changed the walk; the
+    test holds that every seed gives one row."""
+    for policy, path_len in (("window", 68), ("look", 40)):
         script = (
             f"import thinkbot.agent.executor as ex; ex.SEARCH_POLICY = {policy!r}\n"
             "from thinkbot.agent.ablations import get_ablation; "
