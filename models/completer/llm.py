@@ -160,7 +160,7 @@ class _LLMCompleter:
         # (as the parser reads them) it must keep, object for object. On 65 served ALFRED
         # valid_seen answers of SmolLM2 with retrieval, none that changed a stated
         # sub-goal's object was right (bench/results/llm_summary.md).
-        stated = self._stated(request)
+        stated = hints if self.llm.parse_hints else self._stated(request)  # read once
         missing = {sg.action for sg in stated} - {sg.action for sg in result.subgoals}
         if missing:
             names = ", ".join(sorted(a.value for a in missing))
