@@ -464,6 +464,25 @@ class _Capture(BaseHTTPRequestHandler):
         self.wfile.write(out)
 
 
+def test_retrieval_by_action_keeps_only_examples_that_do_it(index: ExampleIndex) -> None:
+    step = "Pick up the mug on the desk."
+    by_text = index.nearest(step, 8)
+    assert any(all(a != "PickupObject" for a, _, _ in ex.subgoals) for _, ex in by_text)
+    picks = index.nearest(step, 8, action="PickupObject")
+    assert len(picks) == 8
+    assert all(any(a == "PickupObject" for a, _, _ in ex.subgoals) for _, ex in picks), picks
+    # The nearest pickups by text: every pickup left out scores no higher than those kept.
+    chosen = {id(ex) for _, ex in picks}
+    left = [
+        score
+        for score, ex in index.nearest(step, len(index))
+        if id(ex) not in chosen and any(a == "PickupObject" for a, _, _ in ex.subgoals)
+    ]
+    assert max(left) <= min(score for score, _ in picks)
+    # An action no example does: the nearest of all, not nothing.
+    assert len(index.nearest(step, 3, action="NoSuchAction")) == 3
+
+
 def test_a_valid_schema_constrained_answer_is_served_with_retrieved_examples(
     index: ExampleIndex,
 ) -> None:

@@ -91,18 +91,12 @@ class _LLMCompleter:
             self.examples.load_in_background()
             return []
         step = current_step_text(request)
+        # A step the words read as a pickup gets pickup examples: nearest by text alone,
+        # "Pick up the mug on the desk" finds "Put the mug on the desk" and the model
+        # copies its put (bench/results/llm_summary.md).
+        action = stated[0].action.value if stated else None
         # The encoder runs on a worker thread: the event loop keeps serving meanwhile.
-        keep = None
-        if stated:
-            # A step the words read as a pickup gets pickup examples: nearest by text alone,
-            # "Pick up the mug on the desk" finds "Put the mug on the desk" and the model
-            # copies its put (bench/results/llm_summary.md).
-            action = stated[0].action.value
-
-            def keep(ex: Example) -> bool:
-                return any(a == action for a, _, _ in ex.subgoals)
-
-        found = await asyncio.to_thread(self.examples.nearest, step, self.k, keep)
+        found = await asyncio.to_thread(self.examples.nearest, step, self.k, action)
         # Most similar last: a small model copies the example nearest to the question.
         return [ex for _, ex in reversed(found)]
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import threading
-from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -91,6 +90,7 @@ class ExampleIndex:
         self._embed: _Embedder | None = None
         self._lock = threading.Lock()
         self._loader: threading.Thread | None = None
+        self._doing: dict[str, np.ndarray] = {}
 
     def __len__(self) -> int:
         return len(self.examples)
@@ -116,14 +116,24 @@ class ExampleIndex:
                 self._embed = _Embedder()
             return self._embed([text])[0]
 
-    def nearest(
-        self, step: str, k: int, keep: Callable[[Example], bool] | None = None
-    ) -> list[tuple[float, Example]]:
-        """(cosine, example) for the ``k`` nearest (of those ``keep`` accepts, when given),
-        most similar first."""
+    def doing(self, action: str) -> np.ndarray:
+        """Which examples' gold does ``action`` (a bool mask, computed once per action)."""
+        mask = self._doing.get(action)
+        if mask is None:  # two threads may both compute it: same value, no lock needed
+            mask = np.fromiter(
+                (any(a == action for a, _, _ in e.subgoals) for e in self.examples),
+                bool,
+                len(self.examples),
+            )
+            self._doing[action] = mask
+        return mask
+
+    def nearest(self, step: str, k: int, action: str | None = None) -> list[tuple[float, Example]]:
+        """(cosine, example) for the ``k`` nearest (of those whose gold does ``action``,
+        when given), most similar first."""
         scores = self._vectors @ self.embed(step)  # (N,)
-        if keep is not None:
-            mask = np.fromiter((keep(e) for e in self.examples), bool, len(self.examples))
+        if action is not None:
+            mask = self.doing(action)
             if mask.any():  # nothing of the kind: the nearest of all rather than none
                 scores = np.where(mask, scores, -np.inf)
                 k = min(k, int(mask.sum()))
