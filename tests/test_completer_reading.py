@@ -394,3 +394,23 @@ def test_the_task_sentences_narrower_name_wins_over_another_class_in_sight() -> 
     task = "Place two bars of soap on the back of the toilet."
     got = _ask(task, ["Pick up the soap in the sink."], 0, done, bath)
     assert got == [("PickupObject", "SoapBar", None)]
+
+
+def test_the_put_goes_into_the_movable_receptacle_set_down_before() -> None:
+    # The bowl went on the shelf; the observed list leaves a delivered object out, yet it
+    # is the bowl the watch goes into (ALFRED valid_seen 805-807).
+    room = {"Bowl": (20, 8), "Shelf": (20, 8), "Desk": (5, 5)}
+    done = [
+        {"action": "PickupObject", "object": "Bowl", "position": {"x": 5, "y": 5}},
+        {"action": "GotoLocation", "object": "Shelf", "position": {"x": 20, "y": 8}},
+        {
+            "action": "PutObject",
+            "object": "Bowl",
+            "receptacle": "Shelf",
+            "position": {"x": 20, "y": 8},
+        },
+        {"action": "PickupObject", "object": "Watch", "position": {"x": 21, "y": 8}},
+    ]
+    task = "Place a bowl with a watch on a shelf."
+    got = _ask(task, ["Put the watch inside the gray bowl on the shelf."], 0, done, room)
+    assert got == [("PutObject", "Watch", "Bowl")]

@@ -74,6 +74,16 @@ def _stand_in(draft: PlanDraft, place: ObjectClass) -> ObjectClass:
     return place
 
 
+def _set_down(progress: Progress, cls: ObjectClass) -> bool:
+    """Whether a done put set a ``cls`` down (and it was not taken again).
+
+    The observed list leaves delivered objects out (they are not the ones to fetch), but a
+    movable receptacle set down is the one the next put fills: "put the bowl on the
+    shelf", "pick up the watch", "put the watch in the bowl". Without this the bowl read
+    as unseen and the watch went on the shelf (ALFRED valid_seen 629, 669-671, 805-807)."""
+    return any(k is cls for k, _ in progress.delivered)
+
+
 def _next_takes_from(nxt: ParsedStep | None, container: ObjectClass) -> bool:
     """Whether the next step takes something out of ``container`` ("put the lettuce in
     the fridge", then "grab the knife from the fridge"): it stays open for that."""
@@ -140,6 +150,9 @@ class Put(Skill):
             first = named[0][1]
             if has(first, Cap.PICKUP) and (seen.seen(first) or first is at):
                 return first  # "put the pen in the mug on the desk"
+            if has(first, Cap.PICKUP) and _set_down(progress, first):
+                draft.think(f"The {first.value} is the one I set down before.")
+                return first
             if has(first, Cap.PICKUP) and at is not None and progress.is_closed(at):
                 return first  # the mug unseen, at a closed cabinet: it is inside
             if (at is not None and any(at in m.candidates for m, _ in named)) or (
