@@ -396,6 +396,16 @@ def test_the_task_sentences_narrower_name_wins_over_another_class_in_sight() -> 
     assert got == [("PickupObject", "SoapBar", None)]
 
 
+def _put(obj: str, receptacle: str, x: int, y: int) -> dict[str, object]:
+    """A done put with the receptacle's cell, as the agent reports it."""
+    return {
+        "action": "PutObject",
+        "object": obj,
+        "receptacle": receptacle,
+        "position": {"x": x, "y": y},
+    }
+
+
 def test_the_put_goes_into_the_movable_receptacle_set_down_before() -> None:
     # The bowl went on the shelf; the observed list leaves a delivered object out, yet it
     # is the bowl the watch goes into (ALFRED valid_seen 805-807).
@@ -403,14 +413,54 @@ def test_the_put_goes_into_the_movable_receptacle_set_down_before() -> None:
     done = [
         {"action": "PickupObject", "object": "Bowl", "position": {"x": 5, "y": 5}},
         {"action": "GotoLocation", "object": "Shelf", "position": {"x": 20, "y": 8}},
-        {
-            "action": "PutObject",
-            "object": "Bowl",
-            "receptacle": "Shelf",
-            "position": {"x": 20, "y": 8},
-        },
+        _put("Bowl", "Shelf", 20, 8),
         {"action": "PickupObject", "object": "Watch", "position": {"x": 21, "y": 8}},
     ]
     task = "Place a bowl with a watch on a shelf."
     got = _ask(task, ["Put the watch inside the gray bowl on the shelf."], 0, done, room)
     assert got == [("PutObject", "Watch", "Bowl")]
+
+
+_PICK_TWO = [
+    "Pick up the watch on the table.",
+    "Walk to the tv stand.",
+    "Put the watch on the tv stand.",
+    "Walk to the table.",
+    "Pick up the watch on the table.",
+    "Walk back to where you put the first watch.",
+    "Put the watch to the left of the first one.",
+]
+
+
+def test_the_walk_back_to_where_the_first_one_went_is_no_put() -> None:
+    room = {"Dresser": (20, 4), "DiningTable": (10, 20), "Watch": (10, 21), "Sofa": (14, 14)}
+    done = [
+        {"action": "PickupObject", "object": "Watch", "position": {"x": 10, "y": 21}},
+        {"action": "GotoLocation", "object": "Dresser", "position": {"x": 20, "y": 4}},
+        _put("Watch", "Dresser", 20, 4),
+        {"action": "GotoLocation", "object": "DiningTable", "position": {"x": 10, "y": 20}},
+        {"action": "PickupObject", "object": "Watch", "position": {"x": 11, "y": 21}},
+    ]
+    task = "Put two watches on the tv stand."
+    # Not a put at the table: a walk back to the dresser the first watch went on.
+    assert _ask(task, _PICK_TWO, 5, done, room) == [("GotoLocation", "Dresser", None)]
+    # Without cells (the benchmark's progress) the same: taken elsewhere, another watch.
+    plain = [{k: v for k, v in sg.items() if k != "position"} for sg in done]
+    assert _ask(task, _PICK_TWO, 5, plain, room) == [("GotoLocation", "Dresser", None)]
+    # A watch taken back from where it went (rinsed, chilled) is the same one: no rule.
+    back = [*plain[:3], {"action": "PickupObject", "object": "Watch"}]
+    assert _ask(task, _PICK_TWO, 5, back, room) != [("GotoLocation", "Dresser", None)]
+
+
+@pytest.mark.parametrize(
+    ("text", "puts"),
+    [
+        ("Walk back to where you put the first watch.", False),
+        ("Put the egg on the plate you just put in there.", True),
+        ("Open the cabinet in front of you, place the knife inside.", True),
+    ],
+)
+def test_a_put_told_of_is_not_the_steps_verb(text: str, puts: bool) -> None:
+    from thinkbot.models.completer.parser import Verb, parse_step
+
+    assert (Verb.PUT in parse_step(text).verbs) is puts

@@ -323,6 +323,27 @@ def _heads(words: tuple[str, ...], found: list[Mention]) -> tuple[Mention, ...]:
     return tuple(out)
 
 
+_EARLIER_WORDS: Final = frozenset(["just", "had", "have", "already", "previously", "first"])
+_BEFORE_YOU_ENDS: Final = frozenset(
+    ["of", "to", "behind", "near", "by", "beside", "before", "at", "for", "with", "around"]
+)
+
+
+def _after_you(words: tuple[str, ...], i: int) -> bool:
+    """Whether the word at ``i`` follows "you" ("where you put", "the plate you just put
+    in the fridge"): it tells of a put already done, which locates a thing; the step's
+    own verb is elsewhere. ALFRED train has 174 such steps in 141,278, mostly the walk
+    back of a pick-two task ("walk back to where you put the first bar of soap")."""
+    j = i - 1
+    while j >= 0 and words[j] in _EARLIER_WORDS:
+        j -= 1
+    if j < 0 or words[j] != "you":
+        return False
+    # "in front of you, place the knife inside": "you" ends a clause there (the comma is
+    # gone from the words), and the put is the step's own.
+    return j == 0 or words[j - 1] not in _BEFORE_YOU_ENDS
+
+
 def _verbs(words: tuple[str, ...], names: frozenset[int] = frozenset()) -> frozenset[Verb]:
     """The verbs of a step; ``names`` are the positions of words inside a name of two or
     more words ("wash cloth", "cleaning spray"), which are no verbs."""
@@ -339,6 +360,8 @@ def _verbs(words: tuple[str, ...], names: frozenset[int] = frozenset()) -> froze
         if word == "take" and any(w in ("step", "steps") for w in words[i + 1 : i + 4]):
             verbs.add(Verb.GOTO)  # "take two steps forward" is a walk
             continue
+        if word in _VERB_WORDS[Verb.PUT] and _after_you(words, i):
+            continue  # "walk back to where you put the first watch": a place, not a put
         for verb, vocab in _VERB_WORDS.items():
             if word in vocab:
                 verbs.add(verb)

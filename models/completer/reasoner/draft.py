@@ -28,6 +28,7 @@ class PlanDraft:
     thoughts: list[str] = field(default_factory=list)
     subgoals: list[SubGoal] = field(default_factory=list)
     container_cell: Cell | None = None  # the cell of the container found to hold it
+    place_cell: Cell | None = None  # the cell of the receptacle a walk goes back to
 
     def think(self, line: str) -> None:
         self.thoughts.append(line)

@@ -38,6 +38,10 @@ class Progress:
     emptied: set[tuple[ObjectClass, Cell]] = field(default_factory=set)
     closed_at: dict[Cell, ObjectClass] = field(default_factory=dict)
     delivered: list[tuple[ObjectClass, Cell]] = field(default_factory=list)
+    # Per delivered instance still in place: (object, receptacle, the receptacle's cell).
+    # The second of two goes where the first went ("walk back to where you put the first
+    # watch", then "put it to the left of the first one": no place named in either).
+    put_in: list[tuple[ObjectClass, ObjectClass, Cell | None]] = field(default_factory=list)
     searched_here: bool = False  # the container gone to was opened and closed empty
     from_cooler: set[ObjectClass] = field(default_factory=set)  # taken from a fridge
     # Every class a done sub-goal acted on or put into: "the pan with the apple in it" is
@@ -78,6 +82,12 @@ class Progress:
         return cls in self.open_now
 
 
+def _near(a: Cell, b: Cell) -> bool:
+    """Within 1.5 cells: an object on or in a receptacle maps beside the receptacle's cell
+    (``seen.NEAR_CELLS``, not imported: seen imports this module)."""
+    return (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 <= 1.5**2
+
+
 class _Reading:
     """One pass over the done sub-goals: the progress so far, and what only the pass needs."""
 
@@ -100,6 +110,13 @@ class _Reading:
         if pos is not None:
             # Taken again (out of the microwave, the fridge, the sink): not delivered.
             p.delivered = [(k, c) for k, c in p.delivered if not (k is obj and c == pos)]
+            # Taken back out of where it went: the cells of an object and of the
+            # receptacle it lies in differ by a cell or so.
+            p.put_in = [(k, r, c) for k, r, c in p.put_in if not (k is obj and c and _near(c, pos))]
+        else:
+            # No cells reported: taken where I stand is taken back out of it (the sink
+            # rinsed it, the fridge chilled it); taken elsewhere it is another instance.
+            p.put_in = [(k, r, c) for k, r, c in p.put_in if not (k is obj and r is p.at)]
         if obj is self.chilling:
             p.cooled = True  # taken back out of the fridge: the cooling chain is done
         # Taken from the fridge in the first place: people call it cold, so a goal that
@@ -115,6 +132,8 @@ class _Reading:
         self.opening = {c: (k, True) for c, (k, _) in self.opening.items()}
         if pos is not None:
             p.delivered.append((obj, pos))
+        if sg.receptacle is not None:
+            p.put_in.append((obj, sg.receptacle, pos))
 
     def opened(self, sg: SubGoal, pos: Cell | None) -> None:
         p, obj = self.progress, sg.object

@@ -46,7 +46,7 @@ class GoTo(Skill):
                 return
         draft.think(f"So I go to the {draft.seen.located(target)}.")
         stated = bool(step.verbs & {Verb.GOTO, Verb.CARRY, Verb.PICKUP})
-        draft.add(Action.GOTO, target, stated=stated)
+        draft.add(Action.GOTO, target, stated=stated, cell=draft.place_cell)
 
     @staticmethod
     def _destination(draft: PlanDraft, turn: Turn) -> ObjectClass | None:

@@ -84,6 +84,23 @@ def _set_down(progress: Progress, cls: ObjectClass) -> bool:
     return any(k is cls for k, _ in progress.delivered)
 
 
+def _where_the_other_went(draft: PlanDraft, progress: Progress) -> ObjectClass | None:
+    """Where an instance of the held class was put and still lies, when a walk and the put
+    after it name no place: "walk back to where you put the first watch", "put the watch
+    to the left of the first one". The walk goes to that very receptacle (its cell)."""
+    held = progress.holding
+    for obj, receptacle, cell in progress.put_in:
+        if obj is held:
+            where = f" at {cell}" if cell is not None else ""
+            draft.think(
+                f"No place is named: the other {obj.value} went in/on the {receptacle.value}"
+                f"{where}, so this one goes there too."
+            )
+            draft.place_cell = cell
+            return receptacle
+    return None
+
+
 def _next_takes_from(nxt: ParsedStep | None, container: ObjectClass) -> bool:
     """Whether the next step takes something out of ``container`` ("put the lettuce in
     the fridge", then "grab the knife from the fridge"): it stays open for that."""
@@ -219,7 +236,9 @@ class Put(Skill):
             draft.think(f"The shelf the next step names is the {inside[-1].value}'s.")
             return inside[-1]
         if not there:
-            return named_in_walk[0] if named_in_walk else None
+            if named_in_walk:
+                return named_in_walk[0]
+            return _where_the_other_went(draft, walk.progress)
         first = there[0][1]
         if has(first, Cap.PICKUP) and seen.seen(first):
             draft.think(f"The next step puts it in the {seen.located(first)}.")
