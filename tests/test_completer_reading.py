@@ -464,3 +464,21 @@ def test_a_put_told_of_is_not_the_steps_verb(text: str, puts: bool) -> None:
     from thinkbot.models.completer.parser import Verb, parse_step
 
     assert (Verb.PUT in parse_step(text).verbs) is puts
+
+
+@pytest.mark.parametrize(
+    ("seen", "not_found", "meant"),
+    [
+        ({"Cup": (4, 12), "Mug": (4, 15)}, [], "Mug"),  # the cup nearer: still the mug
+        ({"Cup": (4, 12)}, [], "Mug"),  # no mug in sight: look for one
+        ({"Cup": (4, 12)}, ["Mug"], "Cup"),  # searched for in vain: the cup is meant
+    ],
+)
+def test_a_mug_is_a_mug_unless_none_is_found(
+    seen: dict[str, tuple[int, int]], not_found: list[str], meant: str
+) -> None:
+    room = {"CoffeeMachine": (4, 11), "CounterTop": (4, 12), "Microwave": (9, 3), **seen}
+    done = [{"action": "GotoLocation", "object": "CoffeeMachine"}]
+    task = "Put a heated mug on the coffee machine."
+    got = _ask(task, ["Pick up the mug on the coffee machine."], 0, done, room, not_found)
+    assert got == [("PickupObject", meant, None)]

@@ -84,6 +84,14 @@ observed, without searching for the key first. The other ``STAND_INS`` are names
 that the task sets do put things on (side tables, dressers, cabinets, shelves): there the
 named one is searched for first (``CompleteRequest.not_found``)."""
 
+FIRM_NAMES: Final = frozenset({"mug", "coffee mug", "coffee cup", "pot"})
+"""Names whose first class is meant even when only another of their classes is observed:
+the named one is searched for, and the other is taken only once that search gave up (the
+request's ``not_found``). ALFRED train, pickup steps by the class taken: "mug" a Mug 1,247
+times and a Cup 33, "coffee mug" 119 to 1, "coffee cup" 108 to 1, "pot" a Pot 638 and a Pan
+29. Not "cup" (a Cup 713, a Mug 488), "pan" (895 to 278), "spoon" (524 to 164) or "towel"
+(a HandTowel 315, a Cloth 88): there what is observed decides."""
+
 LAST_RESORT: Final = frozenset({C.CounterTop})
 """Classes a name covers only when nothing else it names is observed: "table" is the
 counter only in a room without a table (the counter may lie nearer the object named)."""

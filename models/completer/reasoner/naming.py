@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Final
 
 from thinkbot.client.schema import ObjectClass
-from thinkbot.models.completer.knowledge_base import Cap, has
+from thinkbot.models.completer.knowledge_base import FIRM_NAMES, Cap, has
 from thinkbot.models.completer.parser import Mention, ParsedStep, Verb
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.progress import Progress
@@ -91,6 +91,19 @@ def _class_meant(draft: PlanDraft, mention: Mention, progress: Progress) -> Obje
             f"the task sentence names the {by_goal.value}."
         )
         return by_goal
+    elif (
+        len(usable) > 1
+        and mention.phrase in FIRM_NAMES
+        and not seen.searched_in_vain(usable[0])
+        and (seen.seen(usable[0]) or any(seen.seen(c) for c in usable[1:]))
+    ):
+        # "The coffee mug" with a cup in sight, nearer than the mug or alone: the mug.
+        other = seen.resolve(usable[1:], at)
+        draft.think(
+            f'"{mention.phrase}" names a {usable[0].value}, not the {other.value} in sight'
+            + ("." if seen.seen(usable[0]) else "; none is observed yet, so I look for one.")
+        )
+        return usable[0]
     elif at is not None and progress.is_closed(at) and not any(seen.near(c, at) for c in usable):
         cls = usable[0]  # it is inside the closed container: the usual name wins
     else:
