@@ -482,3 +482,15 @@ def test_a_mug_is_a_mug_unless_none_is_found(
     task = "Put a heated mug on the coffee machine."
     got = _ask(task, ["Pick up the mug on the coffee machine."], 0, done, room, not_found)
     assert got == [("PickupObject", meant, None)]
+
+
+def test_a_drawer_in_the_dresser_is_the_drawer() -> None:
+    room = {"Dresser": (16, 3), "Drawer": (17, 4), "Sofa": (5, 9)}
+    done = [
+        {"action": "PickupObject", "object": "Newspaper"},
+        {"action": "GotoLocation", "object": "Dresser"},
+    ]
+    got = _ask(
+        "Put a paper in a drawer.", ["Put the paper in a drawer in the dresser."], 0, done, room
+    )
+    assert ("PutObject", "Newspaper", "Drawer") in got

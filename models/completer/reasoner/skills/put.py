@@ -165,6 +165,17 @@ class Put(Skill):
         named = receptacles_named(step, held, seen, at)
         if named:
             first = named[0][1]
+            if (
+                has(first, Cap.OPENABLE)
+                and named[0][0].inside
+                and at is not None
+                and at is not first
+                and not has(at, Cap.OPENABLE)
+                and any(at in m.candidates and m.inside for m, _ in named[1:])
+            ):
+                # "Put the paper in a drawer in the dresser" at the dresser: the drawer
+                # is the head noun, the dresser around it only says which drawer.
+                return first
             if has(first, Cap.PICKUP) and (seen.seen(first) or first is at):
                 return first  # "put the pen in the mug on the desk"
             if has(first, Cap.PICKUP) and _set_down(progress, first):
