@@ -93,6 +93,7 @@ class Beliefs:
         # washed in an appliance it ran, or sliced): the one to deliver (``chained``)
         self._chained: dict[str, str] = {}
         self._deliveries: dict[str, Delivery] = {}  # in the order first put
+        self._last_put: str | None = None  # the object its latest put placed
         self._refused: set[str] = set()  # receptacles a put into failed
         # id -> walks begun when its last change came from an incidental effect
         self._incidental: dict[str, int] = {}
@@ -323,6 +324,14 @@ class Beliefs:
         """What the object is believed to be in or on (None: in hand or never seen)."""
         return self._parents.get(object_id)
 
+    def water_source_at(self, receptacle_id: str) -> str | None:
+        """A thing seen at ``receptacle_id`` that runs water into it (the faucet seen at
+        a basin, as ``EFFECTS`` reads "its basin"), the first seen; None when none was."""
+        for oid, parent in self._parents.items():  # first-seen order: deterministic
+            if parent == receptacle_id and affords(self._classes.get(oid), Cap.WATER):
+                return oid
+        return None
+
     # -- deliveries -------------------------------------------------------------------------
 
     def begin_walk(self) -> None:
@@ -331,6 +340,11 @@ class Beliefs:
 
     def record_put(self, object_id: str, condition: Condition) -> None:
         self._deliveries[object_id] = Delivery(condition, self._walks)
+        self._last_put = object_id
+
+    def last_put(self) -> str | None:
+        """The object the latest successful put placed (None before any)."""
+        return self._last_put
 
     def note_put_refused(self, receptacle_id: str) -> None:
         """A put into the receptacle failed in the world (full, or not for this object)."""

@@ -535,6 +535,16 @@ class Episode:
             return min(limit, MAX_OTHER_BOX_LOOKS)
         return limit
 
+    def nearest(self, oids: list[str]) -> str:
+        """The instance among ``oids`` (seen ones) nearest to walk to; ties by id."""
+        dist = self._distances_from_here()
+
+        def cost(oid: str) -> tuple[int, str]:
+            cell = self.beliefs.seen_cell(oid)
+            return (_reach_cost(dist, *cell) if cell is not None else 1 << 21, oid)
+
+        return min(oids, key=cost)
+
     def _usable(self, oid: str, sliced: bool) -> bool:
         if self.beliefs.holding == oid:
             return False

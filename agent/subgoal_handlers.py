@@ -137,7 +137,12 @@ def put(ep: Episode, job: SubGoalJob) -> bool:
     if held is None or held_cls is None:
         ep.note(f"PutObject {where}: nothing in hand")
         return False
-    oid = ep.reach(where, job.text, job.instruction, prefer=destination(ep, where))
+    prefer = destination(ep, where)
+    if prefer is None and _runs_water(job.later):
+        # A wash follows: the basin must be one whose tap the agent has seen, or the
+        # water it turns on runs into another basin (a bathroom's second sink).
+        prefer = _watered(ep, where)
+    oid = ep.reach(where, job.text, job.instruction, prefer=prefer)
     # A lid (a box's): ALFRED's expert leaves it open, so no completer plans to open one
     # (the vocabulary's GRIDHOME_DIFFERS names this); a lid seen shut is lifted as part
     # of putting in, not a sub-goal.
@@ -203,16 +208,91 @@ _ALREADY_DONE: dict[Action, Callable[[Beliefs, str], bool]] = {
 }
 
 
+_TOGGLES = frozenset({Action.TOGGLE_ON, Action.TOGGLE_OFF})
+
+
+def _runs_water(later: list[SubGoal]) -> bool:
+    """Whether the step's remaining sub-goals switch on a water source (a wash)."""
+    return any(
+        sg.action is Action.TOGGLE_ON and affords(whole_class(sg.object.value)[0], Cap.WATER)
+        for sg in later
+    )
+
+
+def _watered(ep: Episode, cls: str) -> str | None:
+    """The ``cls`` instance (a basin) to put into before a wash: the focused one when a
+    water source was seen at it, else the nearest that has one; None when no instance
+    has one in sight yet (then nothing is known against the usual choice)."""
+    base = whole_class(cls)[0]
+    watered = [
+        oid
+        for oid, _, _ in ep.beliefs.instances(base)
+        if ep.beliefs.water_source_at(oid) is not None and not ep.beliefs.put_refused(oid)
+    ]
+    if not watered:
+        return None
+    focused = ep.beliefs.focus(base)
+    return focused if focused in watered else ep.nearest(watered)
+
+
+def _tap_for_last_put(ep: Episode, cls: str) -> str | None:
+    """The ``cls`` instance (a faucet) seen at the basin holding what was put last: the
+    tap that waters it, not the nearest tap of another sink."""
+    last = ep.beliefs.last_put()
+    basin = ep.beliefs.parent_of(last) if last is not None else None
+    tap = ep.beliefs.water_source_at(basin) if basin is not None else None
+    if tap is None or ep.beliefs.class_of(tap) != whole_class(cls)[0]:
+        return None
+    return tap
+
+
+def _under_the_tap(ep: Episode, tap: str) -> None:
+    """Before a wash: when what was put last lies in a basin no tap was seen at, and
+    ``tap`` (the one found) runs into another basin of that kind, the object is moved
+    there. The put came before the tap was in sight (a bathroom's second sink, whose own
+    tap the robot never sees); the water this tap runs would miss it. A move that fails
+    puts the object back: the toggle goes ahead."""
+    b = ep.beliefs
+    obj = b.last_put()
+    basin = b.parent_of(obj) if obj is not None else None
+    watered = b.parent_of(tap)
+    if (
+        obj is None
+        or basin is None
+        or watered is None
+        or watered == basin
+        or b.holding is not None
+        or b.class_of(watered) != b.class_of(basin)
+        or b.water_source_at(basin) is not None
+        or b.put_refused(watered)
+    ):
+        return
+    ep.note(f"{obj} lies in {basin}, which {tap} does not water: moving it to {watered}")
+    if not (ep.approach(obj) and ep.act("PickupObject", obj)):
+        return
+    held_before = b.condition(obj)
+    if ep.approach(watered) and ep.act("PutObject", watered):
+        b.record_put(obj, held_before)
+    elif ep.approach(basin) and ep.act("PutObject", basin):
+        b.record_put(obj, held_before)  # back where the plan put it
+    if ep.approach(tap):
+        ep.last_target = tap
+
+
 def change_state(ep: Episode, job: SubGoalJob) -> bool:
     """Open, close, toggle or slice an instance in reach."""
     action = job.subgoal.action
     wanted = wanted_next(job.later)
     cls = job.subgoal.object.value
     prefer = destination(ep, cls)  # opening the cabinet the first of two went into
+    if prefer is None and action in _TOGGLES and affords(whole_class(cls)[0], Cap.WATER):
+        prefer = _tap_for_last_put(ep, cls)
     oid = ep.reach(cls, job.text, job.instruction, hint=wanted, prefer=prefer)
     ep.last_target = oid
     if _ALREADY_DONE[action](ep.beliefs, oid):
         return True
+    if action is Action.TOGGLE_ON and affords(ep.class_of(oid), Cap.WATER):
+        _under_the_tap(ep, oid)
     ok = ep.act(action.value, oid)
     if ok and action is Action.OPEN and wanted is not None:
         base = whole_class(wanted)[0]

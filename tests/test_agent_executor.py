@@ -536,3 +536,47 @@ def test_the_heatmaps_way_through_closed_containers_does_not_run_out_of_asks(
     record = run_episode(Executor(client, get_ablation("full")), ep)
     assert record.success, record.run.log
     assert record.run.complete_calls > 12  # more asks than the bound on counted ones
+
+
+# Two sinks far apart; only the far one has a tap (as in an ALFRED bathroom imported with
+# the one faucet its plan used), too far to be seen from the table and the near sink.
+TWO_SINK_ROOM = [
+    "####################",
+    "#S.................#",
+    "#..................#",
+    "#..................#",
+    "#............TT....#",
+    "#............TT....#",
+    "#..................#",
+    "#...............SS.#",
+    "####################",
+]
+
+
+@pytest.mark.parametrize("ablation", ["gt-location", "full"])
+def test_a_wash_runs_the_tap_that_waters_the_basin_holding_the_object(
+    client: ThinkBotClient, ablation: str
+) -> None:
+    """The nearest sink has no tap; the soap put there is moved under the one tap there
+    is before the water runs, so the soap is washed (ALFRED valid_seen
+    SoapBar-None-Toilet-428: switching on the other sink's tap left the soap dirty)."""
+    state = build_state(
+        from_ascii(TWO_SINK_ROOM),
+        Pose(15, 5, "W"),
+        [Placement("Faucet", "SinkBasin|1"), Placement("SoapBar", "DiningTable|1")],
+        faucets=False,
+    )
+    task = TaskSpec("pick_clean_then_place_in_recep", "SoapBar", "DiningTable")
+    steps = [
+        "Pick up the soap on the table.",
+        "Go to the sink.",
+        "Put the soap in the sink, turn the water on, turn the water off, and take the soap.",
+        "Go to the table.",
+        "Put the soap on the table.",
+    ]
+    final, run = execute_in_gridhome(
+        Executor(client, get_ablation(ablation)), state, "Put a clean soap on the table.", steps
+    )
+    soap = final.obj("SoapBar|1")
+    assert soap.is_clean and soap.parent == "DiningTable|1", run.log
+    assert goal_satisfied(final, task), run.log
