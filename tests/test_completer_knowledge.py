@@ -473,3 +473,32 @@ def test_a_chain_step_reached_before_the_pickup_takes_the_object_then_does_the_c
 )
 def test_slice_after_a_foods_name_is_the_piece(text: str, slices: bool) -> None:
     assert (Verb.SLICE in parse_step(text).verbs) is slices
+
+
+def test_a_bowl_searched_for_in_vain_is_the_vase_on_the_place_named() -> None:
+    """ "The blue bowl" on the TV stand of a room with no bowl is the vase there (ALFRED
+    valid_seen Vase-None-CoffeeTable-207), but only once the search for a bowl gave up:
+    before, the bowl may still be in a cabinet not yet opened. Then "the bowl" of the
+    put is the vase in hand, not a bowl to put it into."""
+    seen = {"Vase": [(3, 2)], "TVStand": [(3, 2)], "CoffeeTable": [(8, 6)], "Cabinet": [(1, 1)]}
+    steps = ["Pick up the blue bowl from the TV stand.", "Put the bowl on the coffee table."]
+    before = _answer(steps, [], seen)
+    assert [(sg.action, sg.object) for sg in before if sg.action is A.PICKUP] == [
+        (A.PICKUP, C.Bowl)
+    ], before
+    after = _answer(steps, [], seen, not_found=(C.Bowl,))
+    assert [(sg.action, sg.object) for sg in after] == [(A.PICKUP, C.Vase)], after
+    request = CompleteRequest(
+        task="Put a bowl on the coffee table.",
+        instructions=steps,
+        current_step=1,
+        completed=[_at("PickupObject", "Vase", 3, 2)],
+        observed=[ObservedObject(object=C(n), x=x, y=y) for n, cs in seen.items() for x, y in cs],
+        not_found=[C.Bowl],
+    )
+    put = list(KnowledgeCompleter().answer(request).subgoals)
+    assert [(sg.action, sg.object, sg.receptacle) for sg in put][-1] == (
+        A.PUT,
+        C.Vase,
+        C.CoffeeTable,
+    ), put

@@ -30,6 +30,7 @@ __all__ = [
     "GOAL_WORDS",
     "LAST_RESORT",
     "LIKELY_IN",
+    "LOOK_ALIKES",
     "NAMES",
     "NAMES_FOR_PUT_PLACES",
     "SLICED",
@@ -73,6 +74,17 @@ d9251d8). ``NAMES_FOR_PUT_PLACES`` lists the names that need no search. "Spoon" 
 ladle is not a stand-in but a name: ``PHRASES`` lists the Ladle as its second candidate
 (ALFRED train: 214 of 738 "spoon" takes are a ladle), taken when a ladle and no spoon is
 observed."""
+
+LOOK_ALIKES: Final[dict[C, tuple[C, ...]]] = {
+    C.Bowl: (C.Vase,),
+    C.Pot: (C.Vase,),
+}
+"""What an object to take may be when the class its name says was searched for and not
+found (the request's ``not_found``) and none is observed: an observed thing of a shape
+people give that name. ALFRED train: of the takes of a Vase whose step does not say
+"vase", 20 say "bowl" and 2 "pot" (valid_seen 97-98, "the blue bowl" on a TV stand that
+holds a vase and the room no bowl). Only after the search, never on the name alone: a
+bowl is usually in a closed cabinet the agent has not opened yet."""
 
 NAMES_FOR_PUT_PLACES: Final[dict[C, C]] = {C.TVStand: C.Dresser}
 """Put places whose name, in a put step, names another class: the key is never a put

@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Final
 
 from thinkbot.client.schema import ObjectClass
-from thinkbot.models.completer.knowledge_base import FIRM_NAMES, Cap, has
+from thinkbot.models.completer.knowledge_base import FIRM_NAMES, LOOK_ALIKES, Cap, has
 from thinkbot.models.completer.parser import Mention, ParsedStep, Verb
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.progress import Progress
@@ -104,6 +104,8 @@ def _class_meant(draft: PlanDraft, mention: Mention, progress: Progress) -> Obje
             + ("." if seen.seen(usable[0]) else "; none is observed yet, so I look for one.")
         )
         return usable[0]
+    elif (alike := _look_alike(draft, mention, usable)) is not None:
+        return alike
     elif at is not None and progress.is_closed(at) and not any(seen.near(c, at) for c in usable):
         cls = usable[0]  # it is inside the closed container: the usual name wins
     else:
@@ -111,6 +113,26 @@ def _class_meant(draft: PlanDraft, mention: Mention, progress: Progress) -> Obje
         cls = near_at[0] if near_at else seen.resolve(usable, at)
     explain_name(draft, mention, cls)
     return cls
+
+
+def _look_alike(
+    draft: PlanDraft, mention: Mention, usable: tuple[ObjectClass, ...]
+) -> ObjectClass | None:
+    """An observed look-alike (``LOOK_ALIKES``) of the named class, once every class the
+    name can mean was searched for in vain: "the blue bowl" on the TV stand is the vase
+    there when the room has no bowl."""
+    seen = draft.seen
+    if not usable or not all(seen.searched_in_vain(c) for c in usable):
+        return None
+    for c in usable:
+        alike = next((a for a in LOOK_ALIKES.get(c, ()) if seen.seen(a)), None)
+        if alike is not None:
+            draft.think(
+                f"No {c.value} was found where I searched; the {seen.located(alike)} is "
+                f'what the step calls "{mention.phrase}".'
+            )
+            return alike
+    return None
 
 
 def _narrower_goal_name(
@@ -150,12 +172,23 @@ def receptacles_named(
     out = []
     mentions = step.mentions[::-1] if walk else step.mentions
     for m in sorted(mentions, key=lambda m: m.landmark):
-        if exclude is not None and exclude in m.candidates:
+        if exclude is not None and _names_held(m, exclude, seen):
             continue  # "carry the pan to the table": this mention is the held pan
         usable = tuple(c for c in m.candidates if has(c, Cap.RECEPTACLE))
         if usable:
             out.append((m, seen.resolve(usable, anchor) if seen else usable[0]))
     return out
+
+
+def _names_held(mention: Mention, held: ObjectClass, seen: SeenObjects | None) -> bool:
+    """Whether the mention names the held object: by one of its candidates, or by a class
+    searched for in vain that the held one was taken as a look-alike of ("the bowl in
+    hand" once the vase was taken for it, ``LOOK_ALIKES``)."""
+    if held in mention.candidates:
+        return True
+    return seen is not None and any(
+        held in LOOK_ALIKES.get(c, ()) and seen.searched_in_vain(c) for c in mention.candidates
+    )
 
 
 def fixed_places_named(
