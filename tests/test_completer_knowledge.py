@@ -502,3 +502,29 @@ def test_a_bowl_searched_for_in_vain_is_the_vase_on_the_place_named() -> None:
         C.Vase,
         C.CoffeeTable,
     ), put
+
+
+def test_the_pan_in_the_closed_fridge_is_a_pan_not_the_pot_in_sight() -> None:
+    """ "Put the spoon in the pan in the fridge" with the fridge shut and a pot on the
+    counter: "pan" may name a pot, but the one meant is inside the fridge, unseen, so it
+    is the usual name's class (ALFRED valid_seen Ladle-Pan-SinkBasin-4: the ladle went
+    into the pot on the counter). A pot seen in the open fridge is that pot."""
+    steps = ["Pick up the spoon.", "Put the spoon in the pan in the fridge."]
+    done = [_at("PickupObject", "Ladle", 2, 6)]
+    seen = {"Pot": [(2, 7)], "Fridge": [(9, 1)], "CounterTop": [(2, 7)]}
+
+    def put_into(observed: dict[str, list[tuple[int, int]]]) -> C | None:
+        request = CompleteRequest(
+            task="Put a ladle in a pan in the sink.",
+            instructions=steps,
+            current_step=1,
+            completed=done,
+            observed=[
+                ObservedObject(object=C(n), x=x, y=y) for n, cs in observed.items() for x, y in cs
+            ],
+        )
+        puts = [s for s in KnowledgeCompleter().answer(request).subgoals if s.action is A.PUT]
+        return puts[0].receptacle if puts else None
+
+    assert put_into(seen) is C.Pan
+    assert put_into({**seen, "Pot": [(2, 7), (9, 1)]}) is C.Pot

@@ -175,9 +175,32 @@ def receptacles_named(
         if exclude is not None and _names_held(m, exclude, seen):
             continue  # "carry the pan to the table": this mention is the held pan
         usable = tuple(c for c in m.candidates if has(c, Cap.RECEPTACLE))
-        if usable:
-            out.append((m, seen.resolve(usable, anchor) if seen else usable[0]))
+        if not usable:
+            continue
+        if seen is None or _unseen_inside(step, m, usable, seen):
+            out.append((m, usable[0]))
+        else:
+            out.append((m, seen.resolve(usable, anchor)))
     return out
+
+
+def _unseen_inside(
+    step: ParsedStep, mention: Mention, usable: tuple[ObjectClass, ...], seen: SeenObjects
+) -> bool:
+    """Whether the step puts a movable receptacle inside a container ("the pan in the
+    fridge") where none of its candidates is observed: then it is hidden in there, and
+    the usual name is meant (the pan), not the other class the name allows that stands in
+    sight elsewhere (the pot on the counter). ALFRED valid_seen 175-177
+    (Ladle-Pan-SinkBasin-4): the ladle went into the pot on the counter, the pan stayed
+    in the fridge. As ``_class_meant`` reads a take at a closed container."""
+    if not has(usable[0], Cap.PICKUP) or len(usable) < 2:
+        return False
+    i = step.mentions.index(mention)
+    box = step.mentions[i + 1] if i + 1 < len(step.mentions) else None
+    if box is None or not box.inside:
+        return False
+    holders = [c for c in box.candidates if has(c, Cap.OPENABLE) and not has(c, Cap.PICKUP)]
+    return bool(holders) and not any(seen.near(c, h) for c in usable for h in holders)
 
 
 def _names_held(mention: Mention, held: ObjectClass, seen: SeenObjects | None) -> bool:
