@@ -209,7 +209,8 @@ def main() -> None:
         "--processes",
         type=int,
         default=1,
-        help="THINKBOT_LOCALIZER_PROCESSES: localizer child processes, each one map at a time",
+        help="THINKBOT_LOCALIZER_PROCESSES: localizer child processes, each stacking the "
+        "requests waiting in its pipe (batch-invariant)",
     )
     parser.add_argument(
         "--wrk-seconds", type=int, default=8, help="seconds per concurrency level for wrk"
@@ -268,7 +269,8 @@ def main() -> None:
     by_c = {row["concurrency"]: row for row in table}
     wrk_by_c = {row["concurrency"]: row for row in wrk_table}
     # The in-process batched rate: the faster of the eager and the compiled (served) forward
-    # at batch 16, stacked (what batch_invariant=false would run).
+    # at batch 16, stacked. Since the fused forward is batch-invariant (issue 14) that is
+    # also what the localizer child runs with stacks of up to max_batch requests.
     batched = max(in_process["batch16_fused_maps_per_s"], in_process["batch16_compiled_maps_per_s"])
     call = in_process["localize_call_p50_ms"]
     ratios = {
@@ -281,8 +283,8 @@ def main() -> None:
         "http_c64_over_in_process_batched_wrk": round(wrk_by_c[64]["ok_per_s"] / batched, 3),
         "http_c1_p50_over_localize_call_wrk": round(wrk_by_c[1]["p50_ms"] / call, 3),
         "c64_accepted_p99_ms_wrk": wrk_by_c[64]["p99_ms"],
-        # Beside the target's baseline, not instead of it: the service runs each map alone
-        # (batch_invariant), so its ceiling is one localize call at a time.
+        # Beside the target's baseline, not instead of it: one localize call at a time, the
+        # ceiling of a service that runs each map alone (as it did before stacking).
         "http_c64_over_in_process_one_at_a_time": round(by_c[64]["ok_per_s"] * call / 1000, 3),
         "http_c64_over_in_process_one_at_a_time_wrk": round(
             wrk_by_c[64]["ok_per_s"] * call / 1000, 3

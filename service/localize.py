@@ -24,11 +24,12 @@ from thinkbot.service.errors import (
     MapShapeMismatch,
     ModelUnavailable,
     PayloadTooLarge,
+    ProblemError,
     ValidationProblem,
 )
 from thinkbot.service.settings import Limits
 
-__all__ = ["check_localize_request", "decode_request_map", "run_localize"]
+__all__ = ["check_localize_request", "decode_request_map", "run_localize", "run_localize_many"]
 
 _log = logging.getLogger("thinkbot.service")
 
@@ -87,24 +88,78 @@ def _check_answer(response: object, h: int, w: int) -> LocalizeResponse:
     return response
 
 
+def _problem(exc: Exception) -> ProblemError:
+    """The problem a localizer's exception is for the client."""
+    if isinstance(exc, ModelUnavailableError | PriorsUnavailableError):
+        # A valid request for a model this server does not have (weights or priors absent).
+        return ModelUnavailable(str(exc))
+    if isinstance(exc, TargetUnknownError):
+        return ValidationProblem(
+            str(exc), errors=[FieldError(loc=["body", "target"], msg=str(exc), type="target")]
+        )
+    _log.error("the localizer failed", exc_info=exc)
+    return InternalError(f"the localizer failed ({type(exc).__name__})")
+
+
 def run_localize(
     localizer: Localizer, request: LocalizeRequest, limits: Limits
 ) -> LocalizeResponse:
     """Checks, decodes and localizes; a failing localizer becomes a 500 problem."""
     check_localize_request(request, limits)
-    grid = decode_request_map(request)  # (C, H, W)
+    return _localize_decoded(localizer, request, decode_request_map(request))
+
+
+def _localize_decoded(
+    localizer: Localizer, request: LocalizeRequest, grid: np.ndarray
+) -> LocalizeResponse:
     try:
         # No autograd bookkeeping on the serving path; inference_mode is per thread.
         with torch.inference_mode():
             response = localizer.localize(request, grid)
-    except (ModelUnavailableError, PriorsUnavailableError) as exc:
-        # A valid request for a model this server does not have (weights or priors absent).
-        raise ModelUnavailable(str(exc)) from exc
-    except TargetUnknownError as exc:
-        raise ValidationProblem(
-            str(exc), errors=[FieldError(loc=["body", "target"], msg=str(exc), type="target")]
-        ) from exc
     except Exception as exc:
-        _log.exception("the localizer failed")
-        raise InternalError(f"the localizer failed ({type(exc).__name__})") from exc
+        raise _problem(exc) from exc
     return _check_answer(response, request.map.height, request.map.width)
+
+
+def run_localize_many(
+    localizer: Localizer, requests: list[LocalizeRequest], limits: Limits
+) -> list[LocalizeResponse | ProblemError]:
+    """``run_localize`` for several requests at once, each with its own answer or problem.
+
+    A localizer with ``localize_many`` (``ThinkBotLocalizer``) answers the valid ones in
+    one call, the network stacking their maps (each answer the bits it gets alone); any
+    other answers them one by one.
+    """
+    out: list[LocalizeResponse | ProblemError | None] = [None] * len(requests)
+    ready: list[tuple[int, np.ndarray]] = []
+    for i, request in enumerate(requests):
+        try:
+            check_localize_request(request, limits)
+            ready.append((i, decode_request_map(request)))
+        except ProblemError as exc:
+            out[i] = exc
+    many = getattr(localizer, "localize_many", None)
+    if many is None or len(ready) == 1:
+        for i, grid in ready:
+            try:
+                out[i] = _localize_decoded(localizer, requests[i], grid)
+            except ProblemError as exc:
+                out[i] = exc
+    elif ready:
+        try:
+            with torch.inference_mode():
+                answers = many([requests[i] for i, _ in ready], [g for _, g in ready])
+        except Exception as exc:  # the call itself failed: every request gets it
+            answers = [exc] * len(ready)
+        for (i, _), answer in zip(ready, answers, strict=True):
+            request = requests[i]
+            try:
+                if isinstance(answer, Exception):
+                    raise _problem(answer) from answer
+                out[i] = _check_answer(answer, request.map.height, request.map.width)
+            except ProblemError as exc:
+                out[i] = exc
+    answers_out = [a for a in out if a is not None]
+    if len(answers_out) != len(requests):  # a bug here, not the caller's fault
+        raise RuntimeError(f"{len(requests) - len(answers_out)} requests got no answer")
+    return answers_out

@@ -14,10 +14,10 @@ The protocol is one duplex pipe (a socketpair) in ``multiprocessing.Connection``
 4-byte big-endian length, then the bytes): the parent writes each request's number and JSON body
 as it came and reads the answers from the event loop itself (asyncio streams on its end of
 the pipe, no helper thread to take the GIL); the child answers each (``run_localize``, the
-same code as in process; one at a time in its main thread unless stacked batches are on)
-and writes back a pickled ``(number, "ok", json, model)`` or ``(number, "problem", slug,
-detail, errors, headers)``. The child
-exits when the pipe closes (the parent stopped or died).
+same code as in process, in its main thread; every request waiting in the pipe at once,
+``run_localize_many``; in a thread pool when batch invariance is off) and writes back a
+pickled ``(number, "ok", json, model[, stack size])`` or ``(number, "problem", slug, detail,
+errors, headers)``. The child exits when the pipe closes (the parent stopped or died).
 """
 
 from __future__ import annotations
@@ -60,6 +60,43 @@ def _problem_classes() -> dict[str, type[ProblemError]]:
     return found
 
 
+def _frame(answer: LocalizeResponse | ProblemError) -> tuple[Any, ...]:
+    if isinstance(answer, ProblemError):
+        errors = [e.model_dump() for e in answer.errors] if answer.errors is not None else None
+        return ("problem", answer.slug, answer.detail, errors, answer.headers)
+    return ("ok", answer.model_dump_json().encode(), answer.model)
+
+
+def _answer_many(localizer: Any, limits: Limits, bodies: list[bytes]) -> list[tuple[Any, ...]]:
+    """``_answer`` for every request the child took at once: one ``run_localize_many``."""
+    from thinkbot.service.localize import run_localize_many
+
+    frames: list[tuple[Any, ...] | None] = [None] * len(bodies)
+    requests: list[tuple[int, LocalizeRequest]] = []
+    for i, body in enumerate(bodies):
+        try:
+            requests.append((i, LocalizeRequest.model_validate_json(body)))
+        except Exception as exc:  # the parent validated it already; a guard, not a path
+            frames[i] = (
+                "problem",
+                "internal-error",
+                f"the localizer failed ({type(exc).__name__})",
+            )
+    try:
+        answers = run_localize_many(localizer, [r for _, r in requests], limits)
+        for (i, _), answer in zip(requests, answers, strict=True):
+            frames[i] = _frame(answer)
+    except Exception as exc:  # run_localize_many maps the localizer's own failures
+        _log.exception("the localizer process failed on a batch")
+        for i, _ in requests:
+            frames[i] = (
+                "problem",
+                "internal-error",
+                f"the localizer failed ({type(exc).__name__})",
+            )
+    return [f for f in frames if f is not None]
+
+
 def _answer(localizer: Any, limits: Limits, body: bytes) -> tuple[Any, ...]:
     from thinkbot.service.localize import run_localize
 
@@ -88,9 +125,12 @@ def _child_main(conn: Connection, config_json: str, limits_json: str) -> None:
         conn.send_bytes(pickle.dumps(("failed", f"{type(exc).__name__}: {exc}")))
         return
     conn.send_bytes(pickle.dumps(("ready", os.getpid())))
-    # Batch-invariant (the default), each map runs alone anyway: answered here, in order, in
-    # the thread that built the localizer. Stacked batches need the calls side by side, so
-    # then each request runs in a thread of its own and the network's batcher stacks them.
+    # Batch-invariant (the default): answered here, in the thread that built the localizer,
+    # every request waiting in the pipe at once (up to max_batch), so under load one stacked
+    # forward serves them all and each answer is still the bits it gets alone (the fused
+    # forward is batch-invariant). A lone request is read and answered alone, at once.
+    # Stacked without that guarantee (batch_invariant off), each request runs in a thread of
+    # its own and the network's batcher stacks them.
     pool = None if config.batch_invariant else ThreadPoolExecutor(config.max_batch)
     send_lock = threading.Lock()
 
@@ -101,14 +141,21 @@ def _child_main(conn: Connection, config_json: str, limits_json: str) -> None:
 
     while True:
         try:
-            message = conn.recv_bytes()
+            messages = [conn.recv_bytes()]
+            while pool is None and len(messages) < config.max_batch and conn.poll(0):
+                messages.append(conn.recv_bytes())
         except (EOFError, OSError):
             break
-        key, body = message[:_KEY], message[_KEY:]
-        if pool is None:
-            answer(key, body)
+        if pool is not None:
+            pool.submit(answer, messages[0][:_KEY], messages[0][_KEY:])
+        elif len(messages) == 1:
+            answer(messages[0][:_KEY], messages[0][_KEY:])
         else:
-            pool.submit(answer, key, body)
+            frames = _answer_many(localizer, limits, [m[_KEY:] for m in messages])
+            for message, frame in zip(messages, frames, strict=True):
+                # An answer says how many requests the child took with it (``largest_stack``).
+                extra = (len(messages),) if frame[0] == "ok" else ()
+                conn.send_bytes(pickle.dumps((message[:_KEY], *frame, *extra)))
     if pool is not None:
         pool.shutdown(wait=True)
     localizer.close()
@@ -131,6 +178,7 @@ class _Child:
         self._read_task: asyncio.Task[None] | None = None
         self.failure: str | None = None  # why the child stopped answering, once it has
         self.answered = 0  # answers read back (tests check that every child gets work)
+        self.largest_stack = 1  # the most requests the child has taken at once, so far
         self._closing = False
         self._problems = _problem_classes()
 
@@ -208,6 +256,8 @@ class _Child:
         finally:
             self._pending.pop(key, None)
         if frame[0] == "ok":
+            if len(frame) > 3:
+                self.largest_stack = max(self.largest_stack, frame[3])
             return frame[1], frame[2]
         _, slug, detail, *rest = frame
         errors = [FieldError(**e) for e in rest[0]] if rest and rest[0] is not None else None
@@ -245,10 +295,10 @@ class ProcessLocalizer:
     goes to the child with the fewest requests in flight; ``localize`` (the ``Localizer``
     protocol) is for other callers.
 
-    Why more than one (issue 14): each child answers one map at a time, each map alone
-    (batch-invariant: a stacked forward's bits depend on the batch), so one child is the
-    rate of one localize call on one CPU; on a machine with CPUs to spare, more children
-    answer more maps at once, each still alone, so every answer is the same bytes.
+    Why more than one (issue 14): a child takes every request waiting in its pipe into one
+    stacked forward (batch-invariant: each answer is the bytes it gets alone), so one child
+    is the rate of that forward on one CPU; on a machine with CPUs to spare, more children
+    answer more maps at once, and every answer is still the same bytes.
     """
 
     def __init__(self, config: LocalizerConfig, limits: Limits, processes: int = 1) -> None:

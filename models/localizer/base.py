@@ -26,13 +26,24 @@ class LocalizerConfig(BaseModel):
             "../shared/alfred/priors/ beside the repository if unset."
         ),
     )
-    max_batch: int = Field(default=16, ge=1, le=256)
+    max_batch: int = Field(
+        default=6,
+        ge=1,
+        le=256,
+        description=(
+            "Most maps in one stacked forward. 6: per map as fast as 8 and faster than 16 "
+            "(one torch thread, 64x64 maps, ms per map at batch 1/2/4/6/8/16: "
+            "7.4/6.7/6.6/6.1/6.2/7.0), and a request that just missed a stack waits for "
+            "fewer maps (the c=64 accepted p99 was 297 ms at 16, 241-245 ms at 8)."
+        ),
+    )
     batch_invariant: bool = Field(
         default=True,
         description=(
-            "Run each request's forward pass on its own, so an answer never depends on what "
-            "else was in flight (a batched pass changes the last bits of the heatmap, and "
-            "near-tied cells then swap). False stacks concurrent maps: faster, not reproducible."
+            "Every answer the bits it gets alone, whatever else was in flight: maps stack "
+            "only in the batch-invariant fused forward (40x40 cells and up); smaller ones run "
+            "alone. False stacks every map: not reproducible (a stack of the module forward "
+            "changes the last bits of the heatmap, and near-tied cells then swap)."
         ),
     )
     batch_wait_ms: float = Field(

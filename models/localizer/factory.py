@@ -89,6 +89,38 @@ class ThinkBotLocalizer:
     def localize(self, request: LocalizeRequest, grid: np.ndarray) -> LocalizeResponse:
         return self.model_for(request.options.model).localize(request, grid)
 
+    def localize_many(
+        self, requests: list[LocalizeRequest], grids: list[np.ndarray]
+    ) -> list[LocalizeResponse | Exception]:
+        """Several requests at once (the service's localizer child takes every request
+        waiting): a network's share in one ``localize_many`` (stacked, each answer the one it
+        gets alone), a baseline's one by one; each request's answer or its exception."""
+        out: list[LocalizeResponse | Exception | None] = [None] * len(requests)
+        shares: dict[int, tuple[Localizer, list[int]]] = {}
+        for i, request in enumerate(requests):
+            try:
+                model = self.model_for(request.options.model)
+            except LocalizerError as exc:
+                out[i] = exc
+                continue
+            shares.setdefault(id(model), (model, []))[1].append(i)
+        for model, idx in shares.values():
+            many = getattr(model, "localize_many", None)
+            if many is not None:
+                answers = many([requests[i] for i in idx], [grids[i] for i in idx])
+                for i, answer in zip(idx, answers, strict=True):
+                    out[i] = answer
+                continue
+            for i in idx:
+                try:
+                    out[i] = model.localize(requests[i], grids[i])
+                except Exception as exc:  # this request's own failure
+                    out[i] = exc
+        answers = [a for a in out if a is not None]
+        if len(answers) != len(requests):  # a bug here, not the caller's fault
+            raise RuntimeError(f"{len(requests) - len(answers)} requests got no answer")
+        return answers
+
     def close(self) -> None:
         for net in self._networks.values():
             net.close()

@@ -92,10 +92,86 @@ def _active_channels(grid: torch.Tensor) -> torch.Tensor:
     return torch.nonzero(per_map.amax(dim=0) != 0).flatten()
 
 
+def _text_length(mask: torch.Tensor) -> int:
+    """The tokens a text holds in a (L,) mask row: up to its last real one (all L when none
+    is real); ``pad_text`` of that text alone gives this length."""
+    real = torch.nonzero(mask)
+    if real.numel() == 0:
+        return int(mask.shape[0])
+    return int(real.max()) + 1
+
+
 def _conv1x1(weight: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
     """A bias-free 1x1 convolution as one matmul: weight (O, I), x (B, I, H, W) -> (B, O, H, W)."""
     b, i, h, w = x.shape
     return torch.matmul(weight, x.reshape(b, i, h * w)).view(b, -1, h, w)
+
+
+class _ConvBlock(nn.Module):
+    """The network's ``_conv`` block (3x3 conv, GroupNorm(1), ReLU), batch-invariant: each
+    map of a batch gets the bits it gets alone.
+
+    Why: oneDNN picks a convolution's kernel by the whole input shape, the batch size
+    included. Measured here (one thread): the 64->64 convolutions at 16x16 and smaller, and
+    the 32-channel ones at 20x20, give one answer for a map alone and another, the same for
+    every batch of 2 to 16, in a batch (up to 2e-5 apart); the ones on larger planes give the
+    same bits at every batch size. Which shapes differ is oneDNN's choice and this CPU's, so
+    the block does not guess: the first time it meets a batch shape (B >= 2) it runs the
+    batch both ways, batched and map by map, keeps the map-by-map answer, and remembers
+    whether the two were equal. Afterwards a shape that was equal runs batched (the fast
+    way); one that was not runs map by map, each map as the alone case does. GroupNorm(1)
+    and ReLU are per map anyway. Reads the block's own parameters at call time.
+    """
+
+    def __init__(self, block: nn.Module) -> None:
+        super().__init__()
+        if not isinstance(block, nn.Sequential) or len(block) != 3:
+            raise TypeError(f"fused_forward expects a conv block, got {block!r}")
+        if not isinstance(block[1], nn.GroupNorm) or not isinstance(block[2], nn.ReLU):
+            raise TypeError(f"fused_forward expects conv, GroupNorm, ReLU, got {block!r}")
+        self.conv = _conv(block[0])
+        self.norm = block[1]
+        # Batch shape -> whether the batched conv gave each map its alone bits. The "" entry
+        # (no shape's key) lets TorchScript infer the type: with postponed annotations it
+        # cannot read a class-level one.
+        self.batched_is_alone: dict[str, bool] = {"": False}
+
+    def _alone(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.cat([self.conv(x[i : i + 1]) for i in range(x.shape[0])])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        # One layout whatever the batch: a cat of transposed token views comes out
+        # channels-last for B >= 2 and not for B = 1, and oneDNN's bits follow the layout.
+        x = x.contiguous()
+        b = x.shape[0]
+        if b == 1:
+            y = self.conv(x)
+        else:
+            key = f"{b}x{x.shape[1]}x{x.shape[2]}x{x.shape[3]}"
+            known = self.batched_is_alone.get(key)
+            if known is None:
+                y = self._alone(x)
+                self.batched_is_alone[key] = bool(torch.equal(self.conv(x), y))
+            elif known:
+                y = self.conv(x)
+            else:
+                y = self._alone(x)
+        return torch.relu_(self.norm(y))
+
+
+class _Blocks(nn.Module):
+    """A ``nn.Sequential`` of conv blocks, each as ``_ConvBlock``."""
+
+    def __init__(self, blocks: nn.Module) -> None:
+        super().__init__()
+        if not isinstance(blocks, nn.Sequential):
+            raise TypeError(f"fused_forward expects a Sequential of conv blocks, got {blocks!r}")
+        self.blocks = nn.ModuleList([_ConvBlock(b) for b in blocks])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        for block in self.blocks:
+            x = block(x)
+        return x
 
 
 class _Absent(nn.Module):
@@ -133,18 +209,18 @@ class _FusedForward(nn.Module):
         self.use_target = cfg.use_target
         self.has_graph = net.graph is not None
         self.stem_in = _conv(net.stem[0])
-        self.stem_conv = net.stem[2]  # the 3x3 conv block, as the module runs it
+        self.stem_conv = _ConvBlock(net.stem[2])
         self.channel_select = net.channel_select if cfg.early_fusion else _Absent()
         self.target_select = net.target_select if cfg.early_fusion and cfg.use_target else _Absent()
-        self.down1 = net.down1
-        self.down2 = net.down2
+        self.down1 = _Blocks(net.down1)
+        self.down2 = _Blocks(net.down2)
         self.graph = net.graph if net.graph is not None else _NoGraph()
         self.text_proj = net.text_proj
         self.target_token = net.target_token if cfg.use_target else _Absent()
         self.norm_q = net.norm_q
         self.attn = net.attn
-        self.fuse = net.fuse
-        self.up1 = net.up1
+        self.fuse = _Blocks(net.fuse)
+        self.up1 = _ConvBlock(net.up1)
         self.up0_conv = _conv(net.up0[0])
         self.head = _conv(net.head)
 
@@ -174,15 +250,16 @@ class _FusedForward(nn.Module):
             folded = folded + w_own[None, :, None] * onehot[:, None, :]
         return folded
 
-    def _stem(
+    def _stem_first(
         self,
         dense: torch.Tensor,
         active: torch.Tensor,
         pooled_text: torch.Tensor,
         target: torch.Tensor | None,
     ) -> torch.Tensor:
-        """The stem on the (fused) stem input, from the map's non-zero channels ``dense``
-        (B, A, H, W) at model channels ``active`` (A,): (B, stem, H, W)."""
+        """The stem's first 1x1 layer and its ReLU on the (fused) stem input, from the map's
+        non-zero channels ``dense`` (B, A, H, W) at model channels ``active`` (A,):
+        (B, stem, H, W). ``forward`` calls it per map (B = 1), on that map's own channels."""
         b, _, h, w = dense.shape
         folded = self._stem_input_weight(pooled_text, target, self.channels)  # (B, S, C)
         bias = self.stem_in.bias
@@ -193,9 +270,7 @@ class _FusedForward(nn.Module):
         else:
             flat = dense.reshape(b, -1, h * w)  # (B, A, HW)
             first = torch.baddbmm(bias.view(1, s, 1), folded.index_select(2, active), flat)
-        first = torch.relu_(first.view(b, s, h, w))
-        out: torch.Tensor = self.stem_conv(first)
-        return out
+        return torch.relu_(first.view(b, s, h, w))
 
     def _class_masks(
         self, dense: torch.Tensor, active: torch.Tensor, h: int, w: int
@@ -253,28 +328,62 @@ class _FusedForward(nn.Module):
         pad_h, pad_w = (-h0) % self.stride, (-w0) % self.stride
         if pad_h != 0 or pad_w != 0:
             grid = F.pad(grid, [0, pad_w, 0, pad_h])  # zeros: unexplored, no class
-        weights = text_mask.to(text.dtype).unsqueeze(-1)  # (B, L, 1)
-        pooled_text = (text * weights).sum(1) / weights.sum(1).clamp_min(1.0)  # (B, 384)
-
-        active = _active_channels(grid)  # (A,)
-        dense = grid.index_select(1, active)  # (B, A, H, W): the channels that hold anything
-        f0 = self._stem(dense, active, pooled_text, target)  # (B, stem, H, W)
+        # Batch invariance: every op whose arithmetic for one map could depend on the rest
+        # of the batch runs per map, on that map's own tensors, as it runs for the map alone.
+        # Measured culprits: the small-M linears (channel_select on the pooled text, the
+        # graph's scene context: a GEMM picks its kernel by M), the union of the batch's
+        # non-zero channels (the stem's matmul would sum over a different K), and the text
+        # padding (a longer key axis for the attention). The convolutions are ``_ConvBlock``s
+        # (one GEMM per map) and run batched; the rest is elementwise or per-map reductions.
+        hq, wq = grid.shape[2] // self.stride, grid.shape[3] // self.stride
+        firsts: list[torch.Tensor] = []
+        class_masks: list[torch.Tensor] = []
+        keys: list[torch.Tensor] = []
+        key_masks: list[torch.Tensor] = []
+        for i in range(b):
+            one = grid[i : i + 1]
+            length = _text_length(text_mask[i])
+            t = text[
+                i : i + 1, :length
+            ]  # (1, L_i, 384): this map's text as pad_text gives it alone
+            tm = text_mask[i : i + 1, :length]
+            tg: torch.Tensor | None = None if target is None else target[i : i + 1]
+            weights = tm.to(t.dtype).unsqueeze(-1)  # (1, L_i, 1)
+            pooled = (t * weights).sum(1) / weights.sum(1).clamp_min(1.0)  # (1, 384)
+            active = _active_channels(one)  # (A_i,)
+            dense = one.index_select(1, active)  # (1, A_i, H, W): the channels that hold anything
+            firsts.append(self._stem_first(dense, active, pooled, tg))
+            if self.has_graph:
+                class_masks.append(self._class_masks(dense, active, hq, wq))  # (1, K, h, w)
+            xs = self.text_proj(t)  # (1, L_i, d)
+            if tg is not None and self.use_target:
+                token = self.target_token(tg.clamp_min(0)).unsqueeze(1)  # (1, 1, d)
+                xs = torch.cat([xs, token], dim=1)
+                tm = torch.cat([tm, (tg >= 0).unsqueeze(1)], dim=1)
+            keys.append(xs)
+            key_masks.append(tm)
+        f0 = self.stem_conv(torch.cat(firsts))  # (B, stem, H, W)
         f1 = self.down1(f0)  # (B, mid, H/2, W/2)
         x = self.down2(f1)  # X't (B, d, h, w)
         _, d, h, w = x.shape
-        tokens = x.flatten(2).transpose(1, 2)  # (B, N, d)
-        if self.has_graph:
-            masks = self._class_masks(dense, active, h, w)  # (B, K, h, w)
-            tokens = self.graph(tokens, masks.flatten(2).transpose(1, 2))
-
-        xs = self.text_proj(text)  # (B, L, d)
-        if target is not None and self.use_target:
-            token = self.target_token(target.clamp_min(0)).unsqueeze(1)  # (B, 1, d)
-            xs = torch.cat([xs, token], dim=1)
-            text_mask = torch.cat([text_mask, (target >= 0).unsqueeze(1)], dim=1)
-        attended, _ = self.attn(
-            self.norm_q(tokens), xs, xs, key_padding_mask=~text_mask, need_weights=False
-        )  # (B, N, d)
+        all_tokens = x.flatten(2).transpose(1, 2)  # (B, N, d)
+        token_rows: list[torch.Tensor] = []
+        attended_rows: list[torch.Tensor] = []
+        for i in range(b):
+            tokens_i = all_tokens[i : i + 1]  # (1, N, d)
+            if self.has_graph:
+                tokens_i = self.graph(tokens_i, class_masks[i].flatten(2).transpose(1, 2))
+            attended_i, _unused = self.attn(
+                self.norm_q(tokens_i),
+                keys[i],
+                keys[i],
+                key_padding_mask=~key_masks[i],
+                need_weights=False,
+            )  # (1, N, d)
+            token_rows.append(tokens_i)
+            attended_rows.append(attended_i)
+        tokens = torch.cat(token_rows)  # (B, N, d)
+        attended = torch.cat(attended_rows)  # (B, N, d)
         xt = tokens.transpose(1, 2).reshape(b, d, h, w)
         ht = attended.transpose(1, 2).reshape(b, d, h, w)
         z = self.fuse(torch.cat([xt, ht, xt * ht], dim=1))  # (B, d, h, w)

@@ -9,12 +9,14 @@ products, compiled with TorchScript to the same bits; the module's forward below
 lone request so never waits for company, and under load the batches grow by themselves:
 jobs pile up while the previous forward runs.
 
-A stacked pass is not bit-identical to a single one (the kernels block the work differently
-by batch size, and ``fused_forward`` runs the union of the batch's non-zero channels), and
-the agent ranks near-tied heatmap cells, so a batched answer would depend on which other
-requests happened to be in flight. ``batch_invariant`` (the default) therefore still takes
-the queued jobs in one leader but runs each map on its own; set it off for the throughput
-of stacked passes.
+A stacked pass of the module forward is not bit-identical to a single one (the kernels
+block the work differently by batch size), and the agent ranks near-tied heatmap cells, so
+a batched answer would depend on which other requests happened to be in flight.
+``fused_forward`` is batch-invariant (issue 14: each map of a stack gets the bits it gets
+alone; see ``fused_forward._ConvBlock`` and its ``forward``), so ``batch_invariant`` (the
+default) stacks the maps that go through it and runs each smaller map (below
+``FUSED_MIN_CELLS``, where the module forward serves) on its own; set it off to stack every
+map, small ones too, for throughput without that guarantee.
 """
 
 from __future__ import annotations
@@ -68,7 +70,7 @@ def serving_forward(
     first call for this network, about a second) where the network's configuration allows.
     """
     b, _, h, w = grid.shape
-    if b * h * w >= FUSED_MIN_CELLS:
+    if b * h * w >= FUSED_MIN_CELLS:  # a batch-invariant caller stacks only h * w >= it
         compiled = compiled_fused_forward(model)
         if compiled is not None:
             return compiled(grid, text, text_mask, target)
@@ -77,17 +79,32 @@ def serving_forward(
     return out
 
 
+def map_groups(grids: list[np.ndarray], *, invariant: bool = True) -> list[list[int]]:
+    """The forward passes ``forward_heatmaps`` runs: indices into ``grids``, one list a pass.
+    Maps of one shape share a pass; with ``invariant`` a map below ``FUSED_MIN_CELLS`` runs
+    alone (the module forward serves it, and a stack of those is not batch-invariant)."""
+    groups: dict[tuple[int, ...], list[int]] = defaultdict(list)
+    for i, g in enumerate(grids):
+        alone = invariant and g.shape[-2] * g.shape[-1] < FUSED_MIN_CELLS
+        groups[(i,) if alone else tuple(g.shape)].append(i)
+    return list(groups.values())
+
+
 def forward_heatmaps(
     model: LocalizerNet,
     encoder: TextEncoder,
     texts: list[str],
     grids: list[np.ndarray],
     targets: list[int] | None = None,
+    *,
+    invariant: bool = True,
 ) -> list[np.ndarray]:
     """Sigmoid heatmaps (H, W) for maps already in the model's channel order.
 
-    ``targets`` are channel indices (-1 = unknown); maps of equal shape go through one
-    forward pass per group; order is preserved.
+    ``targets`` are channel indices (-1 = unknown); order is preserved. Maps of equal shape
+    go through one forward pass per group; with ``invariant`` (each map's heatmap the bits
+    it gets alone) only the shapes the batch-invariant fused forward serves are grouped,
+    smaller maps run one by one.
     """
     if len(texts) != len(grids):
         raise ValueError(f"{len(texts)} texts for {len(grids)} maps")
@@ -96,12 +113,9 @@ def forward_heatmaps(
     if len(targets) != len(grids):
         raise ValueError(f"{len(targets)} targets for {len(grids)} maps")
     features = encoder.encode(texts)
-    groups: dict[tuple[int, ...], list[int]] = defaultdict(list)
-    for i, g in enumerate(grids):
-        groups[tuple(g.shape)].append(i)
     out: list[np.ndarray | None] = [None] * len(grids)
     with torch.inference_mode():
-        for idx in groups.values():
+        for idx in map_groups(grids, invariant=invariant):
             # One map (the batch-invariant default) is a view, not a 1-map copy of the stack.
             stacked = grids[idx[0]][None] if len(idx) == 1 else np.stack([grids[i] for i in idx])
             batch = torch.from_numpy(stacked).float()  # (B, C, H, W)
@@ -197,27 +211,64 @@ class NetworkLocalizer:
                     return jobs
                 self._arrived.wait(remaining)
 
+    def _forward(self, jobs: list[_Job]) -> list[np.ndarray]:
+        """The jobs' heatmaps, stacked as ``forward_heatmaps`` allows (``batch_invariant``)."""
+        heats = forward_heatmaps(
+            self.model,
+            self.encoder,
+            [j.text for j in jobs],
+            [j.grid for j in jobs],
+            [j.target for j in jobs],
+            invariant=self.batch_invariant,
+        )
+        self.batches_run += len(map_groups([j.grid for j in jobs], invariant=self.batch_invariant))
+        return heats
+
     def _run(self, jobs: list[_Job]) -> None:
-        """One forward per map shape (per map when ``batch_invariant``); every job gets its
-        heatmap or the error."""
-        groups = [[j] for j in jobs] if self.batch_invariant else [jobs]
+        """The jobs' forward passes (``_forward``); every job gets its heatmap or the error."""
         try:
-            heats: list[np.ndarray] = []
-            for group in groups:
-                heats += forward_heatmaps(
-                    self.model,
-                    self.encoder,
-                    [j.text for j in group],
-                    [j.grid for j in group],
-                    [j.target for j in group],
-                )
-                self.batches_run += len({j.grid.shape for j in group})
+            heats = self._forward(jobs)
         except Exception as exc:  # every waiting caller gets the error
             for j in jobs:
                 j.future.set_exception(exc)
             return
         for j, h in zip(jobs, heats, strict=True):
             j.future.set_result(h)
+
+    def localize_many(
+        self, requests: list[LocalizeRequest], grids: list[np.ndarray]
+    ) -> list[LocalizeResponse | Exception]:
+        """Several requests at once, in ``max_batch`` stacks (the service's localizer child
+        takes every request waiting in its pipe): each answer is the one ``localize`` gives
+        alone (``batch_invariant``), or the exception its request raised."""
+        if self._closed:
+            raise RuntimeError(f"localizer {self.name!r} is closed")
+        start = time.perf_counter()
+        out: list[LocalizeResponse | Exception | None] = [None] * len(requests)
+        jobs: list[tuple[int, _Job]] = []
+        for i, (request, grid) in enumerate(zip(requests, grids, strict=True)):
+            try:
+                jobs.append((i, _Job(*self.prepare(request, grid))))
+            except Exception as exc:  # this request's own fault; the others go on
+                out[i] = exc
+        with self._leader:  # one forward at a time, as the batcher runs them
+            for s in range(0, len(jobs), self.max_batch):
+                chunk = jobs[s : s + self.max_batch]
+                try:
+                    heats = self._forward([j for _, j in chunk])
+                except Exception as exc:
+                    for i, _ in chunk:
+                        out[i] = exc
+                    continue
+                for (i, _), heat in zip(chunk, heats, strict=True):
+                    try:
+                        out[i] = make_response(heat, requests[i], self.name, start)
+                    except Exception as exc:
+                        out[i] = exc
+        answers = [r for r in out if r is not None]
+        if len(answers) != len(requests):  # a bug here, not the caller's fault
+            raise RuntimeError(f"{len(requests) - len(answers)} requests got no answer")
+        return answers
 
     def close(self) -> None:
         """Refuses new calls; nothing runs in the background, so nothing to stop."""
