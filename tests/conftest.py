@@ -99,6 +99,31 @@ def one_torch_thread() -> Iterator[None]:
     torch.set_num_threads(before)
 
 
+@pytest.fixture(autouse=True)
+def torch_threads_unchanged() -> Iterator[None]:
+    """Every test ends with torch's thread count it started with, or fails at teardown.
+
+    Why: the localizer's bits depend on the count (a 48x48 map's top-k scores are 6e-8 apart
+    between 1 and 2 threads), and the service tests compare a child process's answer (torch's
+    default count) with the parent's. A test that left the parent's count changed made a later
+    one fail by test order (test_localizer_batch_invariance left it at 1, and
+    test_service_localizer_process's byte comparison failed after it). Failing here names the
+    test that leaked; the count is restored first, so the tests after it are not affected.
+    Only checked once torch is imported: importing it here would slow every other test."""
+    torch = sys.modules.get("torch")
+    before = torch.get_num_threads() if torch is not None else None
+    yield
+    if torch is None or before is None:
+        return
+    after = torch.get_num_threads()
+    if after != before:
+        torch.set_num_threads(before)
+        pytest.fail(
+            f"the test left torch's thread count at {after} (it started at {before}): "
+            "use the one_torch_thread fixture, which restores it"
+        )
+
+
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     return REPO_ROOT

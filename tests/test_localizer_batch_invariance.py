@@ -29,6 +29,10 @@ from thinkbot.models.localizer.text import TextEncoder, pad_text
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
 from bench_localizer import synthetic_map  # the bench's map, not a copy
 
+# One torch thread, the service's setting (the bench measures the same), restored after: a
+# count left at 1 changed the bits of later tests that compare with a child at torch's default.
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
 TEXTS = [
     "pick up the mug",
     "open the fridge",
@@ -58,7 +62,6 @@ def _maps(net: LocalizerNet, h: int, w: int, n: int) -> list[np.ndarray]:
 def test_every_map_of_a_stack_gets_the_bits_it_gets_alone(
     net: LocalizerNet, encoder: TextEncoder, h: int, w: int
 ) -> None:
-    torch.set_num_threads(1)  # the service's setting; the bench measures the same
     forward = compiled_fused_forward(net)
     assert forward is not None
     maps = _maps(net, h, w, 16)
