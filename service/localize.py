@@ -18,6 +18,7 @@ from thinkbot.models.localizer.common import (
     ModelUnavailableError,
     PriorsUnavailableError,
     TargetUnknownError,
+    every_answer,
 )
 from thinkbot.service.errors import (
     InternalError,
@@ -159,7 +160,4 @@ def run_localize_many(
                 out[i] = _check_answer(answer, request.map.height, request.map.width)
             except ProblemError as exc:
                 out[i] = exc
-    answers_out = [a for a in out if a is not None]
-    if len(answers_out) != len(requests):  # a bug here, not the caller's fault
-        raise RuntimeError(f"{len(requests) - len(answers_out)} requests got no answer")
-    return answers_out
+    return every_answer(out)

@@ -346,11 +346,13 @@ def _answer(
     done: list[SubGoal],
     observed: dict[str, list[tuple[int, int]]],
     not_found: tuple[C, ...] = (),
+    task: str = "Put a mug in the sink.",
+    current_step: int = 0,
 ) -> list[SubGoal]:
     request = CompleteRequest(
-        task="Put a mug in the sink.",
+        task=task,
         instructions=steps,
-        current_step=0,
+        current_step=current_step,
         completed=done,
         observed=[
             ObservedObject(object=C(n), x=x, y=y) for n, cs in observed.items() for x, y in cs
@@ -514,16 +516,10 @@ def test_the_pan_in_the_closed_fridge_is_a_pan_not_the_pot_in_sight() -> None:
     seen = {"Pot": [(2, 7)], "Fridge": [(9, 1)], "CounterTop": [(2, 7)]}
 
     def put_into(observed: dict[str, list[tuple[int, int]]]) -> C | None:
-        request = CompleteRequest(
-            task="Put a ladle in a pan in the sink.",
-            instructions=steps,
-            current_step=1,
-            completed=done,
-            observed=[
-                ObservedObject(object=C(n), x=x, y=y) for n, cs in observed.items() for x, y in cs
-            ],
+        answer = _answer(
+            steps, done, observed, task="Put a ladle in a pan in the sink.", current_step=1
         )
-        puts = [s for s in KnowledgeCompleter().answer(request).subgoals if s.action is A.PUT]
+        puts = [s for s in answer if s.action is A.PUT]
         return puts[0].receptacle if puts else None
 
     assert put_into(seen) is C.Pan

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import time
+from typing import TypeVar
 
 import numpy as np
 
@@ -14,6 +15,20 @@ from thinkbot.client.schema import (
     ScoredCell,
 )
 from thinkbot.vocabulary import PHRASES
+
+_Answer = TypeVar("_Answer")
+
+
+def every_answer(out: list[_Answer | None]) -> list[_Answer]:
+    """The answers of a batch call, in request order, once each slot holds one.
+
+    A batch call fills one slot per request with its answer or its own error; an empty slot
+    is a bug in that call (not the caller's fault), so it raises rather than drop a request.
+    """
+    answers = [a for a in out if a is not None]
+    if len(answers) != len(out):
+        raise RuntimeError(f"{len(out) - len(answers)} requests got no answer")
+    return answers
 
 
 class LocalizerError(Exception):

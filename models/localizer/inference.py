@@ -31,7 +31,7 @@ import numpy as np
 import torch
 
 from thinkbot.client.schema import LocalizeRequest, LocalizeResponse
-from thinkbot.models.localizer.common import make_response, map_channels
+from thinkbot.models.localizer.common import every_answer, make_response, map_channels
 from thinkbot.models.localizer.fused_forward import compiled_fused_forward, fused_forward
 from thinkbot.models.localizer.network import LocalizerNet
 from thinkbot.models.localizer.text import TextEncoder, pad_text
@@ -265,10 +265,7 @@ class NetworkLocalizer:
                         out[i] = make_response(heat, requests[i], self.name, start)
                     except Exception as exc:
                         out[i] = exc
-        answers = [r for r in out if r is not None]
-        if len(answers) != len(requests):  # a bug here, not the caller's fault
-            raise RuntimeError(f"{len(requests) - len(answers)} requests got no answer")
-        return answers
+        return every_answer(out)
 
     def close(self) -> None:
         """Refuses new calls; nothing runs in the background, so nothing to stop."""

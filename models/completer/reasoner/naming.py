@@ -7,6 +7,7 @@ says. Every choice that is not the obvious one is written into the thought chain
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Final
 
 from thinkbot.client.schema import ObjectClass
@@ -121,18 +122,38 @@ def _look_alike(
     """An observed look-alike (``LOOK_ALIKES``) of the named class, once every class the
     name can mean was searched for in vain: "the blue bowl" on the TV stand is the vase
     there when the room has no bowl."""
-    seen = draft.seen
-    if not usable or not all(seen.searched_in_vain(c) for c in usable):
+    if not usable or not all(draft.seen.searched_in_vain(c) for c in usable):
         return None
     for c in usable:
-        alike = next((a for a in LOOK_ALIKES.get(c, ()) if seen.seen(a)), None)
+        alike = searched_stand_in(draft, c, LOOK_ALIKES, f'"{mention.phrase}"')
         if alike is not None:
-            draft.think(
-                f"No {c.value} was found where I searched; the {seen.located(alike)} is "
-                f'what the step calls "{mention.phrase}".'
-            )
             return alike
     return None
+
+
+def searched_stand_in(
+    draft: PlanDraft,
+    cls: ObjectClass,
+    table: Mapping[ObjectClass, tuple[ObjectClass, ...]],
+    called: str,
+) -> ObjectClass | None:
+    """The first observed class of ``table[cls]`` once ``cls`` was searched for and not
+    found (the request's ``not_found``), said in the thought chain; else None.
+
+    The one evidence rule behind every name read as another class (``LOOK_ALIKES`` for
+    objects, ``STAND_INS`` for furniture, in takes and puts): a name is its own class
+    until a search for it gave up. ``called`` is how the step named it.
+    """
+    seen = draft.seen
+    if not seen.searched_in_vain(cls):
+        return None
+    other = next((o for o in table.get(cls, ()) if seen.seen(o)), None)
+    if other is not None:
+        draft.think(
+            f"No {cls.value} was found where I searched; the {seen.located(other)} is "
+            f"what the step calls {called}."
+        )
+    return other
 
 
 def _narrower_goal_name(

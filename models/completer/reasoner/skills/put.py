@@ -25,6 +25,7 @@ from thinkbot.models.completer.reasoner.naming import (
     SHELF,
     object_acted_on,
     receptacles_named,
+    searched_stand_in,
 )
 from thinkbot.models.completer.reasoner.progress import Progress
 from thinkbot.models.completer.reasoner.skill import Rung, Skill, Turn, Walk
@@ -62,16 +63,9 @@ def _stand_in(draft: PlanDraft, place: ObjectClass) -> ObjectClass:
             f"{seen.located(named)} is what the step calls the {place.value}."
         )
         return named
-    if not seen.searched_in_vain(place):
-        return place  # not seen yet: look for it before reading the name as another
-    for other in STAND_INS.get(place, ()):
-        if seen.seen(other):
-            draft.think(
-                f"No {place.value} was found where I searched; the {seen.located(other)} "
-                f"is what the step calls the {place.value}."
-            )
-            return other
-    return place
+    # Not searched for yet: look for it before reading the name as another.
+    other = searched_stand_in(draft, place, STAND_INS, f"the {place.value}")
+    return place if other is None else other
 
 
 def _set_down(progress: Progress, cls: ObjectClass) -> bool:

@@ -16,7 +16,11 @@ from thinkbot.models.completer.knowledge_base import BESIDE_COUNTER, SLICED, STA
 from thinkbot.models.completer.parser import ParsedStep, Verb
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.hiding import closed_container_holding, likely_container
-from thinkbot.models.completer.reasoner.naming import fixed_places_named, object_acted_on
+from thinkbot.models.completer.reasoner.naming import (
+    fixed_places_named,
+    object_acted_on,
+    searched_stand_in,
+)
 from thinkbot.models.completer.reasoner.progress import Progress
 from thinkbot.models.completer.reasoner.skill import Rung, Skill, Turn, Walk
 from thinkbot.vocabulary import camel_words
@@ -134,16 +138,10 @@ def _where_seen(draft: PlanDraft, obj: ObjectClass | None, place: ObjectClass) -
     piece of furniture people call by that name (``STAND_INS``): then that is the place the
     words meant ("the desk" for the table the mug stands on, "the cabinet" for a shelf)."""
     seen = draft.seen
-    if seen.searched_in_vain(place):
-        # Searched for and not found (the request's ``not_found``): an observed stand-in
-        # is what the words meant, as for a put (``put._stand_in``).
-        other = next((o for o in STAND_INS.get(place, ()) if seen.seen(o)), None)
-        if other is not None:
-            draft.think(
-                f"No {place.value} was found where I searched; the {seen.located(other)} "
-                f"is what the step calls the {place.value}."
-            )
-            return other
+    # Searched for and not found: an observed stand-in is what the words meant, as for a put.
+    other = searched_stand_in(draft, place, STAND_INS, f"the {place.value}")
+    if other is not None:
+        return other
     if obj is None or seen.seen(place) or not seen.seen(obj):
         return place
     rec = seen.nearest_receptacle(obj)
