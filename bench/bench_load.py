@@ -24,7 +24,12 @@ In one run, so every figure shares the machine's state:
    forward's efficiency (the served, compiled forward; target >= 0.40 of matmul; the eager
    one's is printed beside it), the ``localize`` call above the forward it runs (target
    <= 2 ms), and accepted p99 at concurrency 64 (target <= 250 ms); the HTTP ones for each
-   generator (``*_wrk`` for wrk's).
+   generator (``*_wrk`` for wrk's);
+5. an added row, not a replacement: the in-process figures once more at the end, with the
+   bench's own process keeping freed memory as the service's localizer does
+   (``keep_freed_memory``, set last since it cannot be undone), and the two HTTP ratios
+   against them (``*_kept_memory``), so the gain the allocator setting gives the model
+   itself is not counted as HTTP keeping up.
 The CPU is shared: compare ratios between runs, and report the load average printed with them.
 """
 
@@ -54,6 +59,7 @@ from serve_local import free_port, start_server
 from thinkbot.client.maps import encode_map
 from thinkbot.client.schema import LocalizeRequest, ObjectClass
 from thinkbot.models.localizer.factory import SHIPPED_WEIGHTS
+from thinkbot.models.localizer.malloc import keep_freed_memory
 from thinkbot.models.localizer.network import load_model
 from thinkbot.models.localizer.text import TextEncoder
 
@@ -213,6 +219,12 @@ def main() -> None:
         "requests waiting in its pipe (batch-invariant)",
     )
     parser.add_argument(
+        "--no-keep-freed-memory",
+        action="store_true",
+        help="THINKBOT_LOCALIZER__KEEP_FREED_MEMORY=false: freed blocks go back to the kernel "
+        "in the server's localizer (glibc's default), for an A/B",
+    )
+    parser.add_argument(
         "--wrk-seconds", type=int, default=8, help="seconds per concurrency level for wrk"
     )
     parser.add_argument("--json", type=Path, default=None)
@@ -237,6 +249,7 @@ def main() -> None:
         "THINKBOT_LOCALIZER__BATCH_INVARIANT": "false" if args.stacked else "true",
         "THINKBOT_LOCALIZER_PROCESS": "false" if args.thread_localizer else "true",
         "THINKBOT_LOCALIZER_PROCESSES": str(args.processes),
+        "THINKBOT_LOCALIZER__KEEP_FREED_MEMORY": "false" if args.no_keep_freed_memory else "true",
     }
     port = free_port()
     url = f"http://127.0.0.1:{port}/localize"
@@ -260,6 +273,8 @@ def main() -> None:
         server.terminate()
         server.wait(timeout=30)
     after = measure_in_process(model, encoder, request)
+    keep_freed_memory()  # for the added row only, after every figure the targets divide by
+    kept = measure_in_process(model, encoder, request)
     # The load of a shared CPU drifts over the minutes of the HTTP runs: the ratios use the
     # mean of the in-process figures taken just before and just after them.
     in_process = {
@@ -273,6 +288,7 @@ def main() -> None:
     # also what the localizer child runs with stacks of up to max_batch requests.
     batched = max(in_process["batch16_fused_maps_per_s"], in_process["batch16_compiled_maps_per_s"])
     call = in_process["localize_call_p50_ms"]
+    kept_batched = max(kept["batch16_fused_maps_per_s"], kept["batch16_compiled_maps_per_s"])
     ratios = {
         "http_c64_over_in_process_batched": round(by_c[64]["ok_per_s"] / batched, 3),
         "http_c1_p50_over_localize_call": round(by_c[1]["p50_ms"] / call, 3),
@@ -283,6 +299,19 @@ def main() -> None:
         "http_c64_over_in_process_batched_wrk": round(wrk_by_c[64]["ok_per_s"] / batched, 3),
         "http_c1_p50_over_localize_call_wrk": round(wrk_by_c[1]["p50_ms"] / call, 3),
         "c64_accepted_p99_ms_wrk": wrk_by_c[64]["p99_ms"],
+        # Added rows (5. above): against the in-process figures with freed memory kept.
+        "http_c64_over_in_process_batched_kept_memory": round(
+            by_c[64]["ok_per_s"] / kept_batched, 3
+        ),
+        "http_c1_p50_over_localize_call_kept_memory": round(
+            by_c[1]["p50_ms"] / kept["localize_call_p50_ms"], 3
+        ),
+        "http_c64_over_in_process_batched_kept_memory_wrk": round(
+            wrk_by_c[64]["ok_per_s"] / kept_batched, 3
+        ),
+        "http_c1_p50_over_localize_call_kept_memory_wrk": round(
+            wrk_by_c[1]["p50_ms"] / kept["localize_call_p50_ms"], 3
+        ),
         # Beside the target's baseline, not instead of it: one localize call at a time, the
         # ceiling of a service that runs each map alone (as it did before stacking).
         "http_c64_over_in_process_one_at_a_time": round(by_c[64]["ok_per_s"] * call / 1000, 3),
@@ -319,6 +348,7 @@ def main() -> None:
         "in_process": in_process,
         "in_process_before": before,
         "in_process_after": after,
+        "in_process_kept_memory": kept,
         "http": table,
         "http_wrk": wrk_table,
         "soak": soak,
@@ -346,6 +376,7 @@ def main() -> None:
         print("| " + " | ".join(str(c) for c in cells) + " |")
     print(f"in process, before the HTTP runs: {json.dumps(before)}")
     print(f"in process, after the HTTP runs: {json.dumps(after)}")
+    print(f"in process, freed memory kept (added row): {json.dumps(kept)}")
     print(f"RSS MB: {report['rss_mb']}; errors: {errors}")
     for name, value in ratios.items():
         print(f"{name}: {value}")

@@ -54,6 +54,16 @@ class LocalizerConfig(BaseModel):
         "queued while the previous forward ran, so a lone request never waits.",
     )
     threads: int = Field(default=0, ge=0, description="torch threads; 0 leaves torch's default.")
+    keep_freed_memory: bool = Field(
+        default=True,
+        description=(
+            "Freed blocks stay in the localizer's process (glibc's mmap threshold fixed, no "
+            "heap trimming; models/localizer/malloc.py) instead of going back to the kernel and "
+            "faulting in again on the next forward: a stack of six 64x64 maps took 2,952 page "
+            "faults and 5.53 ms a map without it, 0 and 4.81 ms with it. Costs the heap's "
+            "high-water mark in RSS."
+        ),
+    )
 
 
 class Localizer(Protocol):

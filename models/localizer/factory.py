@@ -36,6 +36,10 @@ class ThinkBotLocalizer:
             import torch
 
             torch.set_num_threads(config.threads)
+        if config.keep_freed_memory:  # process-wide, like the thread count above
+            from thinkbot.models.localizer.malloc import keep_freed_memory
+
+            keep_freed_memory()
         weights = Path(config.weights_dir) if config.weights_dir else SHIPPED_WEIGHTS
         self._networks: dict[str, Localizer] = {}
         self._missing: dict[str, str] = {}
