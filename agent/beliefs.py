@@ -288,6 +288,18 @@ class Beliefs:
         d2 = (cell[0] - self.pose.x) ** 2 + (cell[1] - self.pose.y) ** 2
         return d2 <= self.spec.reach_cells**2
 
+    def in_reach_now(self) -> list[str]:
+        """The objects (fixtures too) in view now and close enough to act on, nearest
+        first (ties by id)."""
+        px, py = self.pose.x, self.pose.y
+        r2 = self.spec.reach_cells**2
+        near = [
+            ((x - px) ** 2 + (y - py) ** 2, oid)
+            for oid, (x, y) in self._in_view.items()
+            if (x - px) ** 2 + (y - py) ** 2 <= r2
+        ]
+        return [oid for _, oid in sorted(near)]
+
     def _state(self, object_id: str, name: str) -> bool | None:
         return self._states.get(object_id, {}).get(name)
 

@@ -429,6 +429,19 @@ class Episode:
             )
         )
 
+    def report_put(self, held_cls: str, receptacle: str, held: str) -> None:
+        """Records a put the executor made on its own (``held`` into ``receptacle``) as a
+        recovered sub-goal, at the put object's cell as a done put is."""
+        self.run.subgoals_done.append(
+            SubGoal(
+                action=Action.PUT,
+                object=ObjectClass(held_cls),
+                receptacle=ObjectClass(self.class_of(receptacle)),
+                recovered=True,
+                position=self._instance_point(held),
+            )
+        )
+
     def close_emptied_containers(self, sg: SubGoal) -> None:
         """A pickup found nothing in the containers opened for it: close them, report it.
 

@@ -151,24 +151,95 @@ def put(ep: Episode, job: SubGoalJob) -> bool:
         ep.report(Action.OPEN, oid)
     before = ep.beliefs.condition(held)
     ok = ep.act("PutObject", oid)
+    if not ok:
+        ep.beliefs.note_put_refused(oid)
+        if ep.beliefs.is_open(oid) is not False:  # refused what it was given, not shut
+            taken = _put_nearby(ep, oid, _nested_receptacles(ep, oid, held))
+            ok, oid = taken is not None, taken or oid
     if ok:
         ep.last_target = held  # reported at the delivered object's cell
         ep.beliefs.record_put(held, before)
         # It is in there now: that container is no longer one opened in vain.
         ep.beliefs.note_filled(held_cls, oid)
-    else:
-        ep.beliefs.note_put_refused(oid)
     return ok
+
+
+# Receptacles tried when the one the plan names refuses what is held (one failed action
+# each, of ALFRED's ten).
+MAX_OTHER_RECEPTACLES = 2
+
+
+def _nested_receptacles(ep: Episode, refused: str, held: str) -> list[str]:
+    """Where a put the ``refused`` receptacle would not take goes instead: where an
+    earlier one of the held class went (pick-two's one receptacle), the movable
+    receptacles seen in or on it, nearest first, then what it stands in or on. People
+    name the furniture for the thing on it ("put the fork in the fridge", meaning the
+    cup on its shelf; "the slice in the stove", meaning the pan on the burner) and the
+    thing for the furniture ("the spoon in front of the mug" on the table, "the second
+    book between the lamp and the mug" on the desk the first went to); the world's
+    refusal says which one was not meant. On ALFRED valid_seen (main at b6dbf13) 7 of
+    the 14 "does not hold" failures had such a receptacle in sight (35, 106, 244, 393,
+    415, 565, 599)."""
+    b = ep.beliefs
+
+    def open_receptacle(oid: str | None) -> bool:
+        return (
+            oid is not None
+            and oid != held
+            and affords(b.class_of(oid), Cap.RECEPTACLE)
+            and b.is_open(oid) is not False
+            and not b.put_refused(oid)
+        )
+
+    inner = [
+        oid
+        for oid in b.contents(refused)
+        if b.parent_of(oid) == refused
+        and affords(b.class_of(oid), Cap.PICKUP)
+        and open_receptacle(oid)
+        and b.seen_cell(oid) is not None
+    ]
+    out: list[str] = []
+    for oid in b.deliveries():  # in the order first put
+        where = b.parent_of(oid)
+        if where is None or where in out or oid == held or b.class_of(oid) != b.holding_cls:
+            continue
+        if open_receptacle(where):
+            out.append(where)
+    while inner:
+        nearest = ep.nearest(inner)
+        out.append(nearest)
+        inner.remove(nearest)
+    outer = b.parent_of(refused)
+    if outer is not None and open_receptacle(outer):
+        out.append(outer)
+    return out
+
+
+def _put_nearby(ep: Episode, refused: str, options: list[str]) -> str | None:
+    """Puts what is held into the first of ``options`` that takes it (at most
+    MAX_OTHER_RECEPTACLES tries); its id, or None when none did."""
+    for oid in options[:MAX_OTHER_RECEPTACLES]:
+        if not ep.approach(oid):
+            continue
+        ep.note(f"{refused} would not take the {ep.beliefs.holding_cls}: trying {oid}")
+        if ep.act("PutObject", oid):
+            return oid
+        ep.beliefs.note_put_refused(oid)
+    return None
 
 
 def pick_up(ep: Episode, job: SubGoalJob) -> bool:
     cls = job.subgoal.object.value
-    base, _ = whole_class(cls)
+    base, piece = whole_class(cls)
     if ep.beliefs.holding is not None and ep.beliefs.holding_cls == base:
         return True  # a re-ask repeated a pickup that already happened
     opened = ep.beliefs.opened_for(base)
     done = ep.run.subgoals_done
-    delivered = ep.delivered()
+    # A piece asked for again is the one put down before: the body keeps a sliced whole
+    # one object (its pieces are that object), so there is no second piece to take, and
+    # no task delivers two (GridHome has no sliced pick-two).
+    delivered = set() if piece else ep.delivered()
     if (
         # Only right after opening a container for it: once the completer has
         # no container left to propose, a plain pickup means search the room.
@@ -188,6 +259,8 @@ def pick_up(ep: Episode, job: SubGoalJob) -> bool:
     chained = ep.beliefs.chained(base)
     prefer = chained if chained is not None and chained not in delivered else None
     oid = ep.reach(cls, job.text, job.instruction, exclude=delivered, prefer=prefer)
+    if ep.beliefs.holding is not None and _set_aside(ep, oid) and not ep.beliefs.in_reach(oid):
+        ep.approach(oid)
     ok = ep.act("PickupObject", oid)
     if ok:
         ep.last_target = oid
@@ -195,6 +268,48 @@ def pick_up(ep: Episode, job: SubGoalJob) -> bool:
     elif ep.beliefs.focus(base) == oid:
         ep.beliefs.drop_focus(base)
     return ok
+
+
+def _set_aside(ep: Episode, wanted: str) -> bool:
+    """Hands full at a pickup: puts what is held down first, where the ``wanted`` object
+    lies (the counter the knife sliced the tomato on), else on a receptacle in reach, as
+    a person sets the knife down to take a slice. The plan skipped the put ("pick up a
+    slice" with the knife in hand), or said it in words the completer did not read as one
+    ("lay the knife down on the table"). Reported to the completer as a recovered put,
+    so that its progress has empty hands; not a delivery (the object may be taken up
+    again). On ALFRED valid_seen (main at b6dbf13) 11 episodes failed on "hands are full".
+    True when the hands are empty now."""
+    b = ep.beliefs
+    held, held_cls = b.holding, b.holding_cls
+    if held is None or held_cls is None:
+        return True
+
+    def usable(oid: str | None) -> bool:
+        return (
+            oid is not None
+            and oid not in (held, wanted)
+            and affords(b.class_of(oid), Cap.RECEPTACLE)
+            and b.is_open(oid) is not False
+            and not b.put_refused(oid)
+        )
+
+    parent = b.parent_of(wanted)
+    options = [parent] if parent is not None and usable(parent) else []
+    # Else furniture in reach (a movable receptacle would carry it along), nearest first.
+    options += [
+        oid
+        for oid in b.in_reach_now()
+        if usable(oid) and oid not in options and not affords(b.class_of(oid), Cap.PICKUP)
+    ]
+    for oid in options[:MAX_OTHER_RECEPTACLES]:
+        if not b.in_reach(oid):
+            continue
+        ep.note(f"hands full ({held}) to take {wanted}: setting it down in {oid}")
+        if ep.act("PutObject", oid):
+            ep.report_put(held_cls, oid, held)
+            return True
+        b.note_put_refused(oid)
+    return False
 
 
 # Re-asks may repeat an Open/Close/Toggle/Slice that already holds; acting again would

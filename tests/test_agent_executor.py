@@ -580,3 +580,117 @@ def test_a_wash_runs_the_tap_that_waters_the_basin_holding_the_object(
     soap = final.obj("SoapBar|1")
     assert soap.is_clean and soap.parent == "DiningTable|1", run.log
     assert goal_satisfied(final, task), run.log
+
+
+def _sg(action: Action, obj: str, receptacle: str | None = None) -> SubGoal:
+    recep = None if receptacle is None else ObjectClass(receptacle)
+    return SubGoal(action=action, object=ObjectClass(obj), receptacle=recep)
+
+
+def _planned(
+    client: ThinkBotClient,
+    state: State,
+    plans: dict[int, list[SubGoal]],
+    goal: str,
+    steps: list[str],
+):  # type: ignore[no-untyped-def]
+    """(final state, run) of ``steps`` whose sub-goals are ``plans`` (every ask), found
+    by the oracle: the execution alone is under test."""
+    ex = Executor(_Scripted(client, plans, {}), get_ablation("gt-location"))
+    return execute_in_gridhome(ex, state, goal, steps)
+
+
+def _in_sink_kitchen(*placements: tuple[str, str]) -> State:
+    return _in(SINK_KITCHEN, Pose(6, 3, "W"), *(Placement(c, p) for c, p in placements))
+
+
+def test_a_put_the_fridge_refuses_goes_into_the_cup_on_its_shelf(client: ThinkBotClient) -> None:
+    """ "Put the fork in the glass in the fridge" read as a put into the fridge, which
+    holds no fork: the refused put goes into the cup seen inside it (ALFRED valid_seen
+    Fork-Cup-DiningTable-23: four refused puts, then the step's asks were spent)."""
+    state = _in(
+        SINK_KITCHEN,
+        Pose(8, 3, "N"),
+        Placement("Fork", "CounterTop|1"),
+        Placement("Cup", "Fridge|1"),
+    )
+    plans = {
+        0: [_sg(Action.PICKUP, "Fork")],
+        1: [
+            _sg(Action.GOTO, "Fridge"),
+            _sg(Action.OPEN, "Fridge"),
+            _sg(Action.PUT, "Fork", "Fridge"),
+        ],
+    }
+    steps = ["Take the fork.", "Put the fork in the glass in the fridge."]
+    final, run = _planned(client, state, plans, "Put a fork in a glass.", steps)
+    assert final.obj("Fork|1").parent == "Cup|1", run.log
+    assert run.failed_actions == 1, run.log  # the one refusal, no retries
+
+
+def test_a_put_the_mug_refuses_goes_on_the_table_it_stands_on(client: ThinkBotClient) -> None:
+    """ "Set the spoon down in front of the mug" read as a put into the mug, which holds
+    no ladle: the refused put goes on the table the mug stands on (ALFRED valid_seen
+    Ladle-None-DiningTable-27)."""
+    state = _in_sink_kitchen(("Ladle", "CounterTop|1"), ("Mug", "DiningTable|1"))
+    plans = {
+        0: [_sg(Action.PICKUP, "Ladle")],
+        1: [_sg(Action.GOTO, "Mug"), _sg(Action.PUT, "Ladle", "Mug")],
+    }
+    steps = ["Take the spoon.", "Set the spoon down in front of the mug."]
+    final, run = _planned(client, state, plans, "Put a spoon on the table.", steps)
+    assert final.obj("Ladle|1").parent == "DiningTable|1", run.log
+    assert goal_satisfied(final, TaskSpec("pick_and_place_simple", "Ladle", "DiningTable"))
+
+
+def test_hands_full_at_a_pickup_set_the_knife_down_where_the_slice_lies(
+    client: ThinkBotClient,
+) -> None:
+    """The plan takes the slice with the knife still in hand ("lay the knife down on the
+    table" read as a walk): the knife is set down on the table the apple lies on, the
+    completer hears of it as a recovered put, and the slice is taken (ALFRED valid_seen
+    TomatoSliced-None-SinkBasin-4: four "hands are full" failures)."""
+    state = _in_sink_kitchen(("Knife", "CounterTop|1"), ("Apple", "DiningTable|1"))
+    plans = {
+        0: [_sg(Action.PICKUP, "Knife")],
+        1: [_sg(Action.SLICE, "Apple")],
+        2: [_sg(Action.GOTO, "DiningTable")],
+        3: [_sg(Action.PICKUP, "AppleSliced")],
+    }
+    steps = [
+        "Take the knife.",
+        "Slice the apple.",
+        "Lay the knife down on the table.",
+        "Take a slice.",
+    ]
+    final, run = _planned(client, state, plans, "Slice an apple.", steps)
+    assert final.holding == "Apple|1" and final.obj("Apple|1").is_sliced, run.log
+    assert final.obj("Knife|1").parent == "DiningTable|1", run.log
+    set_down = [s for s in run.subgoals_done if s.action is Action.PUT]
+    assert [(s.object.value, s.recovered) for s in set_down] == [("Knife", True)], run.log
+    assert run.failed_actions == 0, run.log
+
+
+def test_a_piece_put_down_is_the_one_taken_up_again(client: ThinkBotClient) -> None:
+    """The slice was put down and the agent walked on; taking a slice again takes that
+    one (the body keeps a sliced whole one object), not a search of the room for
+    another (ALFRED valid_seen TomatoSliced-None-Microwave-20)."""
+    state = _in_sink_kitchen(("Knife", "CounterTop|1"), ("Apple", "DiningTable|1"))
+    plans = {
+        0: [
+            _sg(Action.PICKUP, "Knife"),
+            _sg(Action.SLICE, "Apple"),
+            _sg(Action.PUT, "Knife", "DiningTable"),
+        ],
+        1: [
+            _sg(Action.PICKUP, "AppleSliced"),
+            _sg(Action.GOTO, "SinkBasin"),
+            _sg(Action.PUT, "AppleSliced", "SinkBasin"),
+        ],
+        2: [_sg(Action.GOTO, "Fridge")],
+        3: [_sg(Action.PICKUP, "AppleSliced")],
+    }
+    steps = ["Slice the apple.", "Put a slice in the sink.", "Go to the fridge.", "Take the slice."]
+    final, run = _planned(client, state, plans, "Chill an apple slice.", steps)
+    assert final.holding == "Apple|1", run.log
+    assert not any("search Apple" in line for line in run.log), run.log
