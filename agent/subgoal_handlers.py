@@ -15,6 +15,7 @@ from functools import partial
 from typing import TYPE_CHECKING
 
 from thinkbot.agent.beliefs import Beliefs, affords
+from thinkbot.agent.navigation import HEADINGS, GridPose
 from thinkbot.client.schema import Action, SubGoal
 from thinkbot.vocabulary import Cap, whole_of
 
@@ -453,10 +454,17 @@ def _look_inside(ep: Episode, container_id: str, wanted: str) -> None:
     close = ep.beliefs.spec.close_range_cells
     r2 = close * close
     looked: set[Cell] = set()
+    facing: str | None = None  # the heading the last look at its cells ended at
+    turned: set[str] = set()
     while not _seen_in(ep, wanted, container_id):
         todo = [c for c in _cells_it_may_cover(ep, container_id) if c not in looked]
         if not todo:
-            return
+            if not _lies_apart(ep.beliefs.known_cells(container_id)):
+                return
+            facing = facing or ep.pose.heading
+            if not _turn_to_unseen(ep, facing, turned, r2):
+                return
+            continue
         cell = todo[0]
         looked.add(cell)
         if ep.body.view_from(ep.pose).get(cell, r2 + 1) <= r2:
@@ -466,6 +474,54 @@ def _look_inside(ep: Episode, container_id: str, wanted: str) -> None:
         )
         if goals:
             ep.walk(partial(set, goals), stop=lambda: _seen_in(ep, wanted, container_id))
+
+
+def _lies_apart(cells: list[Cell]) -> bool:
+    """Whether the cells are more than one 4-connected run: a container seen in pieces
+    (an imported cabinet) may have more of them out of view; one seen whole as a run (a
+    drawer, a fridge) has its far side covered by ``_cells_it_may_cover``."""
+    if not cells:
+        return False
+    todo, run = set(cells), [cells[0]]
+    todo.discard(cells[0])
+    while run:
+        x, y = run.pop()
+        for n in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)):
+            if n in todo:
+                todo.discard(n)
+                run.append(n)
+    return bool(todo)
+
+
+def _turn_to_unseen(ep: Episode, facing: str, turned: set[str], r2: int) -> bool:
+    """Turns in place to the side (a quarter turn from ``facing``, the heading the look
+    at the container's cells ended at; not yet ``turned`` to) whose close view holds
+    more cells never seen; False when neither side holds any. The cells of a container
+    seen so far are not all of it: an imported cabinet's cells lie apart (``_lies_apart``),
+    and what it holds may lie at one beside the agent that the camera's cone missed
+    (ALFRED valid_seen 453-458: the cloth at a cabinet cell one turn away, while the look
+    went over the cells seen ahead). Not behind: the container was opened in front, and
+    turning around sent the next search elsewhere (valid_seen 738-743, a pick-two of
+    knives, were lost)."""
+    here = ep.pose
+    explored = ep.beliefs.map.explored
+    best: tuple[int, str] | None = None
+    i = HEADINGS.index(facing)
+    for heading in (HEADINGS[(i + 1) % 4], HEADINGS[(i - 1) % 4]):
+        if heading in turned:
+            continue
+        view = ep.body.view_from(GridPose(here.x, here.y, heading))
+        unseen = sum(1 for (x, y), d2 in view.items() if d2 <= r2 and not explored[y, x])
+        if unseen > 0 and (best is None or unseen > best[0]):
+            best = (unseen, heading)
+    if best is None:
+        return False
+    heading = best[1]
+    turned.add(heading)
+    right = (HEADINGS.index(heading) - HEADINGS.index(here.heading)) % 4 <= 2
+    while ep.pose.heading != heading:
+        ep.act("RotateRight" if right else "RotateLeft")
+    return True
 
 
 def _cells_it_may_cover(ep: Episode, container_id: str) -> list[Cell]:

@@ -694,3 +694,38 @@ def test_a_piece_put_down_is_the_one_taken_up_again(client: ThinkBotClient) -> N
     final, run = _planned(client, state, plans, "Chill an apple slice.", steps)
     assert final.holding == "Apple|1", run.log
     assert not any("search Apple" in line for line in run.log), run.log
+
+
+def test_an_opened_cabinet_is_looked_into_where_its_cells_lie_apart(
+    client: ThinkBotClient,
+) -> None:
+    """An imported cabinet's cells lie apart: the one ahead, and one beside the agent
+    that holds the mug. Opened from where only the cells ahead are in view, the agent
+    turns toward what it has not seen before it calls the cabinet empty (ALFRED
+    valid_seen Cloth-None-BathtubBasin-405: five cabinets opened in vain)."""
+    from thinkbot.sim.world import Fixture, Scene
+
+    drawn = from_ascii(
+        [
+            "#########",
+            "#.......#",
+            "#.......#",
+            "#K......#",
+            "#.......#",
+            "#..K.K..#",
+            "#########",
+        ]
+    )
+    cells = tuple(sorted(c for f in drawn.fixtures for c in f.cells))
+    scene = Scene(
+        drawn.scene_id, drawn.room_type, drawn.width, drawn.height, drawn.walls,
+        (Fixture("Cabinet|1", "Cabinet", cells),),
+    )  # fmt: skip
+    state = build_state(scene, Pose(4, 3, "S"), [Placement("Mug", "Cabinet|1", cell=(1, 3))])
+    plans = {
+        0: [_sg(Action.OPEN, "Cabinet"), _sg(Action.PICKUP, "Mug"), _sg(Action.CLOSE, "Cabinet")]
+    }
+    steps = ["Open the cabinet and take the mug."]
+    final, run = _planned(client, state, plans, "Take the mug.", steps)
+    assert final.holding == "Mug|1", run.log
+    assert not any("not found" in line for line in run.log), run.log
