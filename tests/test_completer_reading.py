@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from tests.subgoals import done_subgoals, take_out
+from tests.subgoals import KITCHEN, done_subgoals, take_out
 from tests.test_completer_goal import _ask
+from thinkbot.client.schema import ObjectClass as C
 
 
 def test_a_place_not_observed_is_the_furniture_the_object_stands_on() -> None:
@@ -137,7 +138,10 @@ def test_an_island_is_the_dining_table_when_the_room_has_one() -> None:
     got = _ask("Put an apple on the island.", steps, 0, done, kitchen)
     assert got == [("GotoLocation", "DiningTable", None)]
     del kitchen["DiningTable"]
+    # Not in sight: a dining table is looked for first; once none is found, the counter.
     got = _ask("Put an apple on the island.", steps, 0, done, kitchen)
+    assert got == [("GotoLocation", "DiningTable", None)]
+    got = _ask("Put an apple on the island.", steps, 0, done, kitchen, ["DiningTable"])
     assert got == [("GotoLocation", "CounterTop", None)]
 
 
@@ -494,3 +498,87 @@ def test_a_drawer_in_the_dresser_is_the_drawer() -> None:
         "Put a paper in a drawer.", ["Put the paper in a drawer in the dresser."], 0, done, room
     )
     assert ("PutObject", "Newspaper", "Drawer") in got
+
+
+@pytest.mark.parametrize(
+    ("task", "meant"),
+    [
+        ("Put two boxes on the coffee table.", "CoffeeTable"),  # the task's narrower name
+        ("Put two boxes on a table.", "DiningTable"),  # no narrower name: the step's
+        ("Put two boxes on the counter.", "DiningTable"),  # "table" is a counter last
+    ],
+)
+def test_the_tasks_destination_names_the_steps_vaguer_place(task: str, meant: str) -> None:
+    # ALFRED valid_seen, Box-None-CoffeeTable-213: "the long, short brown table" was the
+    # dining table in sight, not the coffee table of the task sentence.
+    room = {"DiningTable": (3, 3), "CoffeeTable": (9, 9), "CounterTop": (2, 2), "Sofa": (8, 1)}
+    steps = ["Take the box from the sofa.", "Walk to the table.", "Put the box on the table."]
+    done = done_subgoals(("PickupObject", "Box"))
+    assert _ask(task, steps, 1, done, room) == [("GotoLocation", meant, None)]
+    # A box that is no delivery (the task moves something else) keeps the step's reading.
+    got = _ask("Put a watch on the coffee table.", steps, 1, done, room)
+    assert got == [("GotoLocation", "DiningTable", None)]
+
+
+def test_a_bar_is_soap_and_a_bench_a_shelf() -> None:
+    from thinkbot.models.completer.parser import parse_step
+
+    assert parse_step("grab the pink bar by the sink").mentions[0].candidates == (C.SoapBar,)
+    assert parse_step("Put the box on the bench.").mentions[1].candidates == (C.Shelf,)
+    # The towel bar keeps its own, longer name.
+    assert parse_step("Hang the towel on the towel bar.").mentions[-1].candidates[0] is (
+        C.TowelHolder
+    )
+    bath = {"SoapBar": (2, 2), "SinkBasin": (2, 3), "BathtubBasin": (8, 8)}
+    done = done_subgoals(("GotoLocation", "SinkBasin"))
+    task = "wash the pink bar by the sink, put the pink bar in the tub"
+    got = _ask(task, ["walk to the sink", "grab the pink bar by the sink"], 1, done, bath)
+    assert got == [("PickupObject", "SoapBar", None)]
+
+
+def test_the_put_clause_that_names_the_tasks_vessel_goes_into_it() -> None:
+    # ALFRED valid_seen, Ladle-Plate-CounterTop-4: the spoon went into the cabinet, not onto
+    # the plate inside it; then the plate was taken without the spoon.
+    room = {"Cabinet": (4, 5), "SinkBasin": (4, 4), "CounterTop": (6, 3)}
+    done = done_subgoals(("PickupObject", "Spoon"), ("GotoLocation", "Cabinet"))
+    step = (
+        "Open the lower left cabinet under the sink and put the spoon on the black plate "
+        "inside the cabinet."
+    )
+    steps = ["Walk to the sink.", step, "Pick up the plate from the cabinet."]
+    got = _ask("Place a plate with a spoon on a counter.", steps, 1, done, room)
+    assert got == [("OpenObject", "Cabinet", None), ("PutObject", "Spoon", "Plate")]
+    # With no vessel in the task, the container is where it goes (ALFRED's expert puts the
+    # knife "on the plate in the microwave" into the microwave).
+    done = done_subgoals(("PickupObject", "Knife"), ("GotoLocation", "Microwave"))
+    step = "Open the microwave and place the knife on the plate in the microwave."
+    got = _ask("Put a knife in the microwave.", ["Walk to it.", step], 1, done, KITCHEN)
+    assert ("PutObject", "Knife", "Microwave") in got
+
+
+def test_a_walk_said_with_a_put_before_a_put_is_the_walk() -> None:
+    # ALFRED valid_seen, Cup-None-Microwave-17: "go to the microwave. Put the cup in the
+    # microwave." at the fridge put the cup back in the fridge.
+    done = done_subgoals(("PickupObject", "Cup"), ("GotoLocation", "Fridge"))
+    steps = [
+        "Turn left and go to the microwave. Put the cup in the microwave.",
+        "Put the cup in the microwave and shut the microwave door.",
+    ]
+    task = "Take the cup out of the microwave, put it in the fridge, back in the microwave."
+    assert _ask(task, steps, 0, done, KITCHEN) == [("GotoLocation", "Microwave", None)]
+    # The last step, or one with no put after it, is read as the put itself.
+    got = _ask(task, steps[:1], 0, done, KITCHEN)
+    assert "PutObject" in [action for action, _, _ in got]
+
+
+def test_the_counter_is_a_table_only_once_no_table_is_found() -> None:
+    # ALFRED valid_seen, Fork-Mug-DiningTable-18: "the table" with only the counter in
+    # sight was the counter; the dining table was not looked for.
+    room = {"CounterTop": (4, 4), "CoffeeMachine": (4, 5), "SinkBasin": (6, 4)}
+    done = done_subgoals(("PickupObject", "Mug"))
+    steps = ["Head towards the table on the left.", "Place the cup on the table."]
+    got = _ask("Place the cup with the fork on the table.", steps, 0, done, room)
+    assert got == [("GotoLocation", "DiningTable", None)]
+    every_table = ["DiningTable", "SideTable", "CoffeeTable", "Desk"]
+    got = _ask("Place the cup with the fork on the table.", steps, 0, done, room, every_table)
+    assert got == [("GotoLocation", "CounterTop", None)]

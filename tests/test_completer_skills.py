@@ -96,6 +96,7 @@ def test_the_ladder_is_the_documented_one() -> None:
         (30, "Slice"),
         (40, "LookInLight"),
         (50, "Slice"),
+        (55, "GoTo"),
         (60, "Put"),
         (70, "GoTo"),
         (80, "Take"),

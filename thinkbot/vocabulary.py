@@ -495,6 +495,10 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "shelves": (C.Shelf,),
     "shelving": (C.Shelf,),
     "bookshelf": (C.Shelf,),
+    # "put the box on the bench": ALFRED's benches are low shelves. ALFRED train, the walks'
+    # and puts' gold places of steps that say "bench": Shelf 46, Box 7, CoffeeTable 5,
+    # CounterTop 4, none above 2 else.
+    "bench": (C.Shelf,),
     "tv stand": (C.TVStand,),
     "television stand": (C.TVStand,),
     "entertainment center": (C.TVStand,),
@@ -533,6 +537,10 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "soap": (C.SoapBar, C.SoapBottle),
     "bar of soap": (C.SoapBar,),
     "soap bar": (C.SoapBar,),
+    # "grab the pink bar by the sink": a bar alone is the soap. ALFRED train, steps that say
+    # "bar" not followed by "of": 248, a SoapBar among the gold objects in 184, a SoapBottle
+    # in 7 (the other 57 steps touch no soap: walks, mostly).
+    "bar": (C.SoapBar,),
     "soap bottle": (C.SoapBottle,),
     "soap dispenser": (C.SoapBottle,),
     "bottle of soap": (C.SoapBottle,),  # not the head noun's "bottle" (a wine bottle first)

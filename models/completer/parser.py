@@ -392,6 +392,17 @@ def _verbs(words: tuple[str, ...], names: frozenset[int] = frozenset()) -> froze
     return frozenset(verbs)
 
 
+def put_word_at(step: ParsedStep) -> int | None:
+    """Where the step's (first) put verb stands ("open the cabinet and put the spoon on
+    the plate in it": 5), or ``None``; a put told of as done ("where you put it") is none."""
+    for i, word in enumerate(step.words):
+        if word in _VERB_WORDS[Verb.PUT] and not _after_you(step.words, i):
+            if word == "return" and step.words[i + 1 : i + 2] in (("to",), ("back",)):
+                continue  # "return to the stove": a walk
+            return i
+    return None
+
+
 @lru_cache(maxsize=4096)
 def parse_step(text: str) -> ParsedStep:
     """Parses one human step; cached because an episode asks about the same steps often."""

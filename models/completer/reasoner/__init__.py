@@ -20,8 +20,9 @@ How a step picks its skill: every skill lists rungs, readings of a step with a r
 ("take, with empty hands", rank 80). The table asks all rungs from the lowest rank up;
 the first that applies picks its skill. Today's ladder: 10 switch on, 20 heat / cool /
 clean done now with a put or open, 30 a knife used on a food, 40 an object held up to an
-unlit lamp, 50 slice with a knife in hand, 60 put with something in hand, 70 carry, 80
-take with empty hands, 90 "take it to ...", 100 walk, 110-115 take / put / slice / open /
+unlit lamp, 50 slice with a knife in hand, 55 a walk elsewhere said with a put, the put
+next, 60 put with something in hand, 70 carry, 80 take with empty hands, 90 "take it to
+...", 100 walk, 110-115 take / put / slice / open /
 close / switch off said with other verbs, 120 heat / cool / clean done now, 1000 walk.
 
 Adding a new task type = one module plus one row

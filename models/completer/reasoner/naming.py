@@ -11,11 +11,13 @@ from collections.abc import Mapping
 from typing import Final
 
 from thinkbot.client.schema import ObjectClass
-from thinkbot.models.completer.knowledge_base import FIRM_NAMES, LOOK_ALIKES, Cap, has
+from thinkbot.models.completer.knowledge_base import FIRM_NAMES, LAST_RESORT, LOOK_ALIKES, Cap, has
 from thinkbot.models.completer.parser import Mention, ParsedStep, Verb
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.progress import Progress
 from thinkbot.models.completer.reasoner.seen import SeenObjects
+
+_APPLIANCE_CAPS: Final = (Cap.HEATER, Cap.COOLER, Cap.WASHER)
 
 SHELF: Final = ObjectClass.Shelf
 """ALFRED's class for a free-standing shelf, and also what people call the shelves inside a
@@ -182,9 +184,14 @@ def receptacles_named(
     anchor: ObjectClass | None = None,
     *,
     walk: bool = False,
+    goal_place: tuple[ObjectClass, ...] | None = None,
 ) -> list[tuple[Mention, ObjectClass]]:
     """Receptacles named in the step, places first and landmarks last (each resolved
     against ``seen`` nearest ``anchor``, or its first candidate without ``seen``).
+
+    ``goal_place`` is the task sentence's destination, given where the step delivers the
+    goal object: a vaguer name of the step ("the table") then means the class the task
+    names ("the coffee table"), when one is observed (``goal_place_meant``).
 
     In a ``walk`` the places come last named first: a walk tells the way and ends where
     it ends ("walk to the end of the white table, then turn left and walk to the coffee
@@ -200,9 +207,47 @@ def receptacles_named(
             continue
         if seen is None or _unseen_inside(step, m, usable, seen):
             out.append((m, usable[0]))
+        elif (by_goal := goal_place_meant(m, usable, seen, goal_place)) is not None:
+            out.append((m, by_goal))
         else:
             out.append((m, seen.resolve(usable, anchor)))
     return out
+
+
+def delivery_place(draft: PlanDraft, held: ObjectClass | None) -> tuple[ObjectClass, ...] | None:
+    """The task's destination when ``held`` is what the task delivers (the goal object, or
+    the vessel that carries it), else ``None``: a knife set down is no delivery."""
+    goal = draft.goal
+    if held is None:
+        return None
+    if goal.is_object(held) or (goal.vessel is not None and held in goal.vessel):
+        return goal.destination
+    return None
+
+
+def goal_place_meant(
+    mention: Mention,
+    usable: tuple[ObjectClass, ...],
+    seen: SeenObjects,
+    goal_place: tuple[ObjectClass, ...] | None,
+) -> ObjectClass | None:
+    """The task sentence's destination, when the step names the same place more vaguely:
+    "put two boxes on the coffee table", then "put the box on the table" with a dining
+    table nearer is the coffee table. Only a narrower name in the task says more than
+    the step, and only an observed one (else the step's name is looked for as it is).
+    An appliance's name is left alone: "the sink" of a rinse is no tub of the task; so is
+    a name's last resort ("table" is the counter only where no table is seen).
+    ALFRED train, put steps whose place name has several classes, one of them the task's
+    narrower destination (not the counter): the gold receptacle was the task's class 207
+    times, another 17."""
+    if not goal_place or mention.landmark or len(goal_place) >= len(usable):
+        return None
+    if any(has(c, cap) for c in usable for cap in _APPLIANCE_CAPS):
+        return None
+    cls = goal_place[0]
+    if cls in LAST_RESORT:
+        return None
+    return cls if cls in usable and seen.seen(cls) else None
 
 
 def _unseen_inside(

@@ -40,7 +40,7 @@ class KnowledgeReasoner:
             draft.think(f"I am holding the {progress.holding.value}.")
         if progress.at is not None:
             draft.think(f"I am at the {progress.at.value}.")
-        skill = self.skills.choose(step, progress, goal)
+        skill = self.skills.choose(step, progress, goal, nxt)
         draft.think(f"The step asks me to {skill.asks}.")
         skill.plan(draft, Turn(step, progress, nxt))
         if not draft.subgoals:

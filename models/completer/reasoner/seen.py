@@ -105,6 +105,12 @@ class SeenObjects:
                 if anchor is not None and (self.near(anchor, s) or self.near(s, anchor))
             ]
             return stand[0] if stand else candidates[0]
+        if all(c in LAST_RESORT for c in seen):
+            # "The table" with only the counter in sight: the counter is a table only in
+            # a room without one, so a table not searched for yet is looked for first.
+            unsearched = [c for c in candidates if c not in LAST_RESORT and c not in self.not_found]
+            if unsearched:
+                return unsearched[0]
         seen = [c for c in seen if c not in LAST_RESORT] or seen
         if anchor is None or anchor not in self.cells or len(seen) == 1:
             return seen[0]

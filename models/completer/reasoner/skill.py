@@ -58,6 +58,7 @@ class StepFacts:
     progress: Progress
     goal: Goal
     chained: ApplianceSkill | None  # the state the step brings the held object to now
+    nxt: ParsedStep | None = None  # the step after it, when the planner knows it
 
     @property
     def holding(self) -> ObjectClass | None:
@@ -265,9 +266,11 @@ class SkillBook:
         self.ladder = tuple(sorted(rungs, key=lambda pair: pair[0].rank))
         self.transformations = tuple(s for s in self.skills if isinstance(s, ApplianceSkill))
 
-    def choose(self, step: ParsedStep, progress: Progress, goal: Goal) -> Skill:
+    def choose(
+        self, step: ParsedStep, progress: Progress, goal: Goal, nxt: ParsedStep | None = None
+    ) -> Skill:
         """The skill ``step`` asks for: the first rung up the ladder that applies."""
-        facts = StepFacts(step, progress, goal, self.chained(step, progress, goal))
+        facts = StepFacts(step, progress, goal, self.chained(step, progress, goal), nxt)
         for rung, skill in self.ladder:
             if rung.applies(facts):
                 return skill

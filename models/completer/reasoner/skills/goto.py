@@ -8,9 +8,10 @@ So the walk asks the skill of the next step where to stand before it.
 from __future__ import annotations
 
 from thinkbot.client.schema import Action, ObjectClass
+from thinkbot.models.completer.knowledge_base import Cap, has
 from thinkbot.models.completer.parser import Verb
 from thinkbot.models.completer.reasoner.draft import PlanDraft
-from thinkbot.models.completer.reasoner.naming import receptacles_named
+from thinkbot.models.completer.reasoner.naming import delivery_place, receptacles_named
 from thinkbot.models.completer.reasoner.skill import Rung, Skill, StepFacts, Turn, Walk
 
 
@@ -19,12 +20,33 @@ def _takes_what_it_holds_to(f: StepFacts) -> bool:
     return f.holding is not None and f.says(Verb.PICKUP) and "to" in f.step.words
 
 
+def _walks_to_the_next_put(f: StepFacts) -> bool:
+    """ "Turn left and go to the microwave. Put the cup in the microwave.", then "Put the
+    cup in the microwave and shut the door": a step that walks to a place other than where
+    I stand and puts there, with a put next, is the walk to that put; the put is the next
+    step's. ALFRED train, such steps (walk and put verbs, first place named not where the
+    last walk ended, the next step a put): 42, every one a walk in the gold plan."""
+    nxt, at = f.nxt, f.progress.at
+    if f.holding is None or at is None or nxt is None or Verb.PUT not in nxt.verbs:
+        return False
+    if not (f.says(Verb.GOTO) and f.says(Verb.PUT)):
+        return False
+    places = [
+        m
+        for m in f.step.mentions
+        if not m.landmark
+        and any(has(c, Cap.RECEPTACLE) and not has(c, Cap.PICKUP) for c in m.candidates)
+    ]
+    return bool(places) and at not in places[0].candidates
+
+
 class GoTo(Skill):
     verb = Verb.GOTO
     asks = "go somewhere"
 
     def rungs(self) -> tuple[Rung, ...]:
         return (
+            Rung(55, "walk elsewhere and put, with a put next", _walks_to_the_next_put),
             Rung(70, "carry what I hold", lambda f: f.says(Verb.CARRY) and f.holding is not None),
             Rung(90, '"take the mug to the table", mug in hand', _takes_what_it_holds_to),
             Rung(100, "a walk", lambda f: f.says(Verb.GOTO)),
@@ -53,8 +75,12 @@ class GoTo(Skill):
         """Where the next step's skill wants me to stand (the walk's own place when this
         is the last step)."""
         progress, nxt = turn.progress, turn.nxt
+        held = progress.holding
         named_here = [
-            c for _, c in receptacles_named(turn.step, progress.holding, draft.seen, walk=True)
+            c
+            for _, c in receptacles_named(
+                turn.step, held, draft.seen, walk=True, goal_place=delivery_place(draft, held)
+            )
         ]
         if nxt is None:
             return named_here[0] if named_here else None

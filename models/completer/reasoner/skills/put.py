@@ -18,11 +18,12 @@ from thinkbot.models.completer.knowledge_base import (
     Cap,
     has,
 )
-from thinkbot.models.completer.parser import ParsedStep, Verb
+from thinkbot.models.completer.parser import Mention, ParsedStep, Verb, put_word_at
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.hiding import closed_container_holding, likely_container
 from thinkbot.models.completer.reasoner.naming import (
     SHELF,
+    delivery_place,
     object_acted_on,
     receptacles_named,
     searched_stand_in,
@@ -103,6 +104,38 @@ def _next_takes_from(nxt: ParsedStep | None, container: ObjectClass) -> bool:
     return any(m.inside and container in m.candidates for m in nxt.mentions)
 
 
+def _put_clause(
+    draft: PlanDraft, step: ParsedStep, named: list[tuple[Mention, ObjectClass]]
+) -> list[tuple[Mention, ObjectClass]]:
+    """The receptacles of the put's own clause, when it puts into the task's vessel there.
+
+    "Open the cabinet under the sink and put the spoon on the plate inside the cabinet",
+    for "a plate with a spoon on a counter": the put's clause names the vessel and what is
+    around it, and the vessel is where it goes (head noun first); the cabinet named before
+    the put verb is where the agent stands. Without a vessel in the task the container is
+    meant: ALFRED's expert puts "the knife on the plate in the microwave" into the
+    microwave. ALFRED train, put clauses whose first place is a movable receptacle with
+    another place after it: in tasks with a vessel the gold receptacle was the movable one
+    2,038 times and another 152; in the other tasks never the movable one (364 times).
+    The first thing the clause names is what is put ("place the bowl in the cabinet" for a
+    cup called a bowl), never a place.
+    """
+    vessel = draft.goal.vessel
+    said_at = put_word_at(step)
+    if vessel is None or said_at is None:
+        return named
+    after = [m for m in step.mentions if m.start > said_at]
+    put_object = after[0] if after else None  # "place the bowl in ...": what is put
+    in_put = [(m, c) for m, c in named if m.start > said_at and m is not put_object]
+    if 2 <= len(in_put) < len(named) and in_put[0][1] in vessel:
+        draft.think(
+            f"The put names the {in_put[0][1].value} of the task and what is around it: "
+            f"it goes in/on the {in_put[0][1].value}."
+        )
+        return in_put
+    return named
+
+
 class Put(Skill):
     verb = Verb.PUT
     asks = "put what I hold somewhere"
@@ -156,7 +189,8 @@ class Put(Skill):
         """What ``held`` goes in or on: the receptacle the step names, or the one I am at."""
         at = progress.at
         seen = draft.seen
-        named = receptacles_named(step, held, seen, at)
+        named = receptacles_named(step, held, seen, at, goal_place=delivery_place(draft, held))
+        named = _put_clause(draft, step, named)
         if named:
             first = named[0][1]
             if (
@@ -232,7 +266,8 @@ class Put(Skill):
     def _named_place(self, draft: PlanDraft, walk: Walk) -> ObjectClass | None:
         seen = draft.seen
         named_in_walk = walk.named
-        there = receptacles_named(walk.then, walk.progress.holding, seen)
+        held = walk.progress.holding
+        there = receptacles_named(walk.then, held, seen, goal_place=delivery_place(draft, held))
         inside = [c for c in named_in_walk if has(c, Cap.OPENABLE)]
         if there and there[0][1] is SHELF and inside and SHELF not in named_in_walk:
             # "Walk to the fridge." then "put the apple on the top shelf": its shelf.
