@@ -582,3 +582,16 @@ def test_the_counter_is_a_table_only_once_no_table_is_found() -> None:
     every_table = ["DiningTable", "SideTable", "CoffeeTable", "Desk"]
     got = _ask("Place the cup with the fork on the table.", steps, 0, done, room, every_table)
     assert got == [("GotoLocation", "CounterTop", None)]
+
+
+def test_the_gerund_of_a_state_verb_does_the_state() -> None:
+    # ALFRED valid_seen, AppleSliced-None-GarbageCan-25: "after cooling it" never cooled.
+    from tests.subgoals import cool_chain
+    from thinkbot.models.completer.parser import Verb, parse_step
+
+    assert Verb.HEAT in parse_step("Take the mug out after heating it.").verbs
+    assert Verb.CLEAN in parse_step("Turn off the water after rinsing the fork.").verbs
+    done = done_subgoals(("PickupObject", "AppleSliced"), ("GotoLocation", "Fridge"))
+    step = "Remove the apple after cooling it on the top shelf in the refrigerator."
+    got = _ask("Throw out a chilled piece of apple.", [step], 0, done, KITCHEN)
+    assert got == cool_chain("AppleSliced")

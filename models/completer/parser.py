@@ -101,9 +101,12 @@ _VERB_WORDS: dict[Verb, frozenset[str]] = {
     Verb.OPEN: frozenset(["open"]),
     Verb.CLOSE: frozenset(["close", "shut"]),
     Verb.SLICE: frozenset(["cut", "chop", "dice"]),
-    Verb.HEAT: frozenset(["heat", "warm", "cook", "bake", "nuke", "zap"]),
-    Verb.COOL: frozenset(["cool", "chill", "refrigerate", "freeze"]),
-    Verb.CLEAN: frozenset(["clean", "wash", "rinse", "scrub"]),
+    # The gerunds too ("remove the apple after cooling it"): ALFRED train, steps saying
+    # "cooling" whose gold plan goes through the fridge 22 of 22, "heating" the microwave
+    # 21 of 24, "rinsing" the tap 2 of 2 ("washing" 6 of 9 and "cleaning" 0 of 12 stay out).
+    Verb.HEAT: frozenset(["heat", "heating", "warm", "cook", "bake", "nuke", "zap"]),
+    Verb.COOL: frozenset(["cool", "cooling", "chill", "chilling", "refrigerate", "freeze"]),
+    Verb.CLEAN: frozenset(["clean", "wash", "rinse", "rinsing", "scrub"]),
 }
 _WET_WORDS = frozenset(["wet", "soak", "dampen", "moisten"])
 
