@@ -280,25 +280,19 @@ class Beliefs:
             cells.add(cell)
         return sorted(cells)
 
+    def _d2_from_here(self, cell: Cell) -> int:
+        return (cell[0] - self.pose.x) ** 2 + (cell[1] - self.pose.y) ** 2
+
     def in_reach(self, object_id: str) -> bool:
         """Whether the object is in view now, close enough to act on."""
         cell = self._in_view.get(object_id)
-        if cell is None:
-            return False
-        d2 = (cell[0] - self.pose.x) ** 2 + (cell[1] - self.pose.y) ** 2
-        return d2 <= self.spec.reach_cells**2
+        return cell is not None and self._d2_from_here(cell) <= self.spec.reach_cells**2
 
     def in_reach_now(self) -> list[str]:
         """The objects (fixtures too) in view now and close enough to act on, nearest
         first (ties by id)."""
-        px, py = self.pose.x, self.pose.y
-        r2 = self.spec.reach_cells**2
-        near = [
-            ((x - px) ** 2 + (y - py) ** 2, oid)
-            for oid, (x, y) in self._in_view.items()
-            if (x - px) ** 2 + (y - py) ** 2 <= r2
-        ]
-        return [oid for _, oid in sorted(near)]
+        near = sorted((self._d2_from_here(cell), oid) for oid, cell in self._in_view.items())
+        return [oid for d2, oid in near if d2 <= self.spec.reach_cells**2]
 
     def _state(self, object_id: str, name: str) -> bool | None:
         return self._states.get(object_id, {}).get(name)

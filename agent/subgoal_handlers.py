@@ -170,6 +170,18 @@ def put(ep: Episode, job: SubGoalJob) -> bool:
 MAX_OTHER_RECEPTACLES = 2
 
 
+def _could_take_a_put(b: Beliefs, oid: str | None, *besides: str) -> bool:
+    """Whether ``oid`` is a receptacle worth a put of what is held: not one of ``besides``
+    (the held object, the one wanted next), not believed shut, not one that refused."""
+    return (
+        oid is not None
+        and oid not in besides
+        and affords(b.class_of(oid), Cap.RECEPTACLE)
+        and b.is_open(oid) is not False
+        and not b.put_refused(oid)
+    )
+
+
 def _nested_receptacles(ep: Episode, refused: str, held: str) -> list[str]:
     """Where a put the ``refused`` receptacle would not take goes instead: where an
     earlier one of the held class went (pick-two's one receptacle), the movable
@@ -183,21 +195,12 @@ def _nested_receptacles(ep: Episode, refused: str, held: str) -> list[str]:
     415, 565, 599)."""
     b = ep.beliefs
 
-    def open_receptacle(oid: str | None) -> bool:
-        return (
-            oid is not None
-            and oid != held
-            and affords(b.class_of(oid), Cap.RECEPTACLE)
-            and b.is_open(oid) is not False
-            and not b.put_refused(oid)
-        )
-
     inner = [
         oid
         for oid in b.contents(refused)
         if b.parent_of(oid) == refused
         and affords(b.class_of(oid), Cap.PICKUP)
-        and open_receptacle(oid)
+        and _could_take_a_put(b, oid, held)
         and b.seen_cell(oid) is not None
     ]
     out: list[str] = []
@@ -205,14 +208,14 @@ def _nested_receptacles(ep: Episode, refused: str, held: str) -> list[str]:
         where = b.parent_of(oid)
         if where is None or where in out or oid == held or b.class_of(oid) != b.holding_cls:
             continue
-        if open_receptacle(where):
+        if _could_take_a_put(b, where, held):
             out.append(where)
     while inner:
         nearest = ep.nearest(inner)
         out.append(nearest)
         inner.remove(nearest)
     outer = b.parent_of(refused)
-    if outer is not None and open_receptacle(outer):
+    if outer is not None and _could_take_a_put(b, outer, held):
         out.append(outer)
     return out
 
@@ -285,22 +288,15 @@ def _set_aside(ep: Episode, wanted: str) -> bool:
     if held is None or held_cls is None:
         return True
 
-    def usable(oid: str | None) -> bool:
-        return (
-            oid is not None
-            and oid not in (held, wanted)
-            and affords(b.class_of(oid), Cap.RECEPTACLE)
-            and b.is_open(oid) is not False
-            and not b.put_refused(oid)
-        )
-
     parent = b.parent_of(wanted)
-    options = [parent] if parent is not None and usable(parent) else []
+    options = [parent] if parent is not None and _could_take_a_put(b, parent, held, wanted) else []
     # Else furniture in reach (a movable receptacle would carry it along), nearest first.
     options += [
         oid
         for oid in b.in_reach_now()
-        if usable(oid) and oid not in options and not affords(b.class_of(oid), Cap.PICKUP)
+        if _could_take_a_put(b, oid, held, wanted)
+        and oid not in options
+        and not affords(b.class_of(oid), Cap.PICKUP)
     ]
     for oid in options[:MAX_OTHER_RECEPTACLES]:
         if not b.in_reach(oid):
