@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from thinkbot.client.schema import LocalizeRequest, LocalizeResponse
+from thinkbot.models.localizer import kept
 from thinkbot.models.localizer.common import every_answer, make_response, map_channels
 from thinkbot.models.localizer.fused_forward import compiled_fused_forward, fused_forward
 from thinkbot.models.localizer.network import LocalizerNet
@@ -99,7 +100,8 @@ def forward_heatmaps(
     *,
     invariant: bool = True,
 ) -> list[np.ndarray]:
-    """Sigmoid heatmaps (H, W) for maps already in the model's channel order.
+    """Sigmoid heatmaps (H, W) for maps already in the model's channel order (with
+    ``kept.KEPT_HEAT`` on, read against the receptacles on each map: ``kept.where_kept``).
 
     ``targets`` are channel indices (-1 = unknown); order is preserved. Maps of equal shape
     go through one forward pass per group; with ``invariant`` (each map's heatmap the bits
@@ -123,8 +125,14 @@ def forward_heatmaps(
             target = torch.tensor([targets[i] for i in idx], dtype=torch.long)  # (B,)
             logits = serving_forward(model, batch, text, mask, target)  # (B, H, W)
             heat = torch.sigmoid(logits).numpy()
+            channels = model.config.channels
             for j, i in enumerate(idx):
-                out[i] = heat[j]
+                t = targets[i]
+                out[i] = (
+                    kept.where_kept(heat[j], grids[i], channels, channels[t] if t >= 0 else None)
+                    if kept.KEPT_HEAT
+                    else heat[j]
+                )
     return [h for h in out if h is not None]
 
 
