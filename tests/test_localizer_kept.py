@@ -12,19 +12,20 @@ from thinkbot.client.schema import LocalizeOptions, LocalizeRequest, ObjectClass
 from thinkbot.models.localizer.kept import KEPT_BOOST, NEVER_KEPT, holders, where_kept
 from thinkbot.models.localizer.network import BASE_CHANNELS, LocalizerNet, LocalizerNetConfig
 
-CATS = [*BASE_CHANNELS, "Sofa", "SinkBasin", "Desk", "Pillow"]
+CATS = [*BASE_CHANNELS, "Sofa", "SinkBasin", "Desk", "Fridge", "Pillow"]
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def living_room() -> np.ndarray:
-    """Left half explored: a sofa (top-left), a sink basin (bottom-left), bare floor between;
-    the right half unexplored."""
+    """Left half explored: a sofa (top-left), a sink basin (bottom-left), bare floor between,
+    a fridge in the top corner; the right half unexplored."""
     g = np.zeros((len(CATS), 8, 10), dtype=np.float32)
     g[CATS.index("explored"), :, :5] = 1
     for name, row in (("Sofa", 0), ("SinkBasin", 7)):
         g[CATS.index("obstacle"), row, 1:4] = 1
         g[CATS.index(name), row, 1:4] = 1
+    g[CATS.index("obstacle"), 0, 4] = g[CATS.index("Fridge"), 0, 4] = 1
     return g
 
 
@@ -49,6 +50,10 @@ def test_heat_on_bare_floor_goes_and_holders_outweigh_the_unknown() -> None:
     assert sofa == pytest.approx(1.0)  # 0.5 x KEPT_BOOST x share, then scaled into [0, 1]
     assert unknown == pytest.approx(1.0 / (KEPT_BOOST * share))
     assert sink == pytest.approx(NEVER_KEPT / (KEPT_BOOST * share))
+    # A pillow never starts in a fridge, but what a closed one holds is not on the map: it
+    # keeps the network's own weight, as the unexplored cells do.
+    assert "Fridge" not in holders()["Pillow"]
+    assert out[0, 4] == pytest.approx(unknown)
     # Within a receptacle the network's ranking stands.
     heat[0, 1] = 0.9
     assert where_kept(heat, g, CATS, "Pillow")[0, 1] > where_kept(heat, g, CATS, "Pillow")[0, 2]

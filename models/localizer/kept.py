@@ -11,7 +11,9 @@ map already shows there:
 - explored free floor: 0 (nothing is kept there);
 - an explored receptacle: x ``KEPT_BOOST`` times its share of the target in ALFRED's train
   plans (``holders``: how often the target starts there, over its likeliest receptacle), at
-  least ``NEVER_KEPT`` (a receptacle it never starts in, a lamp);
+  least ``NEVER_KEPT`` (a receptacle it never starts in, a lamp); a container that opens
+  (a fridge, a drawer) at least x 1: its inside is not on the map, so what the map shows
+  is no reason to weigh it below the network's own guess;
 - the target's own sightings: x ``KEPT_BOOST``;
 - unexplored cells: unchanged.
 
@@ -34,13 +36,15 @@ from importlib import resources
 
 import numpy as np
 
+from thinkbot.vocabulary import Cap, ObjectClass, caps
+
 BASE = frozenset({"obstacle", "explored", "agent", "visited"})  # map channels, not classes
 
-# Off by default: on ALFRED valid_seen (all 820) it gave full +0.8 PLWSR (one success
-# fewer), on GridHome valid_seen a tie (+0.5 SR, -0.2 PLWSR), but on GridHome's hard subset,
-# where every object is hidden in a closed container, -6.8 PLWSR (-7.7 at KEPT_BOOST 2):
-# ALFRED's train placements put most objects on open surfaces, and the weight they give
-# counters and tables sends the search there before the container
+# Off by default: on ALFRED valid_seen (all 820) it gives full +0.9 PLWSR (56.20 against
+# 55.31, SR unchanged), on GridHome valid_seen a tie (72.13 against 72.14), but on GridHome's
+# hard subset, where every object is hidden in a closed container, -2.2 PLWSR (59.35 against
+# 61.52, one success fewer): ALFRED's train placements put most objects on open surfaces,
+# and the weight they give counters and tables sends the search there before the container
 # (models/localizer/results/README.md).
 KEPT_HEAT = False
 KEPT_BOOST = 8.0
@@ -66,6 +70,12 @@ def holders() -> dict[str, dict[str, float]]:
             if obj not in placed:
                 counts.setdefault(obj, Counter())[receptacle] += n
     return {obj: {r: n / max(c.values()) for r, n in c.items()} for obj, c in counts.items()}
+
+
+def _opens(name: str) -> bool:
+    """Whether the class opens (a fridge, a drawer): what it holds is not on the map."""
+    member = ObjectClass.__members__.get(name)
+    return member is not None and bool(caps(member) & Cap.OPENABLE)
 
 
 def where_kept(
@@ -94,7 +104,9 @@ def where_kept(
     weight[explored & ~obstacle] = 0.0
     per_class = np.array(
         [
-            0.0 if name in BASE or name == target else max(boost * kept_in.get(name, 0.0), never)
+            0.0
+            if name in BASE or name == target
+            else max(boost * kept_in.get(name, 0.0), 1.0 if _opens(name) else never)
             for name in channels
         ],
         dtype=np.float32,
