@@ -19,6 +19,7 @@ from thinkbot.models.localizer.common import (
     PriorsUnavailableError,
     TargetUnknownError,
     every_answer,
+    make_response,
 )
 from thinkbot.service.errors import (
     InternalError,
@@ -30,7 +31,13 @@ from thinkbot.service.errors import (
 )
 from thinkbot.service.settings import Limits
 
-__all__ = ["check_localize_request", "decode_request_map", "run_localize", "run_localize_many"]
+__all__ = [
+    "answer_heatmap",
+    "check_localize_request",
+    "decode_request_map",
+    "run_localize",
+    "run_localize_many",
+]
 
 _log = logging.getLogger("thinkbot.service")
 
@@ -117,6 +124,19 @@ def _localize_decoded(
         # No autograd bookkeeping on the serving path; inference_mode is per thread.
         with torch.inference_mode():
             response = localizer.localize(request, grid)
+    except Exception as exc:
+        raise _problem(exc) from exc
+    return _check_answer(response, request.map.height, request.map.width)
+
+
+def answer_heatmap(
+    heat: np.ndarray, request: LocalizeRequest, model: str, start: float
+) -> LocalizeResponse:
+    """The answer a network's ``localize`` builds from its heatmap (peaks, uncertainty,
+    encoding), checked as ``run_localize`` checks it: for a heatmap the localizer's own
+    process computed (``localize_process``), the problems are those of ``run_localize``."""
+    try:
+        response = make_response(heat, request, model, start)
     except Exception as exc:
         raise _problem(exc) from exc
     return _check_answer(response, request.map.height, request.map.width)

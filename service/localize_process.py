@@ -11,18 +11,35 @@ CPU), the compiled forward alone 6.3 ms and 23.8 ms. A child process has its own
 loop only moves bytes to it and back.
 
 The protocol is one duplex pipe (a socketpair) in ``multiprocessing.Connection`` frames (a
-4-byte big-endian length, then the bytes): the parent writes each request's number and JSON body
-as it came and reads the answers from the event loop itself (asyncio streams on its end of
-the pipe, no helper thread to take the GIL); the child answers each (``run_localize``, the
-same code as in process, in its main thread; every request waiting in the pipe at once,
-``run_localize_many``; in a thread pool when batch invariance is off) and writes back a
-pickled ``(number, "ok", json, model[, stack size])`` or ``(number, "problem", slug, detail,
-errors, headers)``. The child exits when the pipe closes (the parent stopped or died).
+4-byte big-endian length, then the bytes): the parent writes each request's number, a kind
+byte and the request, and reads the answers from the event loop itself (asyncio streams on
+its end of the pipe, no helper thread to take the GIL). The child answers in its main thread
+every request waiting in the pipe at once (up to ``max_batch`` a stack; in a thread pool when
+batch invariance is off) and writes back a pickled ``(number, "ok", json, model[, stack
+size])``, ``(number, "heat", float32 bytes, model[, stack size])`` or ``(number, "problem",
+slug, detail, errors, headers)``. The child exits when the pipe closes (the parent stopped or
+died). Two kinds of request:
+
+- ``n``, a network's (``full``, ``no-graph``; the child names them and their channels when it
+  is ready): the parent checks and decodes the map and puts it in the network's channel
+  order (``check_localize_request``, ``decode_request_map``, ``map_channels``), sends it as
+  bits (a 0/1 map, the ``bits-b64`` one) or float32, with the model's text and target index;
+  the child only stacks and runs the forward and sends the heatmap back; the parent builds
+  the answer (``answer_heatmap``: peaks, uncertainty, encoding, the checks of
+  ``run_localize``). Why (issue 14): at c=64 the child is the bottleneck, 97% busy, and
+  14% of its time was that per-map work (py-spy: decoding 2.9%, channel mapping 2.0%, the
+  answer 4.7%, ...) while the parent was 20% busy. The bytes are those ``run_localize``
+  gives (tests/test_service_localizer_process.py).
+- ``j``, the JSON body as it came, for every other model (the baselines) and maps too big to
+  decode on the event loop (``PARENT_DECODE_MAX_CELLS``): the child answers it with
+  ``run_localize`` (``run_localize_many`` for several), the same code as in process.
 """
 
 from __future__ import annotations
 
 import asyncio
+import base64
+import binascii
 import contextlib
 import logging
 import multiprocessing
@@ -32,22 +49,42 @@ import signal
 import socket
 import struct
 import threading
+import time
+from collections import defaultdict
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any
 
 import numpy as np
 
+from thinkbot.client.maps import MapEncoding
 from thinkbot.client.schema import FieldError, LocalizeRequest, LocalizeResponse
 from thinkbot.models.localizer.base import LocalizerConfig
+from thinkbot.models.localizer.common import map_channels
+from thinkbot.models.localizer.inference import channel_index, model_text
 from thinkbot.service.errors import InternalError, NotReady, ProblemError
+from thinkbot.service.localize import answer_heatmap, check_localize_request, decode_request_map
 from thinkbot.service.settings import Limits
 
-__all__ = ["ProcessLocalizer"]
+__all__ = ["PARENT_DECODE_MAX_CELLS", "ProcessLocalizer"]
 
 _log = logging.getLogger("thinkbot.service")
 _HEADER = struct.Struct("!i")  # multiprocessing.Connection's frame header
 _KEY = 8  # each request's number, the first bytes of its frame, echoed in the answer
+_JSON, _NETWORK = b"j", b"n"  # the kind byte after the number (see the module doc)
+# The most map cells (C_model x H x W) the parent decodes on its event loop: about 5 ms
+# there; a bigger map goes to the child as JSON rather than hold up every other request.
+# The bench's 85-channel 64x64 map is 348,160 cells, about 0.3 ms.
+PARENT_DECODE_MAX_CELLS = 4_000_000
+
+
+@dataclass(frozen=True)
+class _Network:
+    """What the parent needs to prepare a network's input: the child's ``ready`` says."""
+
+    channels: list[str]
+    use_instruction: bool
 
 
 def _problem_classes() -> dict[str, type[ProblemError]]:
@@ -67,6 +104,10 @@ def _frame(answer: LocalizeResponse | ProblemError) -> tuple[Any, ...]:
     return ("ok", answer.model_dump_json().encode(), answer.model)
 
 
+def _internal(exc: Exception) -> tuple[Any, ...]:
+    return ("problem", "internal-error", f"the localizer failed ({type(exc).__name__})")
+
+
 def _answer_many(localizer: Any, limits: Limits, bodies: list[bytes]) -> list[tuple[Any, ...]]:
     """``_answer`` for every request the child took at once: one ``run_localize_many``."""
     from thinkbot.service.localize import run_localize_many
@@ -77,11 +118,7 @@ def _answer_many(localizer: Any, limits: Limits, bodies: list[bytes]) -> list[tu
         try:
             requests.append((i, LocalizeRequest.model_validate_json(body)))
         except Exception as exc:  # the parent validated it already; a guard, not a path
-            frames[i] = (
-                "problem",
-                "internal-error",
-                f"the localizer failed ({type(exc).__name__})",
-            )
+            frames[i] = _internal(exc)
     try:
         answers = run_localize_many(localizer, [r for _, r in requests], limits)
         for (i, _), answer in zip(requests, answers, strict=True):
@@ -89,12 +126,54 @@ def _answer_many(localizer: Any, limits: Limits, bodies: list[bytes]) -> list[tu
     except Exception as exc:  # run_localize_many maps the localizer's own failures
         _log.exception("the localizer process failed on a batch")
         for i, _ in requests:
-            frames[i] = (
-                "problem",
-                "internal-error",
-                f"the localizer failed ({type(exc).__name__})",
-            )
+            frames[i] = _internal(exc)
     return [f for f in frames if f is not None]
+
+
+def _unpack(job: tuple[Any, ...], out: np.ndarray) -> None:
+    """One ``_NETWORK`` request's map into its place in the stack (``_prepare``'s bytes)."""
+    _, _, _, shape, bits, data = job
+    if bits:
+        out[...] = np.unpackbits(np.frombuffer(data, np.uint8), count=out.size).reshape(shape)
+    else:
+        out[...] = np.frombuffer(data, np.float32).reshape(shape)
+
+
+def _answer_network(localizer: Any, max_batch: int, payloads: list[bytes]) -> list[tuple[Any, ...]]:
+    """Heatmaps for ``_NETWORK`` requests: each network's maps stacked by shape as
+    ``shape_groups`` allows (each answer the bits it gets alone), ``max_batch`` a pass."""
+    import torch
+
+    from thinkbot.models.localizer.inference import shape_groups
+
+    jobs = [pickle.loads(p) for p in payloads]  # (model, text, target, shape, bits, data)
+    frames: list[tuple[Any, ...]] = [_internal(RuntimeError())] * len(jobs)
+    by_model: dict[str, list[int]] = defaultdict(list)
+    for i, job in enumerate(jobs):
+        by_model[job[0]].append(i)
+    networks = localizer.networks
+    for name, idx in by_model.items():
+        for group in shape_groups([jobs[i][3] for i in idx]):
+            members = [idx[g] for g in group]
+            for s in range(0, len(members), max_batch):
+                chunk = members[s : s + max_batch]
+                try:
+                    batch = np.empty((len(chunk), *jobs[chunk[0]][3]), dtype=np.float32)
+                    for j, i in enumerate(chunk):
+                        _unpack(jobs[i], batch[j])
+                    heat = networks[name].heatmaps_stacked(
+                        [jobs[i][1] for i in chunk],
+                        torch.from_numpy(batch),
+                        [jobs[i][2] for i in chunk],
+                    )
+                except Exception as exc:  # as run_localize maps a failing localizer
+                    _log.exception("the localizer process failed on a stack")
+                    for i in chunk:
+                        frames[i] = _internal(exc)
+                    continue
+                for j, i in enumerate(chunk):
+                    frames[i] = ("heat", heat[j].tobytes(), name)
+    return frames
 
 
 def _answer(localizer: Any, limits: Limits, body: bytes) -> tuple[Any, ...]:
@@ -108,8 +187,57 @@ def _answer(localizer: Any, limits: Limits, body: bytes) -> tuple[Any, ...]:
         return ("problem", exc.slug, exc.detail, errors, exc.headers)
     except Exception as exc:  # run_localize maps the localizer's own failures; this is the rest
         _log.exception("the localizer process failed on a request")
-        return ("problem", "internal-error", f"the localizer failed ({type(exc).__name__})")
+        return _internal(exc)
     return ("ok", response.model_dump_json().encode(), response.model)
+
+
+def _prepare(request: LocalizeRequest, limits: Limits, name: str, network: _Network) -> bytes:
+    """A ``_NETWORK`` request: checked and decoded as ``run_localize`` does (its 413 and 422
+    raised here), the map in the network's channel order as bits for a ``bits-b64`` map
+    (every cell 0 or 1), else as float32; the model's text and target index."""
+    check_localize_request(request, limits)
+    m = request.map
+    shape = (len(network.channels), m.height, m.width)
+    data = _packed_channels(request, network.channels)
+    bits = data is not None
+    if data is None:
+        mapped = map_channels(decode_request_map(request), m.categories, network.channels)
+        bits = m.encoding is MapEncoding.BITS_B64
+        data = np.packbits(mapped != 0).tobytes() if bits else mapped.tobytes()
+    text = model_text(request.text, request.instruction, network.use_instruction)
+    target = channel_index(network.channels, request.target.value if request.target else None)
+    return pickle.dumps((name, text, target, shape, bits, data))
+
+
+def _packed_channels(request: LocalizeRequest, channels: list[str]) -> bytes | None:
+    """A ``bits-b64`` map whose channels are whole bytes (H x W a multiple of 8, as 64 x 64
+    is) in ``channels``' order, still packed: ``map_channels`` of its decoding, packed again,
+    without either (each a megabyte of float32 per 64-channel 64x64 map, whose fresh pages
+    made them 13% each of the parent's time under load). None for any other map, and for
+    bad data (``decode_request_map`` then says what is wrong)."""
+    m = request.map
+    row = m.height * m.width // 8  # bytes a channel
+    if (
+        m.encoding is not MapEncoding.BITS_B64
+        or (m.height * m.width) % 8
+        or not isinstance(m.data, str)
+    ):
+        return None
+    try:
+        raw = base64.b64decode(m.data, validate=True)
+    except (binascii.Error, ValueError):
+        return None
+    if len(raw) != len(m.categories) * row:
+        return None
+    index = {name: i for i, name in enumerate(m.categories)}  # names are unique (the schema)
+    pairs = [(j, index[name]) for j, name in enumerate(channels) if name in index]
+    out = np.zeros((len(channels), row), dtype=np.uint8)
+    if pairs:
+        to, frm = zip(*pairs, strict=True)
+        out[list(to)] = np.frombuffer(raw, dtype=np.uint8).reshape(len(m.categories), row)[
+            list(frm)
+        ]
+    return out.tobytes()
 
 
 def _child_main(conn: Connection, config_json: str, limits_json: str) -> None:
@@ -124,7 +252,14 @@ def _child_main(conn: Connection, config_json: str, limits_json: str) -> None:
     except Exception as exc:
         conn.send_bytes(pickle.dumps(("failed", f"{type(exc).__name__}: {exc}")))
         return
-    conn.send_bytes(pickle.dumps(("ready", os.getpid())))
+    # The networks the parent may send prepared maps for (none when maps stack without
+    # batch invariance: the thread pool below answers JSON only).
+    networks = getattr(localizer, "networks", {}) if config.batch_invariant else {}
+    table = {
+        name: (list(net.model.config.channels), bool(net.model.config.use_instruction))
+        for name, net in networks.items()
+    }
+    conn.send_bytes(pickle.dumps(("ready", os.getpid(), table, config.default_model.value)))
     # Batch-invariant (the default): answered here, in the thread that built the localizer,
     # every request waiting in the pipe at once (up to max_batch), so under load one stacked
     # forward serves them all and each answer is still the bits it gets alone (the fused
@@ -146,16 +281,23 @@ def _child_main(conn: Connection, config_json: str, limits_json: str) -> None:
                 messages.append(conn.recv_bytes())
         except (EOFError, OSError):
             break
-        if pool is not None:
-            pool.submit(answer, messages[0][:_KEY], messages[0][_KEY:])
-        elif len(messages) == 1:
-            answer(messages[0][:_KEY], messages[0][_KEY:])
-        else:
-            frames = _answer_many(localizer, limits, [m[_KEY:] for m in messages])
-            for message, frame in zip(messages, frames, strict=True):
-                # An answer says how many requests the child took with it (``largest_stack``).
-                extra = (len(messages),) if frame[0] == "ok" else ()
-                conn.send_bytes(pickle.dumps((message[:_KEY], *frame, *extra)))
+        if pool is not None:  # JSON only (the parent knows no networks then)
+            pool.submit(answer, messages[0][:_KEY], messages[0][_KEY + 1 :])
+            continue
+        json_ = [m for m in messages if m[_KEY : _KEY + 1] == _JSON]
+        prepared = [m for m in messages if m[_KEY : _KEY + 1] == _NETWORK]
+        answered: list[tuple[Any, ...]] = []
+        if len(json_) == 1:
+            answered = [_answer(localizer, limits, json_[0][_KEY + 1 :])]
+        elif json_:
+            answered = _answer_many(localizer, limits, [m[_KEY + 1 :] for m in json_])
+        if prepared:
+            payloads = [m[_KEY + 1 :] for m in prepared]
+            answered += _answer_network(localizer, config.max_batch, payloads)
+        for message, frame in zip([*json_, *prepared], answered, strict=True):
+            # An answer says how many requests the child took with it (``largest_stack``).
+            extra = (len(messages),) if frame[0] in ("ok", "heat") and len(messages) > 1 else ()
+            conn.send_bytes(pickle.dumps((message[:_KEY], *frame, *extra)))
     if pool is not None:
         pool.shutdown(wait=True)
     localizer.close()
@@ -181,6 +323,9 @@ class _Child:
         self.largest_stack = 1  # the most requests the child has taken at once, so far
         self._closing = False
         self._problems = _problem_classes()
+        self._networks: dict[str, _Network] = {}  # from the child's ready (see the module doc)
+        self._default_model = ""
+        self.prepared = 0  # requests sent as a network's prepared map (tests check the path)
 
     @property
     def pid(self) -> int | None:
@@ -210,6 +355,8 @@ class _Child:
             reason = first[1] if first is not None else "it exited while loading"
             await self.aclose()
             raise RuntimeError(f"the localizer process did not start: {reason}")
+        _, _, table, self._default_model = first
+        self._networks = {name: _Network(*spec) for name, spec in table.items()}
         self._read_task = asyncio.create_task(self._read_answers(), name="thinkbot-localizer-io")
 
     async def _read_frame(self) -> tuple[Any, ...] | None:
@@ -241,28 +388,59 @@ class _Child:
             if not future.done():
                 future.set_exception(InternalError(self.failure))
 
-    async def localize_json(self, body: bytes) -> tuple[bytes, str]:
+    def _network_for(self, request: LocalizeRequest | None) -> tuple[str, _Network] | None:
+        """The network that answers ``request`` when the parent may prepare its map."""
+        if request is None:
+            return None
+        name = request.options.model.value if request.options.model else self._default_model
+        network = self._networks.get(name)
+        m = request.map
+        if network is None or len(network.channels) * m.height * m.width > PARENT_DECODE_MAX_CELLS:
+            return None
+        return name, network
+
+    async def localize_json(
+        self, body: bytes, request: LocalizeRequest | None = None
+    ) -> tuple[bytes, str]:
         """The answer's JSON bytes and the model that answered; a ``ProblemError`` as in
-        process (``run_localize``'s own)."""
+        process (``run_localize``'s own). ``request`` is ``body`` validated (the route has
+        it); without it only the child reads the body."""
         if self.failure is not None or self._writer is None:
             raise NotReady(self.failure or "the localizer process is not running")
-        future: asyncio.Future[tuple[Any, ...]] = asyncio.get_running_loop().create_future()
-        self._sent += 1
-        key = self._sent.to_bytes(_KEY, "big")
-        self._pending[key] = future
-        self._writer.write(_HEADER.pack(_KEY + len(body)) + key + body)
-        try:
-            frame = await future
-        finally:
-            self._pending.pop(key, None)
+        start = time.perf_counter()
+        network = self._network_for(request)
+        if network is None:
+            frame = await self._call(_JSON + body)
+        else:
+            assert request is not None
+            frame = await self._call(_NETWORK + _prepare(request, self._limits, *network))
+            self.prepared += 1
+        if frame[0] in ("ok", "heat") and len(frame) > 3:
+            self.largest_stack = max(self.largest_stack, frame[3])
         if frame[0] == "ok":
-            if len(frame) > 3:
-                self.largest_stack = max(self.largest_stack, frame[3])
             return frame[1], frame[2]
+        if frame[0] == "heat":
+            assert request is not None
+            heat = np.frombuffer(frame[1], np.float32).reshape(request.map.height, -1)
+            response = answer_heatmap(heat, request, frame[2], start)
+            return response.model_dump_json().encode(), response.model
         _, slug, detail, *rest = frame
         errors = [FieldError(**e) for e in rest[0]] if rest and rest[0] is not None else None
         headers = rest[1] if len(rest) > 1 else None
         raise self._problems.get(slug, InternalError)(detail, errors=errors, headers=headers)
+
+    async def _call(self, payload: bytes) -> tuple[Any, ...]:
+        """Sends one request (its kind byte and bytes) and waits for its answer frame."""
+        assert self._writer is not None
+        future: asyncio.Future[tuple[Any, ...]] = asyncio.get_running_loop().create_future()
+        self._sent += 1
+        key = self._sent.to_bytes(_KEY, "big")
+        self._pending[key] = future
+        self._writer.write(_HEADER.pack(_KEY + len(payload)) + key + payload)
+        try:
+            return await future
+        finally:
+            self._pending.pop(key, None)
 
     async def aclose(self) -> None:
         self._closing = True
@@ -329,14 +507,17 @@ class ProcessLocalizer:
             await self.aclose()
             raise failed[0]
 
-    async def localize_json(self, body: bytes) -> tuple[bytes, str]:
+    async def localize_json(
+        self, body: bytes, request: LocalizeRequest | None = None
+    ) -> tuple[bytes, str]:
         """The answer's JSON bytes and the model that answered; a ``ProblemError`` as in
-        process (``run_localize``'s own)."""
+        process (``run_localize``'s own). ``request``: ``body`` validated, when the caller has
+        it (then a network's map is decoded here, see the module doc)."""
         failure = self.failure
         if failure is not None:
             raise NotReady(failure)
         child = min(self.children, key=lambda c: c.in_flight)
-        return await child.localize_json(body)
+        return await child.localize_json(body, request)
 
     def localize(self, request: LocalizeRequest, grid: np.ndarray) -> LocalizeResponse:
         """The ``Localizer`` protocol, from another thread than the event loop's (``grid`` is
@@ -344,7 +525,7 @@ class ProcessLocalizer:
         if self._loop is None:
             raise RuntimeError("the localizer process is not started")
         body = request.model_dump_json(exclude_unset=True).encode()
-        answer = asyncio.run_coroutine_threadsafe(self.localize_json(body), self._loop)
+        answer = asyncio.run_coroutine_threadsafe(self.localize_json(body, request), self._loop)
         return LocalizeResponse.model_validate_json(answer.result()[0])
 
     async def aclose(self) -> None:

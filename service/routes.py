@@ -80,9 +80,9 @@ async def localize(
     # Admitted by AdmissionMiddleware (the localizer's gate) before the body was read.
     request = await read_body(raw, LocalizeRequest)
     if isinstance(localizer, ProcessLocalizer):
-        # The body as it came (read_body validated it: a 422 is answered here) goes to the
-        # localizer's own process, which checks, decodes and answers it as run_localize does.
-        content, model = await localizer.localize_json(await raw.body())
+        # Validated here (a 422 is answered here); checked, decoded and answered as
+        # run_localize does, the network's forward in the localizer's own process.
+        content, model = await localizer.localize_json(await raw.body(), request)
         metrics.localizer_responses.labels(model=model).inc()
         return Response(content=content, media_type="application/json")
     # CPU-bound (map decoding and the network): off the event loop.

@@ -60,6 +60,69 @@ def test_the_default_service_localizes_in_a_child_process(make_client: MakeClien
         assert _without_latency(answer.json()) == _without_latency(in_thread.json())
 
 
+def _variant(size: int, encoding: str = "bits-b64", model: str | None = None) -> dict[str, Any]:
+    body = _body(size)
+    grid = np.zeros((4, size, size), dtype=np.float32)
+    grid[0, 0, :] = grid[1, :, : size // 2] = 1
+    grid[3, 2:4, 3:5] = 0.5 if encoding != "bits-b64" else 1
+    m = encode_map(grid, ["obstacle", "explored", "Fridge", "Mug"], encoding=encoding)
+    body["map"] = m.model_dump(mode="json")
+    if model is not None:
+        body["options"] = {"model": model}
+    return body
+
+
+def test_the_parent_prepares_a_networks_map_and_the_answer_is_the_same(
+    make_client: MakeClient, monkeypatch: Any
+) -> None:
+    # A network's map is checked, decoded and put in its channel order by the parent (the
+    # child only runs the forward); a baseline's request, and a map too big to decode on the
+    # event loop, go to the child as JSON. Every answer is the in-process one.
+    from thinkbot.service import localize_process
+
+    processed, threaded = make_client(Settings()), make_client(Settings(localizer_process=False))
+    child = _process_of(processed).children[0]
+    cases = [
+        (_body(), True),  # 48 x 48 bits: channels of whole bytes, remapped still packed
+        (_variant(45), True),  # 2,025 cells a channel: decoded, then packed
+        (_variant(48, "uint8-b64"), True),  # not 0/1: sent as float32
+        (_variant(20), True),  # below the fused forward's size: the module forward, alone
+        (_variant(48, model="no-graph"), True),
+        (_variant(48, model="frontier"), False),  # a baseline: the child reads the JSON
+    ]
+    for body, prepared in cases:
+        before = child.prepared
+        a, b = processed.post("/localize", json=body), threaded.post("/localize", json=body)
+        assert a.status_code == b.status_code == 200, a.text
+        assert _without_latency(a.json()) == _without_latency(b.json())
+        assert child.prepared == before + prepared, body["map"]["encoding"]
+    monkeypatch.setattr(localize_process, "PARENT_DECODE_MAX_CELLS", 85 * 48 * 48 - 1)
+    before = child.prepared
+    a, b = processed.post("/localize", json=_body()), threaded.post("/localize", json=_body())
+    assert _without_latency(a.json()) == _without_latency(b.json())
+    assert child.prepared == before
+
+
+def test_packed_channels_are_the_decoded_map_in_the_models_order() -> None:
+    from thinkbot.client.schema import LocalizeRequest
+    from thinkbot.models.localizer.common import map_channels
+    from thinkbot.service.localize import decode_request_map
+    from thinkbot.service.localize_process import _packed_channels
+
+    channels = ["agent", "Mug", "obstacle", "Bowl", "Fridge"]  # Fridge and Bowl: not in the map
+    rng = np.random.default_rng(5)
+    for h, w in ((8, 16), (64, 64), (3, 8)):
+        cats = ["obstacle", "Apple", "Mug", "explored"]  # Apple, explored: not in the model
+        grid = (rng.random((4, h, w)) < 0.4).astype(np.float32)
+        request = LocalizeRequest(map=encode_map(grid, cats), text="x")
+        mapped = map_channels(decode_request_map(request), cats, channels)
+        assert _packed_channels(request, channels) == np.packbits(mapped != 0).tobytes()
+    odd = LocalizeRequest(map=encode_map(np.ones((1, 5, 5), np.float32), ["Mug"]), text="x")
+    assert _packed_channels(odd, channels) is None  # 25 cells a channel: not whole bytes
+    short = odd.model_copy(update={"map": odd.map.model_copy(update={"data": "AAAA"})})
+    assert _packed_channels(short, channels) is None  # decode_request_map says what is wrong
+
+
 def test_problems_cross_the_process_boundary_unchanged(make_client: MakeClient) -> None:
     processed, threaded = make_client(Settings()), make_client(Settings(localizer_process=False))
     _process_of(processed)

@@ -79,6 +79,11 @@ class ThinkBotLocalizer:
             for name in ("random", "frontier", "colocation", "observed-mask")
         }
 
+    @property
+    def networks(self) -> dict[str, Localizer]:
+        """The loaded networks by model name (``NetworkLocalizer``s)."""
+        return dict(self._networks)
+
     def model_for(self, name: LocalizerModel | None) -> Localizer:
         """The localizer answering ``name`` (the default when None)."""
         key = (name or self.config.default_model).value

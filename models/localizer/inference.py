@@ -24,6 +24,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import defaultdict, deque
+from collections.abc import Sequence
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 
@@ -47,7 +48,11 @@ def model_text(text: str, instruction: str | None, use_instruction: bool) -> str
 
 def target_index(model: LocalizerNet, target: str | None) -> int:
     """The target's channel in ``model`` (-1 when unknown or not given: text alone)."""
-    channels = model.config.channels
+    return channel_index(model.config.channels, target)
+
+
+def channel_index(channels: list[str], target: str | None) -> int:
+    """The target's index in ``channels`` (-1 when unknown or not given: text alone)."""
     return channels.index(target) if target is not None and target in channels else -1
 
 
@@ -84,11 +89,40 @@ def map_groups(grids: list[np.ndarray], *, invariant: bool = True) -> list[list[
     """The forward passes ``forward_heatmaps`` runs: indices into ``grids``, one list a pass.
     Maps of one shape share a pass; with ``invariant`` a map below ``FUSED_MIN_CELLS`` runs
     alone (the module forward serves it, and a stack of those is not batch-invariant)."""
+    return shape_groups([g.shape for g in grids], invariant=invariant)
+
+
+def shape_groups(shapes: Sequence[tuple[int, ...]], *, invariant: bool = True) -> list[list[int]]:
+    """``map_groups`` by the maps' shapes alone (the service's localizer child stacks maps
+    it has not built yet)."""
     groups: dict[tuple[int, ...], list[int]] = defaultdict(list)
-    for i, g in enumerate(grids):
-        alone = invariant and g.shape[-2] * g.shape[-1] < FUSED_MIN_CELLS
-        groups[(i,) if alone else tuple(g.shape)].append(i)
+    for i, shape in enumerate(shapes):
+        alone = invariant and shape[-2] * shape[-1] < FUSED_MIN_CELLS
+        groups[(i,) if alone else tuple(shape)].append(i)
     return list(groups.values())
+
+
+def forward_stack(
+    model: LocalizerNet, features: list[torch.Tensor], batch: torch.Tensor, targets: list[int]
+) -> np.ndarray:
+    """Sigmoid heatmaps (B, H, W) of one stacked pass: ``batch`` (B, C_model, H, W) float32,
+    each map's cached text features and target channel (-1 = unknown); with
+    ``kept.KEPT_HEAT`` on, each read against the receptacles on its map (``kept.where_kept``)."""
+    text, mask = pad_text(features)  # (B, L, 384), (B, L)
+    target = torch.tensor(targets, dtype=torch.long)  # (B,)
+    with torch.inference_mode():
+        logits = serving_forward(model, batch, text, mask, target)  # (B, H, W)
+        heat: np.ndarray = torch.sigmoid(logits).numpy()
+    if not kept.KEPT_HEAT:
+        return heat
+    channels = model.config.channels
+    grids = batch.numpy()
+    return np.stack(
+        [
+            kept.where_kept(heat[j], grids[j], channels, channels[t] if t >= 0 else None)
+            for j, t in enumerate(targets)
+        ]
+    )
 
 
 def forward_heatmaps(
@@ -116,23 +150,13 @@ def forward_heatmaps(
         raise ValueError(f"{len(targets)} targets for {len(grids)} maps")
     features = encoder.encode(texts)
     out: list[np.ndarray | None] = [None] * len(grids)
-    with torch.inference_mode():
-        for idx in map_groups(grids, invariant=invariant):
-            # One map (the batch-invariant default) is a view, not a 1-map copy of the stack.
-            stacked = grids[idx[0]][None] if len(idx) == 1 else np.stack([grids[i] for i in idx])
-            batch = torch.from_numpy(stacked).float()  # (B, C, H, W)
-            text, mask = pad_text([features[i] for i in idx])  # (B, L, 384), (B, L)
-            target = torch.tensor([targets[i] for i in idx], dtype=torch.long)  # (B,)
-            logits = serving_forward(model, batch, text, mask, target)  # (B, H, W)
-            heat = torch.sigmoid(logits).numpy()
-            channels = model.config.channels
-            for j, i in enumerate(idx):
-                t = targets[i]
-                out[i] = (
-                    kept.where_kept(heat[j], grids[i], channels, channels[t] if t >= 0 else None)
-                    if kept.KEPT_HEAT
-                    else heat[j]
-                )
+    for idx in map_groups(grids, invariant=invariant):
+        # One map (the batch-invariant default) is a view, not a 1-map copy of the stack.
+        stacked = grids[idx[0]][None] if len(idx) == 1 else np.stack([grids[i] for i in idx])
+        batch = torch.from_numpy(stacked).float()  # (B, C, H, W)
+        heat = forward_stack(model, [features[i] for i in idx], batch, [targets[i] for i in idx])
+        for j, i in enumerate(idx):
+            out[i] = heat[j]
     return [h for h in out if h is not None]
 
 
@@ -242,6 +266,19 @@ class NetworkLocalizer:
             return
         for j, h in zip(jobs, heats, strict=True):
             j.future.set_result(h)
+
+    def heatmaps_stacked(
+        self, texts: list[str], batch: torch.Tensor, targets: list[int]
+    ) -> np.ndarray:
+        """(B, H, W) heatmaps of one pass over maps the caller put in the model's channel
+        order and stacked (the service's localizer child: its parent decodes and maps them).
+        The caller groups them as ``shape_groups`` does, so each is the bits it gets alone."""
+        if self._closed:
+            raise RuntimeError(f"localizer {self.name!r} is closed")
+        with self._leader:  # one forward at a time, as the batcher runs them
+            heat = forward_stack(self.model, self.encoder.encode(texts), batch, targets)
+            self.batches_run += 1
+        return heat
 
     def localize_many(
         self, requests: list[LocalizeRequest], grids: list[np.ndarray]
