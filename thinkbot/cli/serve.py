@@ -12,6 +12,7 @@ them to a live one.
 
 from __future__ import annotations
 
+import gc
 import os
 
 import typer
@@ -73,7 +74,13 @@ def register(app: typer.Typer) -> None:
         for name in unknown_variables(os.environ):
             typer.echo(f"warning: {name} is not a ThinkBot setting (a typo?); ignored", err=True)
         if workers == 1:
-            uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level)
+            app = create_app(settings)
+            # Everything imported so far (torch, FastAPI: some 210,000 objects) lives as long
+            # as the server; frozen, the collector's full passes no longer walk it. Measured
+            # here: one full pass 22-126 ms with it, time every request in flight waits
+            # (issue 14's p99; the parent now builds each localize answer itself).
+            gc.freeze()
+            uvicorn.run(app, host=host, port=port, log_level=log_level)
             return
         uvicorn.run(
             APP_FACTORY, factory=True, workers=workers, host=host, port=port, log_level=log_level
