@@ -36,9 +36,8 @@ from importlib import resources
 
 import numpy as np
 
+from thinkbot.models.localizer.network import BASE_CHANNELS
 from thinkbot.vocabulary import Cap, ObjectClass, caps
-
-BASE = frozenset({"obstacle", "explored", "agent", "visited"})  # map channels, not classes
 
 # Off by default: on ALFRED valid_seen (all 820) it gives full +0.9 PLWSR (56.20 against
 # 55.31, SR unchanged), on GridHome valid_seen a tie (72.13 against 72.14), but on GridHome's
@@ -105,7 +104,7 @@ def where_kept(
     per_class = np.array(
         [
             0.0
-            if name in BASE or name == target
+            if name in BASE_CHANNELS or name == target  # map channels, not classes
             else max(boost * kept_in.get(name, 0.0), 1.0 if _opens(name) else never)
             for name in channels
         ],
