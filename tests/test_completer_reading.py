@@ -595,3 +595,29 @@ def test_the_gerund_of_a_state_verb_does_the_state() -> None:
     step = "Remove the apple after cooling it on the top shelf in the refrigerator."
     got = _ask("Throw out a chilled piece of apple.", [step], 0, done, KITCHEN)
     assert got == cool_chain("AppleSliced")
+
+
+def test_the_walk_to_take_a_floor_thing_or_a_hand_towel_ends_where_it_is_kept() -> None:
+    # A plunger stands on the floor by the toilet: the walk is to the plunger itself, though
+    # the step names the toilet (ALFRED train: 60 of 60 such walks).
+    bath = {"Plunger": (4, 7), "Toilet": (4, 4), "CounterTop": (8, 8)}
+    steps = ["Turn left and walk to the toilet.", "Pick up the plunger next to the toilet."]
+    got = _ask("Put a plunger in the cabinet.", steps, 0, [], bath)
+    assert got == [("GotoLocation", "Plunger", None)]
+    # A hand towel hangs on its holder, even where the holder was not observed and the step
+    # calls it the towel rack (the TowelHolder first): ALFRED train 384 of 393.
+    bath = {"HandTowel": (4, 7), "CounterTop": (4, 4), "Toilet": (8, 8)}
+    steps = ["Turn right to face the mirror.", "Take the towel from the towel rack."]
+    got = _ask("Put a towel on the toilet.", steps, 0, [], bath)
+    assert got == [("GotoLocation", "HandTowelHolder", None)]
+    # Seen lying on the place the steps name, it is taken there (GridHome's towels on the
+    # counter, its basket ball on the dresser).
+    bath = {"HandTowel": (4, 4), "CounterTop": (4, 4), "Toilet": (8, 8)}
+    steps = ["Turn around and go to the countertop.", "Grab a towel."]
+    got = _ask("Put a towel on the toilet.", steps, 0, [], bath)
+    assert got == [("GotoLocation", "CounterTop", None)]
+    # Another object to take keeps the place the step names.
+    bath = {"SoapBar": (4, 5), "Toilet": (4, 4), "CounterTop": (8, 8)}
+    steps = ["Turn left and walk to the toilet.", "Pick up the soap on the toilet."]
+    got = _ask("Put a bar of soap in the cabinet.", steps, 0, [], bath)
+    assert got == [("GotoLocation", "Toilet", None)]

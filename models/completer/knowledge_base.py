@@ -35,6 +35,7 @@ __all__ = [
     "NAMES_FOR_PUT_PLACES",
     "SLICED",
     "STAND_INS",
+    "TAKEN_AT",
     "Cap",
     "GoalWords",
     "caps",
@@ -95,6 +96,22 @@ put). So the walk before the put goes to an observed value class when no key cla
 observed, without searching for the key first. The other ``STAND_INS`` are names of kinds
 that the task sets do put things on (side tables, dressers, cabinets, shelves): there the
 named one is searched for first (``CompleteRequest.not_found``)."""
+
+TAKEN_AT: Final[dict[C, C]] = {
+    # A hand towel hangs on its holder; the holder may be missing from what is observed
+    # (ALFRED's layouts often omit it) while the towel is seen at its pose.
+    C.HandTowel: C.HandTowelHolder,
+    # Things that stand on the floor, on no furniture: the walk ends at the thing itself.
+    **{c: c for c in (C.TennisRacket, C.BasketBall, C.BaseballBat, C.Plunger)},
+}
+"""Where ALFRED's expert walks to take a class, whatever the steps name ("walk to the
+toilet", then "pick up the plunger": the walk is to the plunger). ALFRED train, walks
+before a take, by the class taken: a HandTowel at its HandTowelHolder 384 of 393 (the
+counter 9), a TennisRacket / BasketBall / BaseballBat / Plunger at the thing itself 112 /
+87 / 70 / 60 of as many. Not the WateringCan (itself 72 of 99, a coffee table 18, a shelf
+9) nor the Box (142 of 255): a shelf or a sofa holds them too often. An object seen
+beside a place the steps name lies on it (GridHome's basket ball on the dresser, its towels
+on the counter): there the place stands (``skills/take.py``)."""
 
 FIRM_NAMES: Final = frozenset({"mug", "coffee mug", "coffee cup", "pot"})
 """Names whose first class is meant even when only another of their classes is observed:

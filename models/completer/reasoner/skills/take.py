@@ -12,7 +12,14 @@ from dataclasses import replace
 from typing import Final
 
 from thinkbot.client.schema import Action, ObjectClass
-from thinkbot.models.completer.knowledge_base import BESIDE_COUNTER, SLICED, STAND_INS, Cap, has
+from thinkbot.models.completer.knowledge_base import (
+    BESIDE_COUNTER,
+    SLICED,
+    STAND_INS,
+    TAKEN_AT,
+    Cap,
+    has,
+)
 from thinkbot.models.completer.parser import ParsedStep, Verb
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.hiding import closed_container_holding, likely_container
@@ -70,6 +77,9 @@ class Take(Skill):
         seen = draft.seen
         obj = object_acted_on(draft, walk.then, walk.progress)
         named_next = fixed_places_named(draft, walk.then, obj, obj, landmarks=False)
+        kept_at = _where_kept(draft, obj, walk, named_next)
+        if kept_at is not None:
+            return kept_at
         if named_next:
             what = obj.value if obj else "object"
             place = _as_the_walk_says(walk, named_next[0])
@@ -118,6 +128,30 @@ class Take(Skill):
             return obj
         box = likely_container(draft, obj, walk.step)
         return box if box is not None else obj
+
+
+def _where_kept(
+    draft: PlanDraft, obj: ObjectClass | None, walk: Walk, named_next: list[ObjectClass]
+) -> ObjectClass | None:
+    """Where ``TAKEN_AT`` says ``obj`` is taken (a plunger on the floor, a hand towel on
+    its holder), unless the object is seen on the very cell of a place the walk or the
+    take names, or beside a place the take says it lies on: then it lies there ("take the
+    basket ball off the dresser"; "the plunger next to the toilet" is no such place)."""
+    seen = draft.seen
+    at = TAKEN_AT.get(obj) if obj is not None else None
+    if obj is None or at is None or not seen.seen(obj):
+        return None
+    walked_to = fixed_places_named(draft, walk.step, obj, obj, walk=True)
+    lies_on = next((c for c in [*named_next, *walked_to] if seen.near(obj, c)), None)
+    if lies_on is not None:
+        draft.think(f"The {obj.value} is observed on the {lies_on.value} the steps name.")
+        return None
+    draft.think(
+        f"The {obj.value} stands on the floor: I go to the {obj.value} itself."
+        if at is obj
+        else f"A {obj.value} hangs on its {at.value}: I go there."
+    )
+    return at
 
 
 def _as_the_walk_says(walk: Walk, place: ObjectClass) -> ObjectClass:
