@@ -621,3 +621,26 @@ def test_the_walk_to_take_a_floor_thing_or_a_hand_towel_ends_where_it_is_kept() 
     steps = ["Turn left and walk to the toilet.", "Pick up the soap on the toilet."]
     got = _ask("Put a bar of soap in the cabinet.", steps, 0, [], bath)
     assert got == [("GotoLocation", "Toilet", None)]
+
+
+@pytest.mark.parametrize(
+    ("named", "room", "meant"),
+    [
+        # ALFRED train, walks before a put on "the shelf" where none was found: a side table
+        # 105 times with a counter and a side table in sight, a cart 67 with a cart.
+        ("shelf", "CounterTop SideTable", "SideTable"),
+        ("shelf", "CounterTop Cart", "Cart"),
+        ("shelf", "CounterTop", "CounterTop"),
+        # "The dresser" with none found: the shelf 16 times with a desk and a shelf in sight.
+        ("dresser", "Desk Shelf", "Shelf"),
+        ("dresser", "Desk SideTable", "Desk"),
+    ],
+)
+def test_a_put_place_searched_for_in_vain_is_its_likeliest_stand_in(
+    named: str, room: str, meant: str
+) -> None:
+    cells = {cls: (2 + 3 * i, 5) for i, cls in enumerate(room.split())} | {"Watch": (9, 9)}
+    steps = [f"Walk to the {named}.", f"Put the watch on the {named}."]
+    done = [{"action": "PickupObject", "object": "Watch"}]
+    got = _ask(f"Put a watch on the {named}.", steps, 0, done, cells, not_found=[named.title()])
+    assert got == [("GotoLocation", meant, None)]

@@ -55,12 +55,12 @@ STAND_INS: Final[dict[C, tuple[C, ...]]] = {
     C.TVStand: (C.Dresser,),  # a TV often stands on a dresser
     C.Desk: (C.DiningTable, C.SideTable, C.Dresser),  # the table people work at
     # Furniture with drawers, doors or shelves goes by each other's names.
-    C.Dresser: (C.SideTable, C.Desk, C.CounterTop),
+    C.Dresser: (C.Shelf, C.Desk, C.SideTable, C.CounterTop),
     C.SideTable: (C.Dresser, C.Shelf, C.DiningTable),
     C.Cabinet: (C.Shelf, C.Dresser, C.CounterTop, C.SideTable),
     C.Drawer: (C.Dresser, C.SideTable, C.Cabinet),
     C.CounterTop: (C.Shelf, C.Dresser),
-    C.Shelf: (C.Desk, C.CounterTop, C.SideTable),
+    C.Shelf: (C.Desk, C.SideTable, C.Cart, C.CounterTop),
     C.TowelHolder: (C.HandTowelHolder,),
     C.HandTowelHolder: (C.TowelHolder,),
 }
@@ -74,7 +74,10 @@ while the side table was still unseen (GridHome valid_seen full SR 96.0 -> 91.0 
 d9251d8). ``NAMES_FOR_PUT_PLACES`` lists the names that need no search. "Spoon" for a
 ladle is not a stand-in but a name: ``PHRASES`` lists the Ladle as its second candidate
 (ALFRED train: 214 of 738 "spoon" takes are a ladle), taken when a ladle and no spoon is
-observed."""
+observed. Each tuple is the likeliest first, from ALFRED train walks whose named class was
+searched for in vain: "the shelf" was a side table 105 times with a counter and a side table
+in sight (the counter none), a cart 67 times with a cart; "the dresser" a shelf 16 times with
+a desk and a shelf (train bench 0.9001 / 0.5876 -> 0.9016 / 0.5926)."""
 
 LOOK_ALIKES: Final[dict[C, tuple[C, ...]]] = {
     C.Bowl: (C.Vase,),
