@@ -644,3 +644,17 @@ def test_a_put_place_searched_for_in_vain_is_its_likeliest_stand_in(
     done = [{"action": "PickupObject", "object": "Watch"}]
     got = _ask(f"Put a watch on the {named}.", steps, 0, done, cells, not_found=[named.title()])
     assert got == [("GotoLocation", meant, None)]
+
+
+def test_a_take_on_the_rim_of_the_tub_walks_to_the_object_itself() -> None:
+    # The tub's rim is no receptacle ALFRED's expert walks to: "on the edge of the tub" is
+    # walked to the soap itself (train 188 of 203), "in the tub" to the basin.
+    bath = {"SoapBar": (4, 5), "BathtubBasin": (4, 4), "Toilet": (8, 8)}
+    walk = "Turn left and walk to the bath tub."
+    for take, meant in [
+        ("Pick up the soap on the edge of the tub.", "SoapBar"),
+        ("Pick up the soap from the side of the tub.", "SoapBar"),
+        ("Pick up the soap in the tub.", "BathtubBasin"),
+    ]:
+        got = _ask("Put a bar of soap on the toilet.", [walk, take], 0, [], bath)
+        assert got == [("GotoLocation", meant, None)], take

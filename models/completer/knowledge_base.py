@@ -33,6 +33,7 @@ __all__ = [
     "LOOK_ALIKES",
     "NAMES",
     "NAMES_FOR_PUT_PLACES",
+    "RIMMED",
     "SLICED",
     "STAND_INS",
     "TAKEN_AT",
@@ -115,6 +116,14 @@ counter 9), a TennisRacket / BasketBall / BaseballBat / Plunger at the thing its
 9) nor the Box (142 of 255): a shelf or a sofa holds them too often. An object seen
 beside a place the steps name lies on it (GridHome's basket ball on the dresser, its towels
 on the counter): there the place stands (``skills/take.py``)."""
+
+RIMMED: Final = frozenset({C.BathtubBasin})
+"""Basins with a rim things stand on, which is no place ALFRED's expert walks to (the tub's
+rim is not among the observed receptacles): a take "on the edge of the tub", "on the tub" is
+walked to the object itself, one "from the tub", "in the tub" to the basin. ALFRED train,
+walks before such takes: on the tub or its edge, ledge, rim, corner or side, the object itself
+188 times and the basin 15; in it, the basin 250 and the object 43. Not the sink: with its
+counter around it, "on the sink" is the counter (``BESIDE_COUNTER``)."""
 
 FIRM_NAMES: Final = frozenset({"mug", "coffee mug", "coffee cup", "pot"})
 """Names whose first class is meant even when only another of their classes is observed:

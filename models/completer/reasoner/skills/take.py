@@ -14,6 +14,7 @@ from typing import Final
 from thinkbot.client.schema import Action, ObjectClass
 from thinkbot.models.completer.knowledge_base import (
     BESIDE_COUNTER,
+    RIMMED,
     SLICED,
     STAND_INS,
     TAKEN_AT,
@@ -90,6 +91,12 @@ class Take(Skill):
                 )
             draft.think(f"The next step says the {what} is at the {place.value}.")
             place = _where_seen(draft, obj, place)
+            if obj is not None and _on_the_rim(walk.then, place):
+                draft.think(
+                    f"The {obj.value} lies on the rim of the {place.value}, not in it: "
+                    f"I go to the {obj.value} itself."
+                )
+                return obj
             return _counter_beside(draft, obj, place, walk.then) or place
         here = fixed_places_named(draft, walk.step, obj, obj, walk=True)
         if here:
@@ -152,6 +159,21 @@ def _where_kept(
         else f"A {obj.value} hangs on its {at.value}: I go there."
     )
     return at
+
+
+def _on_the_rim(step: ParsedStep, basin: ObjectClass) -> bool:
+    """Whether a take says its object lies on the rim of a ``RIMMED`` basin ("the soap on
+    the edge of the tub", "the candle on the tub"), not in it ("from the tub")."""
+    if basin not in RIMMED:
+        return False
+    for m in step.mentions:
+        if basin in m.candidates and not m.landmark:
+            edge = bool(_RIM_WORDS & set(step.words[max(0, m.start - 4) : m.start]))
+            return edge or not m.inside
+    return False
+
+
+_RIM_WORDS: Final = frozenset({"edge", "ledge", "rim", "corner", "side"})
 
 
 def _as_the_walk_says(walk: Walk, place: ObjectClass) -> ObjectClass:
