@@ -33,6 +33,7 @@ import torch
 
 from thinkbot.client.schema import LocalizeRequest, LocalizeResponse
 from thinkbot.models.localizer import kept
+from thinkbot.models.localizer.calibration import calibrate, is_identity
 from thinkbot.models.localizer.common import every_answer, make_response, map_channels
 from thinkbot.models.localizer.fused_forward import compiled_fused_forward, fused_forward
 from thinkbot.models.localizer.network import LocalizerNet
@@ -107,22 +108,26 @@ def forward_stack(
 ) -> np.ndarray:
     """Sigmoid heatmaps (B, H, W) of one stacked pass: ``batch`` (B, C_model, H, W) float32,
     each map's cached text features and target channel (-1 = unknown); with
-    ``kept.KEPT_HEAT`` on, each read against the receptacles on its map (``kept.where_kept``)."""
+    ``kept.KEPT_HEAT`` on, each read against the receptacles on its map (``kept.where_kept``);
+    then calibrated as the model's config says (``calibration.calibrate``)."""
     text, mask = pad_text(features)  # (B, L, 384), (B, L)
     target = torch.tensor(targets, dtype=torch.long)  # (B,)
     with torch.inference_mode():
         logits = serving_forward(model, batch, text, mask, target)  # (B, H, W)
         heat: np.ndarray = torch.sigmoid(logits).numpy()
-    if not kept.KEPT_HEAT:
+    cfg = model.config
+    mix, temperature = cfg.calibration_mix, cfg.calibration_temperature
+    if not kept.KEPT_HEAT and is_identity(mix, temperature):
         return heat
-    channels = model.config.channels
+    channels = cfg.channels
     grids = batch.numpy()
-    return np.stack(
-        [
-            kept.where_kept(heat[j], grids[j], channels, channels[t] if t >= 0 else None)
-            for j, t in enumerate(targets)
-        ]
-    )
+    out = []
+    for j, t in enumerate(targets):
+        h = heat[j]
+        if kept.KEPT_HEAT:
+            h = kept.where_kept(h, grids[j], channels, channels[t] if t >= 0 else None)
+        out.append(calibrate(h, grids[j], channels, mix, temperature))
+    return np.stack(out)
 
 
 def forward_heatmaps(

@@ -75,6 +75,11 @@ class LocalizerNetConfig:
     # learned (K, K) table, started from ALFRED train's co-occurrence (where each class is
     # kept), whose row for the target weighs every class channel into one stem input.
     graph_prior: bool = False
+    # Calibration of the answer (``calibration.calibrate``): heat^temperature as a
+    # probability, mixed with uniform mass over the unexplored free cells at 1 - mix.
+    # Fitted after training on the localize calls of train episodes; 1 and 1: none.
+    calibration_mix: float = 1.0
+    calibration_temperature: float = 1.0
     name: str = "full"  # model name reported in responses
 
     def __post_init__(self) -> None:
