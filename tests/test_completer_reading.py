@@ -658,3 +658,15 @@ def test_a_take_on_the_rim_of_the_tub_walks_to_the_object_itself() -> None:
     ]:
         got = _ask("Put a bar of soap on the toilet.", [walk, take], 0, [], bath)
         assert got == [("GotoLocation", meant, None)], take
+
+
+def test_a_take_from_the_tv_stand_walks_to_the_object_on_it() -> None:
+    # ALFRED's expert never walks to a TV stand (0 of 67,778 train walks): the walk before
+    # "take the keys from the TV stand" is to the keys; from the table, to the table.
+    room = {"KeyChain": (4, 5), "TVStand": (4, 4), "CoffeeTable": (6, 5), "Sofa": (9, 9)}
+    walk = "Turn left and walk to the TV stand."
+    got = _ask("Put the keys on the sofa.", [walk, "Take the keys from the TV stand."], 0, [], room)
+    assert got == [("GotoLocation", "KeyChain", None)]
+    take = "Take the keys from the coffee table."
+    got = _ask("Put the keys on the sofa.", [walk, take], 0, [], room)
+    assert got == [("GotoLocation", "CoffeeTable", None)]

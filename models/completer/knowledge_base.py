@@ -33,6 +33,7 @@ __all__ = [
     "LOOK_ALIKES",
     "NAMES",
     "NAMES_FOR_PUT_PLACES",
+    "NOT_WALKED_TO",
     "RIMMED",
     "SLICED",
     "STAND_INS",
@@ -116,6 +117,12 @@ counter 9), a TennisRacket / BasketBall / BaseballBat / Plunger at the thing its
 9) nor the Box (142 of 255): a shelf or a sofa holds them too often. An object seen
 beside a place the steps name lies on it (GridHome's basket ball on the dresser, its towels
 on the counter): there the place stands (``skills/take.py``)."""
+
+NOT_WALKED_TO: Final = frozenset({C.TVStand})
+"""Furniture ALFRED's expert never walks to: of 67,778 walks in ALFRED train, none ends at a
+TV stand, though one is observed in the room of 3,802. A walk before a take from it goes to
+the object itself (207 of 260 such walks in train; the other 53 at a table or shelf nearby);
+a put on it goes to the dresser (``NAMES_FOR_PUT_PLACES``)."""
 
 RIMMED: Final = frozenset({C.BathtubBasin})
 """Basins with a rim things stand on, which is no place ALFRED's expert walks to (the tub's

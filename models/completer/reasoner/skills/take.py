@@ -14,6 +14,7 @@ from typing import Final
 from thinkbot.client.schema import Action, ObjectClass
 from thinkbot.models.completer.knowledge_base import (
     BESIDE_COUNTER,
+    NOT_WALKED_TO,
     RIMMED,
     SLICED,
     STAND_INS,
@@ -73,10 +74,20 @@ class Take(Skill):
         chain.plan(draft, Turn(step, after, turn.nxt))
 
     def stand_before(self, draft: PlanDraft, walk: Walk) -> ObjectClass | None:
+        """Where the object lies (``_lies_at``), or the object itself where that is a
+        place ALFRED's expert never walks to (``NOT_WALKED_TO``)."""
+        obj = object_acted_on(draft, walk.then, walk.progress)
+        place = self._lies_at(draft, walk, obj)
+        if obj is not None and place is not None and place in NOT_WALKED_TO:
+            draft.think(f"Nobody walks to a {place.value}: I go to the {obj.value} on it.")
+            return obj
+        return place
+
+    @staticmethod
+    def _lies_at(draft: PlanDraft, walk: Walk, obj: ObjectClass | None) -> ObjectClass | None:
         """Where the object lies: the place either step names, what it is seen on, or
         the container it is likely kept in."""
         seen = draft.seen
-        obj = object_acted_on(draft, walk.then, walk.progress)
         named_next = fixed_places_named(draft, walk.then, obj, obj, landmarks=False)
         kept_at = _where_kept(draft, obj, walk, named_next)
         if kept_at is not None:
