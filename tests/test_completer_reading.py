@@ -670,3 +670,11 @@ def test_a_take_from_the_tv_stand_walks_to_the_object_on_it() -> None:
     take = "Take the keys from the coffee table."
     got = _ask("Put the keys on the sofa.", [walk, take], 0, [], room)
     assert got == [("GotoLocation", "CoffeeTable", None)]
+
+
+def test_a_walk_to_the_toaster_ends_at_the_counter_it_stands_on() -> None:
+    # ALFRED's expert never walks to a toaster (0 of 67,778 train walks): to its counter.
+    kitchen = {"Knife": (4, 4), "Toaster": (4, 4), "CounterTop": (5, 5), "Fridge": (9, 9)}
+    steps = ["Walk to the toaster.", "Pick up the knife next to the toaster."]
+    got = _ask("Put a knife in the fridge.", steps, 0, [], kitchen)
+    assert got == [("GotoLocation", "CounterTop", None)]

@@ -38,6 +38,7 @@ __all__ = [
     "SLICED",
     "STAND_INS",
     "TAKEN_AT",
+    "WALKED_TO_INSTEAD",
     "Cap",
     "GoalWords",
     "caps",
@@ -123,6 +124,11 @@ NOT_WALKED_TO: Final = frozenset({C.TVStand})
 TV stand, though one is observed in the room of 3,802. A walk before a take from it goes to
 the object itself (207 of 260 such walks in train; the other 53 at a table or shelf nearby);
 a put on it goes to the dresser (``NAMES_FOR_PUT_PLACES``)."""
+
+WALKED_TO_INSTEAD: Final[dict[C, C]] = {C.Toaster: C.CounterTop}
+"""Fixtures ALFRED's expert never walks to, and where it walks instead: the counter a toaster
+stands on (0 of 67,778 train walks end at a Toaster; of the 96 the completer sent there, 81
+ended at the CounterTop)."""
 
 RIMMED: Final = frozenset({C.BathtubBasin})
 """Basins with a rim things stand on, which is no place ALFRED's expert walks to (the tub's

@@ -8,7 +8,7 @@ So the walk asks the skill of the next step where to stand before it.
 from __future__ import annotations
 
 from thinkbot.client.schema import Action, ObjectClass
-from thinkbot.models.completer.knowledge_base import Cap, has
+from thinkbot.models.completer.knowledge_base import WALKED_TO_INSTEAD, Cap, has
 from thinkbot.models.completer.parser import Verb
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.naming import delivery_place, receptacles_named
@@ -66,6 +66,9 @@ class GoTo(Skill):
                 draft.think(f"The step names no place: I stay by the {target.value}.")
             else:
                 return
+        if (instead := WALKED_TO_INSTEAD.get(target)) is not None:
+            draft.think(f"Nobody walks to a {target.value}: I go to the {instead.value} it is on.")
+            target = instead
         draft.think(f"So I go to the {draft.seen.located(target)}.")
         stated = bool(step.verbs & {Verb.GOTO, Verb.CARRY, Verb.PICKUP})
         draft.add(Action.GOTO, target, stated=stated, cell=draft.place_cell)
