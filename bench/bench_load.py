@@ -29,7 +29,24 @@ In one run, so every figure shares the machine's state:
    bench's own process keeping freed memory as the service's localizer does
    (``keep_freed_memory``, set last since it cannot be undone), and the two HTTP ratios
    against them (``*_kept_memory``), so the gain the allocator setting gives the model
-   itself is not counted as HTTP keeping up.
+   itself is not counted as HTTP keeping up;
+6. the paired ratios (``paired`` in the JSON; ``--rounds``, 0 skips them), for wrk at
+   concurrency 1 and 64: with the server up and idle, an in-process block
+   (``--paired-in-process-seconds``), a wrk block (``--paired-http-seconds``), an in-process
+   block, a wrk block, ... ending on an in-process block; each round's ratio divides its wrk
+   block by the mean of the in-process blocks on either side of it. The in-process blocks
+   time what 1. times, in the bench's process, the same calls interleaved the same way: the
+   ``localize`` call (with the forwards it alternates with) for c=1, batch 16 (the faster of
+   the eager and the compiled forward, with the module's beside them) for c=64; the wrk
+   blocks are the wrk levels of 2b, shorter. The median round and the worst round are
+   reported, and every round is in the JSON.
+   Why (issue 14): this VM's speed drifts by up to 30% within one run, over tens of seconds,
+   and 1. measures the in-process rate once minutes before the HTTP levels and once minutes
+   after, so a slow minute on either side moved the ratio (c=64 0.67-1.02 for one code in
+   one evening). A baseline taken seconds from its HTTP block is the brief's "baseline
+   measured in the same run" read closely, with the drift of the minutes between them left
+   out. The issue's c=64 and c=1 targets are judged on the median paired round (the
+   ``*_paired`` targets); the single-shot ratios of 4. stay, unchanged, beside them.
 The CPU is shared: compare ratios between runs, and report the load average printed with them.
 """
 
@@ -43,6 +60,7 @@ import json
 import os
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -53,7 +71,14 @@ from typing import Any
 import httpx
 import numpy as np
 import torch
-from bench_localizer import TEXT, measure_in_process, synthetic_map
+from bench_localizer import (
+    TEXT,
+    InProcessCalls,
+    in_process_calls,
+    interleaved_for_s,
+    measure_in_process,
+    synthetic_map,
+)
 from serve_local import free_port, start_server
 
 from thinkbot.client.maps import encode_map
@@ -188,6 +213,61 @@ def run_wrk(url: str, body: Path, concurrency: int, seconds: int) -> dict[str, A
     return _row("wrk", concurrency, sent, wall, ok, shed, other + transport_errors, generator_cpu_s)
 
 
+def _in_process_block(calls: InProcessCalls, concurrency: int, seconds: float) -> float:
+    """One in-process baseline block for a wrk level: for c=1 the ``localize`` call's p50 in
+    ms (alternating with the forwards, as ``measure_in_process`` times it), for c=64 the
+    batch-16 maps/s (the faster of the eager and the compiled forward, as the target takes
+    it, alternating with the module's as there)."""
+    with torch.inference_mode():
+        if concurrency == 1:
+            call, _, _ = interleaved_for_s([calls.call, calls.compiled_1, calls.fused_1], seconds)
+            return round(statistics.median(call), 3)
+        _, fused, compiled = interleaved_for_s(
+            [calls.module_16, calls.fused_16, calls.compiled_16], seconds
+        )
+    return round(16 / (min(statistics.median(fused), statistics.median(compiled)) / 1000.0), 1)
+
+
+def run_paired(
+    url: str,
+    body: Path,
+    calls: InProcessCalls,
+    concurrency: int,
+    rounds: int,
+    in_process_s: float,
+    http_s: int,
+) -> dict[str, Any]:
+    """``rounds`` wrk blocks at ``concurrency``, each between two in-process blocks (6. in
+    the module doc); each round's ratio is wrk's answered/s (c=64) or p50 (c=1) over the
+    mean of the blocks on either side. The server must be idle during the in-process ones."""
+    baselines = [_in_process_block(calls, concurrency, in_process_s)]
+    out = []
+    for _ in range(rounds):
+        row = run_wrk(url, body, concurrency, http_s)
+        baselines.append(_in_process_block(calls, concurrency, in_process_s))
+        baseline = (baselines[-2] + baselines[-1]) / 2
+        http = row["p50_ms"] if concurrency == 1 else row["ok_per_s"]
+        out.append({
+            "in_process_before": baselines[-2],
+            "in_process_after": baselines[-1],
+            "ratio": round(http / baseline, 3),
+            "http": row,
+        })  # fmt: skip
+    ratios = [r["ratio"] for r in out]
+    # The worst round: the slowest answer at c=1, the fewest answers at c=64.
+    worst = max(ratios) if concurrency == 1 else min(ratios)
+    return {
+        "concurrency": concurrency,
+        "baseline": "localize_call_p50_ms" if concurrency == 1 else "batch16_maps_per_s",
+        "in_process_s": in_process_s,
+        "http_s": http_s,
+        "median": round(statistics.median(ratios), 3),
+        "worst": worst,
+        "ratios": ratios,
+        "rounds": out,
+    }
+
+
 def _check_ok(url: str, body: bytes) -> None:
     answer = httpx.post(url, content=body, headers={"content-type": "application/json"})
     if answer.status_code != 200:
@@ -227,6 +307,11 @@ def main() -> None:
     parser.add_argument(
         "--wrk-seconds", type=int, default=8, help="seconds per concurrency level for wrk"
     )
+    parser.add_argument(
+        "--rounds", type=int, default=5, help="paired rounds per wrk level (6.); 0 skips them"
+    )
+    parser.add_argument("--paired-in-process-seconds", type=float, default=2.5)
+    parser.add_argument("--paired-http-seconds", type=int, default=5)
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     for tool in ("hey", "wrk"):
@@ -269,10 +354,18 @@ def main() -> None:
             rss_after_table = rss_mb(server.pid)
             soak = run_hey(url, body, 32, args.soak) if args.soak else None
             rss_after_soak = rss_mb(server.pid)
+            after = measure_in_process(model, encoder, request)  # the server idle
+            paired: dict[str, Any] = {}
+            if args.rounds:
+                with in_process_calls(model, encoder, request) as calls:
+                    for c in (1, 64):
+                        paired[f"c{c}"] = run_paired(
+                            url, body, calls, c, args.rounds,
+                            args.paired_in_process_seconds, args.paired_http_seconds,
+                        )  # fmt: skip
     finally:
         server.terminate()
         server.wait(timeout=30)
-    after = measure_in_process(model, encoder, request)
     keep_freed_memory()  # for the added row only, after every figure the targets divide by
     kept = measure_in_process(model, encoder, request)
     # The load of a shared CPU drifts over the minutes of the HTTP runs: the ratios use the
@@ -319,6 +412,13 @@ def main() -> None:
             wrk_by_c[64]["ok_per_s"] * call / 1000, 3
         ),
     }
+    if paired:  # 6.: the median round and the worst, each round's baseline beside it
+        ratios |= {
+            "http_c64_over_in_process_batched_wrk_paired": paired["c64"]["median"],
+            "http_c64_over_in_process_batched_wrk_paired_worst": paired["c64"]["worst"],
+            "http_c1_p50_over_localize_call_wrk_paired": paired["c1"]["median"],
+            "http_c1_p50_over_localize_call_wrk_paired_worst": paired["c1"]["worst"],
+        }
     targets = {
         "http_c64_over_in_process_batched >= 0.8": ratios["http_c64_over_in_process_batched"]
         >= 0.8,
@@ -337,7 +437,17 @@ def main() -> None:
         <= 1.3,
         "c64_accepted_p99_ms_wrk <= 250": ratios["c64_accepted_p99_ms_wrk"] <= 250.0,
     }
-    errors = sum(row["errors"] for row in [*table, *wrk_table]) + (soak["errors"] if soak else 0)
+    if paired:
+        targets |= {
+            "http_c64_over_in_process_batched_wrk_paired >= 0.8": paired["c64"]["median"] >= 0.8,
+            "http_c1_p50_over_localize_call_wrk_paired <= 1.3": paired["c1"]["median"] <= 1.3,
+            # Not the target's reading, a stricter one beside it: every round met.
+            "every paired round: c=64 >= 0.8": paired["c64"]["worst"] >= 0.8,
+            "every paired round: c=1 <= 1.3": paired["c1"]["worst"] <= 1.3,
+        }
+    paired_rows = [r["http"] for level in paired.values() for r in level["rounds"]]
+    errors = sum(row["errors"] for row in [*table, *wrk_table, *paired_rows])
+    errors += soak["errors"] if soak else 0
     report = {
         "body_bytes": len(body_bytes),
         "map": f"{len(categories)}x64x64 bits-b64",
@@ -351,6 +461,7 @@ def main() -> None:
         "in_process_kept_memory": kept,
         "http": table,
         "http_wrk": wrk_table,
+        "paired": paired,
         "soak": soak,
         "rss_mb": {
             "start": rss_start,
@@ -377,6 +488,9 @@ def main() -> None:
     print(f"in process, before the HTTP runs: {json.dumps(before)}")
     print(f"in process, after the HTTP runs: {json.dumps(after)}")
     print(f"in process, freed memory kept (added row): {json.dumps(kept)}")
+    for level in paired.values():
+        print(f"paired wrk c={level['concurrency']} against {level['baseline']}: rounds "
+              f"{level['ratios']}, median {level['median']}, worst {level['worst']}")  # fmt: skip
     print(f"RSS MB: {report['rss_mb']}; errors: {errors}")
     for name, value in ratios.items():
         print(f"{name}: {value}")

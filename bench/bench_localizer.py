@@ -25,7 +25,9 @@ import json
 import os
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -107,14 +109,49 @@ def interleaved_times_ms(
     return out
 
 
+def interleaved_for_s(
+    calls: list[Callable[[], object]], seconds: float, warmup: int = 1
+) -> list[list[float]]:
+    """``interleaved_times_ms`` for rounds started within ``seconds`` (at least 3 rounds):
+    a block of known length, for baselines taken between the blocks of another measurement."""
+    for _ in range(warmup):
+        for call in calls:
+            call()
+    out: list[list[float]] = [[] for _ in calls]
+    end = time.perf_counter() + seconds
+    while len(out[0]) < 3 or time.perf_counter() < end:
+        for call, samples in zip(calls, out, strict=True):
+            t = time.perf_counter()
+            call()
+            samples.append((time.perf_counter() - t) * 1000.0)
+    return out
+
+
 def _p50(samples: list[float]) -> float:
     return round(statistics.median(samples), 3)
 
 
-def measure_in_process(
-    model: LocalizerNet, encoder: TextEncoder, request: LocalizeRequest, n: int = 200
-) -> dict[str, Any]:
-    """The in-process figures for ``request`` (its map decoded once, as the service does)."""
+@dataclass(frozen=True)
+class InProcessCalls:
+    """The calls ``measure_in_process`` times, built once for ``request``: the whole
+    ``localize`` call (the map decoded once, as the service does), and the three forwards at
+    batch 1 and at batch 16 (sixteen different maps). Call them under ``inference_mode``."""
+
+    flops: int
+    call: Callable[[], object]
+    module_1: Callable[[], object]
+    fused_1: Callable[[], object]
+    compiled_1: Callable[[], object]
+    module_16: Callable[[], object]
+    fused_16: Callable[[], object]
+    compiled_16: Callable[[], object]
+
+
+@contextmanager
+def in_process_calls(
+    model: LocalizerNet, encoder: TextEncoder, request: LocalizeRequest
+) -> Iterator[InProcessCalls]:
+    """``InProcessCalls`` for ``request``; the localizer they use is closed on exit."""
     grid = decode_map(request.map)
     loc = NetworkLocalizer(model, encoder, max_batch=16)
     try:
@@ -131,37 +168,38 @@ def measure_in_process(
         compiled = compiled_fused_forward(model)
         if compiled is None:
             raise RuntimeError(f"model {model.config.name!r}: no compiled forward for its config")
-        with torch.inference_mode():
-            with FlopCounterMode(display=False) as counter:
-                model(x1, text, mask, target)
-            flops = counter.get_total_flops()
-            module_1, fused_1, compiled_1 = interleaved_times_ms(
-                [
-                    lambda: model(x1, text, mask, target),
-                    lambda: fused_forward(model, x1, text, mask, target),
-                    lambda: compiled(x1, text, mask, target),
-                ],
-                n,
-            )
-            module_16, fused_16, compiled_16 = interleaved_times_ms(
-                [
-                    lambda: model(x16, t16, m16, g16),
-                    lambda: fused_forward(model, x16, t16, m16, g16),
-                    lambda: compiled(x16, t16, m16, g16),
-                ],
-                max(n // 8, 10),
-            )
-            # The whole call against the forward it wraps (and the eager one), alternately too.
-            call, forward_1, eager_1 = interleaved_times_ms(
-                [
-                    lambda: loc.localize(request, grid),
-                    lambda: compiled(x1, text, mask, target),
-                    lambda: fused_forward(model, x1, text, mask, target),
-                ],
-                max(n // 2, 20),
-            )
+        with torch.inference_mode(), FlopCounterMode(display=False) as counter:
+            model(x1, text, mask, target)
+        yield InProcessCalls(
+            flops=counter.get_total_flops(),
+            call=lambda: loc.localize(request, grid),
+            module_1=lambda: model(x1, text, mask, target),
+            fused_1=lambda: fused_forward(model, x1, text, mask, target),
+            compiled_1=lambda: compiled(x1, text, mask, target),
+            module_16=lambda: model(x16, t16, m16, g16),
+            fused_16=lambda: fused_forward(model, x16, t16, m16, g16),
+            compiled_16=lambda: compiled(x16, t16, m16, g16),
+        )
     finally:
         loc.close()
+
+
+def measure_in_process(
+    model: LocalizerNet, encoder: TextEncoder, request: LocalizeRequest, n: int = 200
+) -> dict[str, Any]:
+    """The in-process figures for ``request`` (its map decoded once, as the service does)."""
+    with in_process_calls(model, encoder, request) as c, torch.inference_mode():
+        flops = c.flops
+        module_1, fused_1, compiled_1 = interleaved_times_ms(
+            [c.module_1, c.fused_1, c.compiled_1], n
+        )
+        module_16, fused_16, compiled_16 = interleaved_times_ms(
+            [c.module_16, c.fused_16, c.compiled_16], max(n // 8, 10)
+        )
+        # The whole call against the forward it wraps (and the eager one), alternately too.
+        call, forward_1, eager_1 = interleaved_times_ms(
+            [c.call, c.compiled_1, c.fused_1], max(n // 2, 20)
+        )
     gemm = matmul_gflops()
     gf = flops / 1e9
 
