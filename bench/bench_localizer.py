@@ -102,11 +102,16 @@ def interleaved_times_ms(
             call()
     out: list[list[float]] = [[] for _ in calls]
     for _ in range(n):
-        for call, samples in zip(calls, out, strict=True):
-            t = time.perf_counter()
-            call()
-            samples.append((time.perf_counter() - t) * 1000.0)
+        _time_round(calls, out)
     return out
+
+
+def _time_round(calls: list[Callable[[], object]], out: list[list[float]]) -> None:
+    """Times each call once, in order, appending its milliseconds to its list in ``out``."""
+    for call, samples in zip(calls, out, strict=True):
+        t = time.perf_counter()
+        call()
+        samples.append((time.perf_counter() - t) * 1000.0)
 
 
 def interleaved_for_s(
@@ -120,10 +125,7 @@ def interleaved_for_s(
     out: list[list[float]] = [[] for _ in calls]
     end = time.perf_counter() + seconds
     while len(out[0]) < 3 or time.perf_counter() < end:
-        for call, samples in zip(calls, out, strict=True):
-            t = time.perf_counter()
-            call()
-            samples.append((time.perf_counter() - t) * 1000.0)
+        _time_round(calls, out)
     return out
 
 
