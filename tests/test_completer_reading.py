@@ -678,3 +678,17 @@ def test_a_walk_to_the_toaster_ends_at_the_counter_it_stands_on() -> None:
     steps = ["Walk to the toaster.", "Pick up the knife next to the toaster."]
     got = _ask("Put a knife in the fridge.", steps, 0, [], kitchen)
     assert got == [("GotoLocation", "CounterTop", None)]
+
+
+def test_to_microwave_is_a_walk_unless_an_object_follows() -> None:
+    from thinkbot.models.completer.parser import Verb, parse_step
+
+    # "walk forward to microwave": the place; "to microwave the egg": the verb.
+    assert Verb.HEAT not in parse_step("turn right, walk forward to microwave").verbs
+    assert Verb.HEAT in parse_step("Go to the counter to microwave the egg.").verbs
+    assert Verb.HEAT in parse_step("Microwave the potato.").verbs
+    kitchen = {"Microwave": (4, 4), "Fridge": (8, 8), "CounterTop": (5, 5)}
+    done = [{"action": "PickupObject", "object": "Potato"}]
+    steps = ["turn right, walk forward to microwave", "put potato in microwave"]
+    got = _ask("cook a chilled potato", steps, 0, done, kitchen)
+    assert got == [("GotoLocation", "Microwave", None)]

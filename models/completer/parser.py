@@ -347,6 +347,20 @@ def _after_you(words: tuple[str, ...], i: int) -> bool:
     return j == 0 or words[j - 1] not in _BEFORE_YOU_ENDS
 
 
+_OBJECT_AFTER_VERB: Final = frozenset(["the", "it", "a", "an", "them", "this", "that", "your"])
+
+
+def _microwave_as_verb(words: tuple[str, ...], i: int) -> bool:
+    """Whether "microwave" at ``i`` is the verb ("microwave the egg", "and microwave it"),
+    not the place: after "to" it is a verb only before its object ("to microwave the egg";
+    "walk forward to microwave" is a walk). ALFRED train: such steps read as heating sent
+    walks through the heating chain."""
+    before = words[i - 1] if i > 0 else ""
+    if i == 0 or before in ("and", "then"):
+        return True
+    return before == "to" and words[i + 1 : i + 2] != () and words[i + 1] in _OBJECT_AFTER_VERB
+
+
 def _verbs(words: tuple[str, ...], names: frozenset[int] = frozenset()) -> frozenset[Verb]:
     """The verbs of a step; ``names`` are the positions of words inside a name of two or
     more words ("wash cloth", "cleaning spray"), which are no verbs."""
@@ -368,7 +382,7 @@ def _verbs(words: tuple[str, ...], names: frozenset[int] = frozenset()) -> froze
         for verb, vocab in _VERB_WORDS.items():
             if word in vocab:
                 verbs.add(verb)
-        if word == "microwave" and (i == 0 or words[i - 1] in ("and", "then", "to")):
+        if word == "microwave" and _microwave_as_verb(words, i):
             verbs.add(Verb.HEAT)  # "microwave the egg": the noun used as a verb
         verb_position = i == 0 or words[i - 1] not in _SLICE_NOUN_BEFORE
         not_noun = i + 1 >= len(words) or words[i + 1] != "of"
