@@ -692,3 +692,22 @@ def test_to_microwave_is_a_walk_unless_an_object_follows() -> None:
     steps = ["turn right, walk forward to microwave", "put potato in microwave"]
     got = _ask("cook a chilled potato", steps, 0, done, kitchen)
     assert got == [("GotoLocation", "Microwave", None)]
+
+
+@pytest.mark.parametrize(
+    ("step", "lying", "meant"),
+    [
+        ("Pick up the silver knife.", "Knife ButterKnife", "ButterKnife"),
+        ("Pick up the spoon with the long handle.", "Spoon Ladle", "Ladle"),
+        ("Pick up the cup with coffee in it.", "Cup Mug", "Mug"),
+        # A word about the landmark says nothing of the thing taken.
+        ("Pick up the knife next to the silver bowl.", "Knife ButterKnife Bowl", "Knife"),
+    ],
+)
+def test_words_of_the_mention_pick_one_of_the_classes_in_sight(
+    step: str, lying: str, meant: str
+) -> None:
+    room = {name: (2, 2) for name in lying.split()} | {"CounterTop": (2, 3)}
+    done = [{"action": "GotoLocation", "object": "CounterTop"}]
+    got = _ask("Put it in the sink.", [step], 0, done, room)
+    assert got == [("PickupObject", meant, None)]

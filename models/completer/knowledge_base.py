@@ -27,6 +27,7 @@ __all__ = [
     "APPLIANCES",
     "BESIDE_COUNTER",
     "CAPABILITIES",
+    "DESCRIBED_AS",
     "GOAL_WORDS",
     "LAST_RESORT",
     "LIKELY_IN",
@@ -145,6 +146,27 @@ request's ``not_found``). ALFRED train, pickup steps by the class taken: "mug" a
 times and a Cup 33, "coffee mug" 119 to 1, "coffee cup" 108 to 1, "pot" a Pot 638 and a Pan
 29. Not "cup" (a Cup 713, a Mug 488), "pan" (895 to 278), "spoon" (524 to 164) or "towel"
 (a HandTowel 315, a Cloth 88): there what is observed decides."""
+
+DESCRIBED_AS: Final[dict[C, tuple[str, ...]]] = {
+    C.Knife: ("sharp", "large", "yellow", "handle", "chef"),
+    C.ButterKnife: ("silver", "gray", "grey", "butter"),
+    C.Mug: ("coffee", "maker", "machine"),
+    C.Cup: ("glass", "green", "orange"),
+    C.Ladle: ("large", "handle"),
+    C.SoapBottle: ("lotion", "pump", "dispenser"),
+    C.SprayBottle: ("spray",),
+    C.WineBottle: ("wine",),
+}
+"""Words (stems) of a step that pick one of a name's classes when several of them are
+observed: "the knife with the yellow handle" is the Knife, "the silver knife" the
+ButterKnife, "the cup in the coffee machine" a Mug. A word counts only for the candidates
+of the name it describes ("large" is the Knife of "knife", the Ladle of "spoon"). ALFRED
+train, takes whose name has two or more of its classes observed, by the class taken:
+"knife" with yellow 290 Knife / 12 ButterKnife, handle(d) 237 / 13, large 105 / 3, sharp
+55 / 2, silver 1 / 61, gray 0 / 47; "cup" with coffee 125 Mug / 2 Cup, maker 53 / 1,
+machine 23 / 0, green 0 / 57, orange 0 / 25, glass 2 / 22; "spoon" with large 43 Ladle /
+0 Spoon, handle 23 / 0; "bottle" with lotion 79 SoapBottle / 0, pump 31 / 0, spray 14 /
+406 SprayBottle, wine 96 WineBottle / 0; "soap" with dispenser 65 SoapBottle / 2 SoapBar."""
 
 LAST_RESORT: Final = frozenset({C.CounterTop})
 """Classes a name covers only when nothing else it names is observed: "table" is the

@@ -11,7 +11,14 @@ from collections.abc import Mapping
 from typing import Final
 
 from thinkbot.client.schema import ObjectClass
-from thinkbot.models.completer.knowledge_base import FIRM_NAMES, LAST_RESORT, LOOK_ALIKES, Cap, has
+from thinkbot.models.completer.knowledge_base import (
+    DESCRIBED_AS,
+    FIRM_NAMES,
+    LAST_RESORT,
+    LOOK_ALIKES,
+    Cap,
+    has,
+)
 from thinkbot.models.completer.parser import Mention, ParsedStep, Verb
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.progress import Progress
@@ -51,7 +58,7 @@ def object_acted_on(
     """The object a pickup or slice step is about (the task sentence's, when the step
     names none)."""
     mention = _object_mention(draft, step, slicing or Verb.SLICE in step.verbs)
-    return _class_meant(draft, mention, progress) if mention is not None else None
+    return _class_meant(draft, step, mention, progress) if mention is not None else None
 
 
 def _object_mention(draft: PlanDraft, step: ParsedStep, slicing: bool) -> Mention | None:
@@ -70,7 +77,9 @@ def _object_mention(draft: PlanDraft, step: ParsedStep, slicing: bool) -> Mentio
     return sorted(found, key=lambda m: m.landmark)[0]
 
 
-def _class_meant(draft: PlanDraft, mention: Mention, progress: Progress) -> ObjectClass:
+def _class_meant(
+    draft: PlanDraft, step: ParsedStep, mention: Mention, progress: Progress
+) -> ObjectClass:
     """Which of the mention's movable candidates it means here."""
     seen = draft.seen
     at = progress.at
@@ -94,6 +103,8 @@ def _class_meant(draft: PlanDraft, mention: Mention, progress: Progress) -> Obje
             f"the task sentence names the {by_goal.value}."
         )
         return by_goal
+    elif (described := _described(draft, step, mention, usable)) is not None:
+        return described
     elif (
         len(usable) > 1
         and mention.phrase in FIRM_NAMES
@@ -116,6 +127,42 @@ def _class_meant(draft: PlanDraft, mention: Mention, progress: Progress) -> Obje
         cls = near_at[0] if near_at else seen.resolve(usable, at)
     explain_name(draft, mention, cls)
     return cls
+
+
+def _described(
+    draft: PlanDraft, step: ParsedStep, mention: Mention, usable: tuple[ObjectClass, ...]
+) -> ObjectClass | None:
+    """The one observed candidate the words around the mention describe (``DESCRIBED_AS``),
+    when two or more of the name's classes are observed: "the knife with the yellow handle"
+    with a knife and a butter knife in sight is the Knife. Only the mention's own words
+    count, up to the next thing named: in "the cup next to the coffee maker" the coffee
+    maker is a landmark, no word about the cup (ALFRED train, counting the whole step:
+    164 steps fixed and 13 broken, 7 of them by a landmark's words)."""
+    seen_here = [c for c in usable if draft.seen.seen(c)]
+    if len(seen_here) < 2 or mention not in step.mentions:
+        return None
+    words = _own_words(step, mention)
+    fits = [c for c in seen_here if any(w.startswith(DESCRIBED_AS.get(c, ())) for w in words)]
+    if len(fits) != 1:
+        return None
+    said = next(w for w in words if w.startswith(DESCRIBED_AS[fits[0]]))
+    draft.think(
+        f'"{said}" describes the {fits[0].value} of the '
+        f"{' and '.join(c.value for c in seen_here)} in sight."
+    )
+    return fits[0]
+
+
+def _own_words(step: ParsedStep, mention: Mention) -> tuple[str, ...]:
+    """The mention's words and those before it since the thing named before, and the ones
+    after it up to the next thing named when they start with "with" ("the knife with the
+    yellow handle"); "the knife next to the silver bowl" says nothing of the knife."""
+    lo = max((m.end for m in step.mentions if m.end <= mention.start), default=0)
+    hi = mention.end
+    if step.words[hi : hi + 1] == ("with",):
+        nxt = (m.start for m in step.mentions if m.start >= mention.end)
+        hi = min(nxt, default=len(step.words))
+    return step.words[lo:hi]
 
 
 def _look_alike(
