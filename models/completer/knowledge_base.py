@@ -152,7 +152,8 @@ DESCRIBED_AS: Final[dict[C, tuple[str, ...]]] = {
     C.ButterKnife: ("silver", "gray", "grey", "butter"),
     C.Mug: ("coffee", "maker", "machine"),
     C.Cup: ("glass", "green", "orange"),
-    C.Ladle: ("large", "handle"),
+    C.Ladle: ("large", "handle", "golden"),
+    C.Pan: ("fry", "sauce"),
     C.SoapBottle: ("lotion", "pump", "dispenser"),
     C.SprayBottle: ("spray",),
     C.WineBottle: ("wine",),
@@ -165,8 +166,9 @@ train, takes whose name has two or more of its classes observed, by the class ta
 "knife" with yellow 290 Knife / 12 ButterKnife, handle(d) 237 / 13, large 105 / 3, sharp
 55 / 2, silver 1 / 61, gray 0 / 47; "cup" with coffee 125 Mug / 2 Cup, maker 53 / 1,
 machine 23 / 0, green 0 / 57, orange 0 / 25, glass 2 / 22; "spoon" with large 43 Ladle /
-0 Spoon, handle 23 / 0; "bottle" with lotion 79 SoapBottle / 0, pump 31 / 0, spray 14 /
-406 SprayBottle, wine 96 WineBottle / 0; "soap" with dispenser 65 SoapBottle / 2 SoapBar."""
+0 Spoon, handle 23 / 0, golden 17 / 0; "pan" with fry(ing) 20 Pan / 0 Pot, sauce 19 / 0;
+"bottle" with lotion 79 SoapBottle / 0, pump 31 / 0, spray 14 / 406 SprayBottle, wine 96
+WineBottle / 0; "soap" with dispenser 65 SoapBottle / 2 SoapBar."""
 
 LAST_RESORT: Final = frozenset({C.CounterTop})
 """Classes a name covers only when nothing else it names is observed: "table" is the
