@@ -700,6 +700,9 @@ def test_to_microwave_is_a_walk_unless_an_object_follows() -> None:
         ("Pick up the silver knife.", "Knife ButterKnife", "ButterKnife"),
         ("Pick up the spoon with the long handle.", "Spoon Ladle", "Ladle"),
         ("Pick up the cup with coffee in it.", "Cup Mug", "Mug"),
+        ("Pick up the cup from the coffee maker.", "Cup Mug CoffeeMachine", "Mug"),
+        ("Pick up a yellow bottle.", "SoapBottle SprayBottle", "SprayBottle"),
+        ("Pick up the glass vase.", "Vase Glassbottle", "Glassbottle"),
         # A word about the landmark says nothing of the thing taken.
         ("Pick up the knife next to the silver bowl.", "Knife ButterKnife Bowl", "Knife"),
     ],

@@ -155,7 +155,8 @@ DESCRIBED_AS: Final[dict[C, tuple[str, ...]]] = {
     C.Ladle: ("large", "handle", "golden"),
     C.Pan: ("fry", "sauce"),
     C.SoapBottle: ("lotion", "pump", "dispenser"),
-    C.SprayBottle: ("spray",),
+    C.SprayBottle: ("spray", "yellow"),
+    C.Glassbottle: ("glass", "clear"),
     C.WineBottle: ("wine",),
 }
 """Words (stems) of a step that pick one of a name's classes when several of them are
@@ -167,8 +168,10 @@ train, takes whose name has two or more of its classes observed, by the class ta
 55 / 2, silver 1 / 61, gray 0 / 47; "cup" with coffee 125 Mug / 2 Cup, maker 53 / 1,
 machine 23 / 0, green 0 / 57, orange 0 / 25, glass 2 / 22; "spoon" with large 43 Ladle /
 0 Spoon, handle 23 / 0, golden 17 / 0; "pan" with fry(ing) 20 Pan / 0 Pot, sauce 19 / 0;
-"bottle" with lotion 79 SoapBottle / 0, pump 31 / 0, spray 14 / 406 SprayBottle, wine 96
-WineBottle / 0; "soap" with dispenser 65 SoapBottle / 2 SoapBar."""
+"bottle" with lotion 79 SoapBottle / 0, pump 31 / 0, spray 14 / 406 SprayBottle, yellow 0 /
+40, wine 96 WineBottle / 0; "soap" with dispenser 65 SoapBottle / 2 SoapBar; "vase" a
+Glassbottle 15 times and a Vase none ("the glass vase", "a clear vase"). The place a thing
+is taken from describes it too: "the cup on the coffee maker" is a Mug (``_own_words``)."""
 
 LAST_RESORT: Final = frozenset({C.CounterTop})
 """Classes a name covers only when nothing else it names is observed: "table" is the
