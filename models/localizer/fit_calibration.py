@@ -65,7 +65,9 @@ def capture(out: Path, cli_args: list[str]) -> None:
             )
         return cells
 
-    ex.Episode.localize = localize
+    # The capture wraps the agent's own method for this process only (a one-off tool, not
+    # the agent's code path), hence the method assignment mypy otherwise refuses.
+    ex.Episode.localize = localize  # type: ignore[method-assign]
 
     def dump() -> None:
         out.write_bytes(pickle.dumps(calls))
