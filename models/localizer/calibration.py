@@ -16,8 +16,8 @@ peak and as mass, ``agent/executor.py``).
 
 Both numbers belong to the trained model: they live in its ``config.json``
 (``calibration_mix``, ``calibration_temperature``; 1 and 1, the default, leave the heat as
-it is). ``fit_calibration`` fits them by maximum likelihood of the true object cells over
-the localize calls of train episodes. The shipped weights carry none (off): fitted on
+it is). ``scripts/fit_calibration.py`` fits them by maximum likelihood of the true object
+cells over the localize calls of train episodes. The shipped weights carry none (off): fitted on
 ALFRED train and GridHome train together (1,106 calls) they are mix 1.0 and temperature
 0.75 (ALFRED alone 0.55, GridHome alone 1.0: the network is over-confident on ALFRED
 only), and with them ALFRED valid_seen lost 5 episodes and 0.25 PLWSR (all 820;

@@ -11,12 +11,14 @@ Two steps, both on development data only (ALFRED train, GridHome train):
    gives the true cells, over every captured call with a true cell (a grid, then a finer
    grid around its best point).
 
-    python -m thinkbot.models.localizer.fit_calibration capture OUT.pkl eval \
+    .venv/bin/python scripts/fit_calibration.py capture OUT.pkl eval \
         --alfred ../shared/alfred --split train --start 0 --episodes 50 --ablation full ...
-    python -m thinkbot.models.localizer.fit_calibration fit OUT1.pkl OUT2.pkl ...
+    .venv/bin/python scripts/fit_calibration.py fit OUT1.pkl OUT2.pkl ...
 
 The localizer runs in a child process of the in-process service, so the capture wraps the
 agent side (``Episode.localize``), which sees the answer as the executor reads it.
+It lives in ``scripts/``, outside the package, because it drives the agent and the CLI,
+which ``thinkbot.models`` may not import (tests/test_package_imports.py).
 """
 
 from __future__ import annotations
