@@ -714,3 +714,25 @@ def test_words_of_the_mention_pick_one_of_the_classes_in_sight(
     done = [{"action": "GotoLocation", "object": "CounterTop"}]
     got = _ask("Put it in the sink.", [step], 0, done, room)
     assert got == [("PickupObject", meant, None)]
+
+
+@pytest.mark.parametrize(
+    ("put", "scene", "surface"),
+    [
+        ("Put the candle to the left of the sink.", {"SinkBasin": (4, 4)}, "CounterTop"),
+        ("Place the towel between the two sinks.", {"SinkBasin": (4, 4)}, "CounterTop"),
+        ("Set the candle in front of the coffee maker.", {"CoffeeMachine": (4, 4)}, "CounterTop"),
+        # The microwave stands on a side table: the thing goes beside it there.
+        ("Put it next to the microwave.", {"Microwave": (8, 8), "SideTable": (8, 9)}, "SideTable"),
+        # Under the sink is no place beside it: the landmark's own class stands.
+        ("Put the soap under the sink.", {"SinkBasin": (4, 4)}, "SinkBasin"),
+    ],
+)
+def test_a_put_beside_a_fixture_goes_on_the_surface_it_stands_on(
+    put: str, scene: dict[str, tuple[int, int]], surface: str
+) -> None:
+    # PUT_BESIDE: ALFRED train, beside the sink the CounterTop 89 times and the basin 9.
+    room = {"CounterTop": (5, 5), "Fridge": (9, 9), **scene}
+    done = [{"action": "PickupObject", "object": "Candle"}]
+    got = _ask("Put a candle on the counter.", ["Walk to the sink.", put], 0, done, room)
+    assert got == [("GotoLocation", surface, None)]

@@ -35,6 +35,7 @@ __all__ = [
     "NAMES",
     "NAMES_FOR_PUT_PLACES",
     "NOT_WALKED_TO",
+    "PUT_BESIDE",
     "RIMMED",
     "SLICED",
     "STAND_INS",
@@ -130,6 +131,22 @@ WALKED_TO_INSTEAD: Final[dict[C, C]] = {C.Toaster: C.CounterTop}
 """Fixtures ALFRED's expert never walks to, and where it walks instead: the counter a toaster
 stands on (0 of 67,778 train walks end at a Toaster; of the 96 the completer sent there, 81
 ended at the CounterTop)."""
+
+PUT_BESIDE: Final[dict[C, tuple[C, ...]]] = {
+    C.SinkBasin: (C.CounterTop,),
+    C.CoffeeMachine: (C.CounterTop,),
+    C.BathtubBasin: (C.CounterTop,),
+    C.Microwave: (C.CounterTop, C.SideTable, C.DiningTable),
+}
+"""Where a thing put beside a fixture goes, when the put names no place but the fixture as
+a landmark ("put the candle to the left of the sink", "in front of the microwave", "between
+the two sinks"): on the surface it stands on, of these the one observed nearest the fixture.
+ALFRED train, walks before such puts (every place named a landmark, the first one by a word
+of side): beside the sink the expert went to the CounterTop 89 times and the SinkBasin 9;
+beside the coffee machine the CounterTop 20 and the machine none (the 33 "under the coffee
+maker" are in it); beside the tub the CounterTop 9 and the basin 2; beside the microwave
+the SideTable it stands on 42 and the CounterTop 4, the microwave none. Not the stove: a
+thing set by a burner goes into the pot or pan on it (34 of 56)."""
 
 RIMMED: Final = frozenset({C.BathtubBasin})
 """Basins with a rim things stand on, which is no place ALFRED's expert walks to (the tub's

@@ -253,6 +253,25 @@ def _is_landmark(words: tuple[str, ...], start: int) -> bool:
     return False
 
 
+_BESIDE_WORDS: Final = frozenset(
+    ["near", "beside", "besides", "by", "next", "left", "right", "front", "behind", "between"]
+)
+
+
+def is_beside(step: ParsedStep, mention: Mention) -> bool:
+    """Whether a landmark is named as what something stands beside ("to the left of the
+    sink", "in front of the microwave", "between the sinks"), not above, below or past it
+    ("under the sink" is the cabinet there)."""
+    if not mention.landmark:
+        return False
+    for w in _before(step.words, mention.start):
+        if w in _BESIDE_WORDS:
+            return True
+        if w in _LANDMARK_WORDS:
+            return False
+    return False
+
+
 _INSIDE_WORDS = frozenset(["in", "inside", "into", "from", "within", "out"])
 
 

@@ -13,12 +13,13 @@ from thinkbot.client.schema import Action, ObjectClass
 from thinkbot.models.completer.goal import GoalState
 from thinkbot.models.completer.knowledge_base import (
     NAMES_FOR_PUT_PLACES,
+    PUT_BESIDE,
     SLICED,
     STAND_INS,
     Cap,
     has,
 )
-from thinkbot.models.completer.parser import Mention, ParsedStep, Verb, put_word_at
+from thinkbot.models.completer.parser import Mention, ParsedStep, Verb, is_beside, put_word_at
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.hiding import closed_container_holding, likely_container
 from thinkbot.models.completer.reasoner.naming import (
@@ -134,6 +135,30 @@ def _put_clause(
         )
         return in_put
     return named
+
+
+def _surface_beside(
+    draft: PlanDraft, step: ParsedStep, there: list[tuple[Mention, ObjectClass]]
+) -> ObjectClass | None:
+    """The surface a put goes on when it names only landmarks, the first a fixture it is
+    set beside ("put the candle to the left of the sink"): of ``PUT_BESIDE``'s surfaces
+    for that fixture, the one observed nearest it."""
+    if not there or not all(m.landmark for m, _ in there):
+        return None
+    mention, fixture = there[0]
+    surfaces = PUT_BESIDE.get(fixture, ())
+    seen = draft.seen
+    if not is_beside(step, mention) or not any(seen.seen(s) for s in surfaces):
+        return None
+    surface = min(
+        (s for s in surfaces if seen.seen(s)),
+        key=lambda s: (not seen.near(fixture, s), surfaces.index(s)),
+    )
+    draft.think(
+        f"The put names the {fixture.value} only as what it goes beside: it goes on the "
+        f"{seen.located(surface)} the {fixture.value} stands on."
+    )
+    return surface
 
 
 class Put(Skill):
@@ -279,6 +304,8 @@ class Put(Skill):
             if named_in_walk:
                 return named_in_walk[0]
             return _where_the_other_went(draft, walk.progress)
+        if (beside := _surface_beside(draft, walk.then, there)) is not None:
+            return beside
         first = there[0][1]
         if has(first, Cap.PICKUP) and seen.seen(first):
             draft.think(f"The next step puts it in the {seen.located(first)}.")
