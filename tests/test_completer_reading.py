@@ -736,3 +736,19 @@ def test_a_put_beside_a_fixture_goes_on_the_surface_it_stands_on(
     done = [{"action": "PickupObject", "object": "Candle"}]
     got = _ask("Put a candle on the counter.", ["Walk to the sink.", put], 0, done, room)
     assert got == [("GotoLocation", surface, None)]
+
+
+def test_a_counter_passed_on_the_way_does_not_say_which_table() -> None:
+    # The walk ends at the last place it names: the counter is only passed.
+    kitchen = {"Kettle": (2, 8), "DiningTable": (2, 9), "CounterTop": (7, 2), "Fridge": (9, 9)}
+    steps = [
+        "Turn around, turn left at the counter, turn left at the window to face the table.",
+        "Pick up the kettle from the table.",
+    ]
+    got = _ask("Put a kettle in the fridge.", steps, 0, [], kitchen)
+    assert got == [("GotoLocation", "DiningTable", None)]
+    # Named last, the counter is where the walk ends ("the table" may be the counter).
+    steps = ["Walk past the table to the counter.", "Pick up the kettle from the table."]
+    kitchen = {**kitchen, "Kettle": (7, 3)}
+    got = _ask("Put a kettle in the fridge.", steps, 0, [], kitchen)
+    assert got == [("GotoLocation", "CounterTop", None)]

@@ -193,10 +193,12 @@ def _as_the_walk_says(walk: Walk, place: ObjectClass) -> ObjectClass:
     for m in walk.then.mentions:
         if place not in m.candidates or len(m.candidates) < 2:
             continue
-        for said in walk.step.mentions:
-            one = len(said.candidates) == 1 and not said.landmark  # "past the counter"
-            if one and said.candidates[0] in m.candidates:
-                return said.candidates[0]
+        # The walk ends at the last place it names ("turn left at the counter ... to face
+        # the white table"): only that one says which table; one passed on the way does not.
+        for said in reversed(walk.step.mentions):
+            if said.landmark or not set(said.candidates) & set(m.candidates):
+                continue  # "past the counter"
+            return said.candidates[0] if len(said.candidates) == 1 else place
     return place
 
 
