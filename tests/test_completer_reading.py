@@ -752,3 +752,41 @@ def test_a_counter_passed_on_the_way_does_not_say_which_table() -> None:
     kitchen = {**kitchen, "Kettle": (7, 3)}
     got = _ask("Put a kettle in the fridge.", steps, 0, [], kitchen)
     assert got == [("GotoLocation", "CounterTop", None)]
+
+
+def test_a_put_goes_into_a_movable_receptacle_only_in_a_task_that_carries_things_in_one() -> None:
+    # ALFRED valid_seen AppleSliced-None-DiningTable-1: "place the knife in the bowl on the
+    # table" after slicing is, for ALFRED's expert, a put on the table (FILLED_IN_VESSEL_TASKS).
+    room = {"Bowl": (3, 3), "DiningTable": (3, 4), "Apple": (4, 4), "Microwave": (9, 1)}
+    done = done_subgoals(
+        ("GotoLocation", "DiningTable"), ("PickupObject", "Knife"), ("SliceObject", "Apple")
+    )
+    steps = [
+        "Go to the table.",
+        "Pick up the knife.",
+        "Slice the apple.",
+        "Place the knife in the bowl on the table.",
+        "Pick up a slice of apple.",
+        "Heat the apple slice in the microwave and put it on the table.",
+    ]
+    task = "Put a heated apple slice on the table."
+    assert _ask(task, steps, 3, done, room) == [("PutObject", "Knife", "DiningTable")]
+    # With no furniture named, the table the bowl stands on.
+    bare = [*steps[:3], "Put the knife in the bowl.", *steps[4:]]
+    assert _ask(task, bare, 3, done, room) == [("PutObject", "Knife", "DiningTable")]
+    # A later step that takes the bowl: the task carries things in it.
+    later = [*steps[:4], "Pick up the bowl with the apple slice.", *steps[5:]]
+    assert _ask(task, later, 3, done, room) == [("PutObject", "Knife", "Bowl")]
+    # A task that names the bowl as its vessel: the knife goes into it.
+    vessel = "Put a bowl with a knife and an apple slice on the table."
+    assert _ask(vessel, steps, 3, done, room) == [("PutObject", "Knife", "Bowl")]
+    # Any held thing: "on the plate in the microwave" of a placing task is the microwave.
+    kitchen = {"Plate": (9, 1), "Microwave": (9, 1), "Tomato": (2, 2), "CounterTop": (2, 3)}
+    heat = ["Pick up the tomato.", "Place the tomato on the plate in the microwave."]
+    done = done_subgoals(("PickupObject", "Tomato"), ("GotoLocation", "Microwave"))
+    got = _ask("Put a tomato in the microwave.", heat, 1, done, kitchen)
+    assert got == [
+        ("OpenObject", "Microwave", None),
+        ("PutObject", "Tomato", "Microwave"),
+        ("CloseObject", "Microwave", None),
+    ]

@@ -28,6 +28,7 @@ __all__ = [
     "BESIDE_COUNTER",
     "CAPABILITIES",
     "DESCRIBED_AS",
+    "FILLED_IN_VESSEL_TASKS",
     "GOAL_WORDS",
     "LAST_RESORT",
     "LIKELY_IN",
@@ -126,6 +127,16 @@ NOT_WALKED_TO: Final = frozenset({C.TVStand})
 TV stand, though one is observed in the room of 3,802. A walk before a take from it goes to
 the object itself (207 of 260 such walks in train; the other 53 at a table or shelf nearby);
 a put on it goes to the dresser (``NAMES_FOR_PUT_PLACES``)."""
+
+FILLED_IN_VESSEL_TASKS: Final = frozenset({C.Bowl, C.Box, C.Cup, C.Mug, C.Pan, C.Plate, C.Pot})
+"""Movable receptacles ALFRED's expert puts things into only in a task that carries things
+in one (``Goal.vessel``, or a later step naming the receptacle: "pick up the pan with the
+knife"); elsewhere "place the knife in the bowl on the table", "put the tomato on the plate
+in the microwave" are puts on the table, into the microwave. ALFRED train, gold puts per
+trajectory: in tasks without a movable receptacle 9,443 on furniture and none into one of
+these; in the others 1,027 into them (Bowl 153, Box 124, Cup 118, Mug 138, Pan 172, Plate
+179, Pot 143) and 1,087 on furniture. Bench: train 328 steps fixed and 5 broken (mostly
+"put the knife in the bowl" and walks to furniture), valid_seen 15 and 0."""
 
 WALKED_TO_INSTEAD: Final[dict[C, C]] = {C.Toaster: C.CounterTop}
 """Fixtures ALFRED's expert never walks to, and where it walks instead: the counter a toaster

@@ -12,6 +12,7 @@ from dataclasses import replace
 from thinkbot.client.schema import Action, ObjectClass
 from thinkbot.models.completer.goal import GoalState
 from thinkbot.models.completer.knowledge_base import (
+    FILLED_IN_VESSEL_TASKS,
     NAMES_FOR_PUT_PLACES,
     PUT_BESIDE,
     SLICED,
@@ -161,6 +162,38 @@ def _surface_beside(
     return surface
 
 
+def _furniture_not_vessel(
+    draft: PlanDraft,
+    held: ObjectClass | None,
+    named: list[tuple[Mention, ObjectClass]],
+    put_step: ParsedStep,
+) -> list[tuple[Mention, ObjectClass]]:
+    """The furniture a put names, not the movable receptacle it names first, in a task that
+    carries nothing in one (``FILLED_IN_VESSEL_TASKS``): "place the knife in the bowl on
+    the table" is a put on the table; with no furniture named, on what the bowl stands."""
+    if held is None or not named or named[0][1] not in FILLED_IN_VESSEL_TASKS:
+        return named
+    first = named[0][1]
+    if draft.goal.vessel is not None or _named_later(draft, first, put_step):
+        return named
+    fixed = [(m, c) for m, c in named if not has(c, Cap.PICKUP)]
+    under = draft.seen.nearest_receptacle(first)
+    if not fixed and under is None:
+        return named
+    place = fixed[0][1] if fixed else under
+    draft.think(
+        f"The task carries nothing in a {first.value}: the {held.value} goes in/on the "
+        f"{place.value}."
+    )
+    return fixed or [(named[0][0], place)]
+
+
+def _named_later(draft: PlanDraft, cls: ObjectClass, put_step: ParsedStep) -> bool:
+    """Whether a step after ``put_step`` names ``cls`` ("pick up the pan with the knife"):
+    then the task carries things in it, whatever its sentence says."""
+    return any(cls in m.candidates for s in draft.later if s is not put_step for m in s.mentions)
+
+
 class Put(Skill):
     verb = Verb.PUT
     asks = "put what I hold somewhere"
@@ -216,6 +249,7 @@ class Put(Skill):
         seen = draft.seen
         named = receptacles_named(step, held, seen, at, goal_place=delivery_place(draft, held))
         named = _put_clause(draft, step, named)
+        named = _furniture_not_vessel(draft, held, named, step)
         if named:
             first = named[0][1]
             if (
@@ -293,6 +327,7 @@ class Put(Skill):
         named_in_walk = walk.named
         held = walk.progress.holding
         there = receptacles_named(walk.then, held, seen, goal_place=delivery_place(draft, held))
+        there = _furniture_not_vessel(draft, held, there, walk.then)
         inside = [c for c in named_in_walk if has(c, Cap.OPENABLE)]
         if there and there[0][1] is SHELF and inside and SHELF not in named_in_walk:
             # "Walk to the fridge." then "put the apple on the top shelf": its shelf.
