@@ -790,3 +790,21 @@ def test_a_put_goes_into_a_movable_receptacle_only_in_a_task_that_carries_things
         ("PutObject", "Tomato", "Microwave"),
         ("CloseObject", "Microwave", None),
     ]
+
+
+def test_take_a_left_and_get_to_are_walks_not_takes() -> None:
+    from thinkbot.models.completer.parser import Verb, parse_step
+
+    for walk in (
+        "Turn right, take a left at the wall and walk to the counter.",
+        "Take another right and stop at the table.",
+        "Walk forward until you get to the counter.",
+    ):
+        assert Verb.PICKUP not in parse_step(walk).verbs, walk
+    # The verbs still take: "take the apple", "get the knife".
+    assert Verb.PICKUP in parse_step("Take the apple to the left of the sink.").verbs
+    assert Verb.PICKUP in parse_step("Get the knife from the drawer.").verbs
+    kitchen = {"Apple": (4, 4), "CounterTop": (4, 5), "Fridge": (9, 9)}
+    steps = ["Turn right and take a left to get to the counter.", "Pick up the apple."]
+    got = _ask("Put an apple in the fridge.", steps, 0, [], kitchen)
+    assert got == [("GotoLocation", "CounterTop", None)]

@@ -380,6 +380,24 @@ def _microwave_as_verb(words: tuple[str, ...], i: int) -> bool:
     return before == "to" and words[i + 1 : i + 2] != () and words[i + 1] in _OBJECT_AFTER_VERB
 
 
+_TURN_WORDS: Final = frozenset(["left", "right", "turn", "u"])
+_GET_TO_WORDS: Final = frozenset(["to", "there", "near", "close", "closer"])
+
+
+def _walks_by_phrase(words: tuple[str, ...], i: int) -> bool:
+    """Whether a pickup verb at ``i`` is part of a walk: "take a left", "take a sharp
+    right", "take a u turn"; "get to the sink", "when you get there". ALFRED train: read as
+    takes, such walks planned a pickup; read as walks, 250 steps were fixed and 5 broken."""
+    word = words[i]
+    after = words[i + 1 : i + 4]
+    if word in ("take", "taking"):
+        rest = [w for w in after if w not in ("a", "an", "another", "sharp", "quick", "slight")]
+        return bool(rest) and rest[0] in _TURN_WORDS
+    if word in ("get", "gets", "getting"):
+        return bool(after) and after[0] in _GET_TO_WORDS
+    return False
+
+
 def _verbs(words: tuple[str, ...], names: frozenset[int] = frozenset()) -> frozenset[Verb]:
     """The verbs of a step; ``names`` are the positions of words inside a name of two or
     more words ("wash cloth", "cleaning spray"), which are no verbs."""
@@ -395,6 +413,9 @@ def _verbs(words: tuple[str, ...], names: frozenset[int] = frozenset()) -> froze
             continue
         if word == "take" and any(w in ("step", "steps") for w in words[i + 1 : i + 4]):
             verbs.add(Verb.GOTO)  # "take two steps forward" is a walk
+            continue
+        if _walks_by_phrase(words, i):
+            verbs.add(Verb.GOTO)  # "take a left", "when you get to the sink": walks
             continue
         if word in _VERB_WORDS[Verb.PUT] and _after_you(words, i):
             continue  # "walk back to where you put the first watch": a place, not a put
