@@ -808,3 +808,23 @@ def test_take_a_left_and_get_to_are_walks_not_takes() -> None:
     steps = ["Turn right and take a left to get to the counter.", "Pick up the apple."]
     got = _ask("Put an apple in the fridge.", steps, 0, [], kitchen)
     assert got == [("GotoLocation", "CounterTop", None)]
+
+
+def test_a_put_naming_no_place_after_a_slice_sets_down_on_what_the_food_lies_on() -> None:
+    # ALFRED's walk before a slice goes to the food itself; "put the knife on the loaf" then
+    # names no receptacle: the knife goes on the counter the loaf lies on.
+    room = {"Bread": (3, 3), "CounterTop": (3, 4), "Fridge": (8, 8), "Microwave": (9, 1)}
+    done = done_subgoals(
+        ("GotoLocation", "CounterTop"),
+        ("PickupObject", "Knife"),
+        ("GotoLocation", "Bread"),
+        ("SliceObject", "Bread"),
+    )
+    steps = ["Go to the counter.", "Take the knife.", "Go to the bread.", "Slice the bread."]
+    steps += ["Put the knife on the loaf.", "Take a slice of bread."]
+    task = "Put a cold slice of bread in the microwave."
+    assert _ask(task, steps, 4, done, room) == [("PutObject", "Knife", "CounterTop")]
+    # Standing at a food not sliced, or with only a closed container under it: nothing.
+    assert _ask(task, steps, 4, done[:3], room) == []
+    shut = {"Bread": (3, 3), "Fridge": (3, 4), "Microwave": (9, 1)}
+    assert _ask(task, steps, 4, done, shut) == []

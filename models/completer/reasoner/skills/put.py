@@ -188,6 +188,25 @@ def _furniture_not_vessel(
     return fixed or [(named[0][0], place)]
 
 
+def _under_what_i_stand_at(draft: PlanDraft, progress: Progress) -> ObjectClass | None:
+    """The furniture under the food I stand at and sliced, when a put names no place: after "slice
+    the bread" (ALFRED's walk before a slice goes to the bread itself) "put the knife on the
+    loaf" sets it down on the counter the loaf lies on. ALFRED train: of 49 puts the completer
+    planned nothing for, 44 set a knife down on furniture by the food (a fridge or bin once
+    each: no closed container is taken); the bench fixed 16 steps and broke none."""
+    at = progress.at
+    if at is None or at not in progress.sliced:
+        return None
+    under = draft.seen.nearest_receptacle(at)
+    if under is None or has(under, Cap.OPENABLE):
+        return None  # a knife is set down in the open, not shut away in a fridge
+    draft.think(
+        f"The step names no place, and I stand at the {at.value} I sliced: I set it down "
+        f"on the {draft.seen.located(under)} the {at.value} lies on."
+    )
+    return under
+
+
 def _named_later(draft: PlanDraft, cls: ObjectClass, put_step: ParsedStep) -> bool:
     """Whether a step after ``put_step`` names ``cls`` ("pick up the pan with the knife"):
     then the task carries things in it, whatever its sentence says."""
@@ -277,7 +296,7 @@ class Put(Skill):
             return first if has(first, Cap.PICKUP) else _stand_in(draft, first)
         if at is not None and has(at, Cap.RECEPTACLE):
             return at
-        return None
+        return _under_what_i_stand_at(draft, progress)
 
     @staticmethod
     def _states_before_put(
