@@ -122,6 +122,14 @@ def test_another_cabinet_left_open_does_not_open_the_one_i_stand_at() -> None:
         ("Pick up the pump bottle.", "SoapBottle", "SoapBottle"),
         ("Pick up the bottle of lotion.", "SoapBottle", "SoapBottle"),
         ("Pick up the bottle of cleaning spray.", "SprayBottle", "SprayBottle"),
+        # Names no class bears (thinkbot.vocabulary: ALFRED train takes by the class taken).
+        ("Pick up the textbook from the bed.", "Book", "Book"),
+        ("Pick up the media device on the bed.", "CellPhone", "CellPhone"),
+        ("Grab the green cleaner on the toilet.", "SprayBottle", "SprayBottle"),
+        ("Pick up the laddle from the table.", "Ladle", "Ladle"),
+        ("Pick up the plum from the sink.", "Potato", "Potato"),
+        ("Pick up the tray on the stove.", "Pan", "Pan"),
+        ("Pick up the tray on the shelf.", "Plate", "Plate"),
     ],
 )
 def test_a_name_means_the_class_observed_where_i_stand(step: str, seen: str, meant: str) -> None:
