@@ -836,3 +836,26 @@ def test_a_put_naming_no_place_after_a_slice_sets_down_on_what_the_food_lies_on(
     assert _ask(task, steps, 4, done[:3], room) == []
     shut = {"Bread": (3, 3), "Fridge": (3, 4), "Microwave": (9, 1)}
     assert _ask(task, steps, 4, done, shut) == []
+
+
+def test_turn_left_towards_the_lamp_on_the_desk_switches_nothing() -> None:
+    from thinkbot.models.completer.parser import Verb, parse_step
+
+    # "turn" then a direction is a walk's turn; "on" later is where the lamp stands.
+    assert Verb.TOGGLE_ON not in parse_step("Turn left towards the lamp on the desk.").verbs
+    assert Verb.TOGGLE_ON in parse_step("Turn around and turn on the lamp.").verbs
+    assert Verb.TOGGLE_ON in parse_step("Turn the lamp on.").verbs
+    room = {"DeskLamp": (4, 4), "Desk": (4, 5), "Bed": (9, 9)}
+    done = [{"action": "PickupObject", "object": "Book"}]
+    steps = ["Turn left towards the lamp on the desk.", "Turn on the lamp."]
+    got = _ask("Look at a book by the light of the lamp.", steps, 0, done, room)
+    assert got == [("GotoLocation", "DeskLamp", None)]
+
+
+def test_sink_and_microwave_is_a_place_not_the_verb() -> None:
+    from thinkbot.models.completer.parser import Verb, parse_step
+
+    walk = "Turn around to face the counter between the sink and microwave."
+    assert Verb.HEAT not in parse_step(walk).verbs
+    assert Verb.HEAT in parse_step("Put the egg in and microwave it.").verbs
+    assert Verb.HEAT in parse_step("Then microwave the potato.").verbs

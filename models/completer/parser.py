@@ -375,11 +375,17 @@ def _microwave_as_verb(words: tuple[str, ...], i: int) -> bool:
     "walk forward to microwave" is a walk). ALFRED train: such steps read as heating sent
     walks through the heating chain."""
     before = words[i - 1] if i > 0 else ""
-    if i == 0 or before in ("and", "then"):
+    if i == 0 or before == "then":
         return True
-    return before == "to" and words[i + 1 : i + 2] != () and words[i + 1] in _OBJECT_AFTER_VERB
+    # "and microwave it", but "the counter between the sink and microwave": a place.
+    return (
+        before in ("to", "and")
+        and words[i + 1 : i + 2] != ()
+        and words[i + 1] in _OBJECT_AFTER_VERB
+    )
 
 
+_TURNED_TO: Final = frozenset(["left", "right", "around", "towards", "toward", "to", "back"])
 _TURN_WORDS: Final = frozenset(["left", "right", "turn", "u"])
 _GET_TO_WORDS: Final = frozenset(["to", "there", "near", "close", "closer"])
 
@@ -433,6 +439,8 @@ def _verbs(words: tuple[str, ...], names: frozenset[int] = frozenset()) -> froze
     # the lamp on the desk" is not a switch.
     for i, word in enumerate(words):
         if word in _SWITCH_WORDS:
+            if word == "turn" and words[i + 1 : i + 2] != () and words[i + 1] in _TURNED_TO:
+                continue  # "turn left towards the lamp on the desk": a walk, no switch
             after = []
             for w in words[i + 1 : i + 8]:
                 if w in ("and", "then") or w in _VERB_WORDS[Verb.GOTO]:
