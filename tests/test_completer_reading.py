@@ -859,3 +859,35 @@ def test_sink_and_microwave_is_a_place_not_the_verb() -> None:
     assert Verb.HEAT not in parse_step(walk).verbs
     assert Verb.HEAT in parse_step("Put the egg in and microwave it.").verbs
     assert Verb.HEAT in parse_step("Then microwave the potato.").verbs
+
+
+def test_the_second_of_two_unnamed_things_is_of_the_class_of_the_first() -> None:
+    # ALFRED valid_seen Vase-None-Desk-204: "put two items on a desk", then "pick the
+    # yellow object up off the TV stand" after the first vase was put on the desk.
+    room = {"Vase": (2, 2), "TVStand": (2, 3), "Desk": (8, 8), "Statue": (2, 2)}
+    done = done_subgoals(
+        ("GotoLocation", "Shelf"),
+        ("PickupObject", "Vase"),
+        ("GotoLocation", "Desk"),
+        ("PutObject", "Vase", "Desk"),
+        ("GotoLocation", "TVStand"),
+    )
+    steps = ["Go to the shelf.", "Pick up the blue object.", "Go to the desk."]
+    steps += ["Put it on the desk.", "Go to the TV stand.", "Pick the yellow object up."]
+    assert _ask("Put two items on a desk.", steps, 5, done, room) == [
+        ("PickupObject", "Vase", None)
+    ]
+    # A task that moves one thing: nothing is known to take.
+    assert _ask("Put an item on a desk.", steps, 5, done, room) == []
+
+
+def test_a_take_naming_nothing_known_after_one_slice_takes_a_piece_of_it() -> None:
+    # ALFRED train: "pick up a slice of the pear" (a pear is no class; the apple was sliced).
+    room = {"Apple": (2, 2), "CounterTop": (2, 3), "Microwave": (8, 8)}
+    done = done_subgoals(("PickupObject", "Knife"), ("SliceObject", "Apple"))
+    done += done_subgoals(("PutObject", "Knife", "CounterTop"))
+    steps = ["Take the knife.", "Slice the pear.", "Put the knife down.", "Pick up a slice."]
+    task = "Put a heated slice of fruit on the counter."
+    assert _ask(task, steps, 3, done, room) == [("PickupObject", "AppleSliced", None)]
+    # Nothing sliced yet: nothing is known to take.
+    assert _ask(task, steps, 3, done[:1] + done[2:], room) == []

@@ -58,7 +58,36 @@ def object_acted_on(
     """The object a pickup or slice step is about (the task sentence's, when the step
     names none)."""
     mention = _object_mention(draft, step, slicing or Verb.SLICE in step.verbs)
-    return _class_meant(draft, step, mention, progress) if mention is not None else None
+    if mention is None:
+        return _the_one_sliced(draft, progress) or _second_of_two(draft, progress)
+    return _class_meant(draft, step, mention, progress)
+
+
+def _the_one_sliced(draft: PlanDraft, progress: Progress) -> ObjectClass | None:
+    """The food sliced before, when it is the only one and the step names nothing I know to
+    take ("pick up a slice of the pear", "take a piece of the fruit"): its piece is taken.
+    Bench: ALFRED train 26 steps fixed and 1 broken (a walk), valid_seen none either way."""
+    if len(progress.sliced) != 1 or progress.holding is not None:
+        return None
+    food = next(iter(progress.sliced))
+    draft.think(f"The step names nothing I know; the {food.value} is what I sliced.")
+    return food
+
+
+def _second_of_two(draft: PlanDraft, progress: Progress) -> ObjectClass | None:
+    """The class of the first of two, when a task that moves two things takes again and
+    neither the step nor the task sentence names anything to take: "put two items on a
+    desk", "pick up the yellow object" after the first was put there (the same instance
+    kind to the end). Bench: ALFRED train 10 steps fixed and 1 broken (a walk the take
+    after it now sends to the object), valid_seen 3 and 0."""
+    if draft.goal.count != 2 or progress.holding is not None or not progress.put_in:
+        return None
+    first = progress.put_in[0][0]
+    draft.think(
+        f"The step names nothing I know, and the task moves two: I take the second "
+        f"{first.value}, as the first one I put."
+    )
+    return first
 
 
 def _object_mention(draft: PlanDraft, step: ParsedStep, slicing: bool) -> Mention | None:
