@@ -891,3 +891,20 @@ def test_a_take_naming_nothing_known_after_one_slice_takes_a_piece_of_it() -> No
     assert _ask(task, steps, 3, done, room) == [("PickupObject", "AppleSliced", None)]
     # Nothing sliced yet: nothing is known to take.
     assert _ask(task, steps, 3, done[:1] + done[2:], room) == []
+
+
+def test_what_a_put_puts_is_not_where_it_goes() -> None:
+    # ALFRED valid_seen Spoon-Cup-SinkBasin-6: holding the cup called a bowl, "put the bowl
+    # and the spoon in the sink" puts the cup in the sink, not into a bowl in sight.
+    room = {"Bowl": (2, 2), "SinkBasin": (5, 5), "CounterTop": (5, 6)}
+    done = done_subgoals(("PickupObject", "Spoon"), ("PutObject", "Spoon", "Cup"))
+    done += done_subgoals(("PickupObject", "Cup"), ("GotoLocation", "SinkBasin"))
+    steps = ["Pick up the spoon.", "Put it in the bowl.", "Pick up the bowl."]
+    steps += ["Go to the sink.", "Put the bowl and the spoon in the sink."]
+    task = "Move the bowl with the spoon into the sink."
+    assert _ask(task, steps, 4, done, room) == [("PutObject", "Cup", "SinkBasin")]
+    # "Put the spoon in the bowl" names the bowl after what is put: it is the place.
+    done = done_subgoals(("PickupObject", "Spoon"), ("GotoLocation", "Bowl"))
+    assert _ask(task, ["Take the spoon.", "Put the spoon in the bowl."], 1, done, room) == [
+        ("PutObject", "Spoon", "Bowl")
+    ]

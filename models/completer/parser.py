@@ -300,6 +300,9 @@ description between it and the noun does not break it. Size words are not here: 
 part of names ("small table", "large knife", "tall lamp")."""
 
 
+DESCRIPTIVE: Final = _DESCRIPTIVE  # for the reasoner: words read across within a name
+
+
 def find_mentions(words: tuple[str, ...]) -> tuple[Mention, ...]:
     """Longest-first phrase matches over the words, left to right, non-overlapping.
 

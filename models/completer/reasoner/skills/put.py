@@ -8,6 +8,7 @@ of every such state: each appliance skill of the table plans its own round trip.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Final
 
 from thinkbot.client.schema import Action, ObjectClass
 from thinkbot.models.completer.goal import GoalState
@@ -20,7 +21,14 @@ from thinkbot.models.completer.knowledge_base import (
     Cap,
     has,
 )
-from thinkbot.models.completer.parser import Mention, ParsedStep, Verb, is_beside, put_word_at
+from thinkbot.models.completer.parser import (
+    DESCRIPTIVE,
+    Mention,
+    ParsedStep,
+    Verb,
+    is_beside,
+    put_word_at,
+)
 from thinkbot.models.completer.reasoner.draft import PlanDraft
 from thinkbot.models.completer.reasoner.hiding import closed_container_holding, likely_container
 from thinkbot.models.completer.reasoner.naming import (
@@ -162,6 +170,35 @@ def _surface_beside(
     return surface
 
 
+_BEFORE_OBJECT: Final = frozenset({"the", "a", "an", "this", "that", "your", "my"})
+
+
+def _not_what_is_put(
+    draft: PlanDraft,
+    step: ParsedStep,
+    named: list[tuple[Mention, ObjectClass]],
+    held: ObjectClass,
+) -> list[tuple[Mention, ObjectClass]]:
+    """The places a put names, without the thing it puts: the put verb's object ("put the
+    bowl in the sink" holding the cup called a bowl) is what I hold, by another name, not
+    where it goes, when a place follows it. Bench: ALFRED train 108 steps fixed and 2
+    broken, valid_seen 5 and 0."""
+    at = put_word_at(step)
+    if at is None or len(named) < 2:
+        return named
+    j = at + 1
+    while j < len(step.words) and (step.words[j] in _BEFORE_OBJECT or step.words[j] in DESCRIPTIVE):
+        j += 1
+    first = named[0][0]
+    if first.start != j or not any(m.start > first.start for m, _ in named[1:]):
+        return named
+    draft.think(
+        f'"{first.phrase}" is what the step puts, the {held.value} I hold: it goes in/on '
+        "what it names next."
+    )
+    return [(m, c) for m, c in named if m is not first]
+
+
 def _furniture_not_vessel(
     draft: PlanDraft,
     held: ObjectClass | None,
@@ -268,6 +305,7 @@ class Put(Skill):
         seen = draft.seen
         named = receptacles_named(step, held, seen, at, goal_place=delivery_place(draft, held))
         named = _put_clause(draft, step, named)
+        named = _not_what_is_put(draft, step, named, held)
         named = _furniture_not_vessel(draft, held, named, step)
         if named:
             first = named[0][1]
