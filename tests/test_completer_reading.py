@@ -908,3 +908,17 @@ def test_what_a_put_puts_is_not_where_it_goes() -> None:
     assert _ask(task, ["Take the spoon.", "Put the spoon in the bowl."], 1, done, room) == [
         ("PutObject", "Spoon", "Bowl")
     ]
+
+
+def test_a_put_into_a_name_of_two_classes_means_the_one_handled_before() -> None:
+    # ALFRED train Apple-Pot-Fridge-26: the pot was put in the fridge; "put the apple in
+    # the pan in the fridge" means it, not the pan in sight.
+    room = {"Pot": (3, 3), "Pan": (8, 8), "Fridge": (3, 2), "Apple": (5, 5)}
+    done = done_subgoals(
+        ("PickupObject", "Pot"), ("PutObject", "Pot", "Fridge"), ("PickupObject", "Apple")
+    )
+    steps = ["Pick up the pan.", "Put it in the fridge.", "Pick up the apple."]
+    steps += ["Put the apple in the pan in the fridge."]
+    task = "Put an apple in a pan in the fridge."
+    got = _ask(task, steps, 3, done, room)
+    assert got == [("OpenObject", "Fridge", None), ("PutObject", "Apple", "Pot")]

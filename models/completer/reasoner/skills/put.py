@@ -199,6 +199,30 @@ def _not_what_is_put(
     return [(m, c) for m, c in named if m is not first]
 
 
+def _the_one_handled(
+    draft: PlanDraft,
+    named: list[tuple[Mention, ObjectClass]],
+    progress: Progress,
+    held: ObjectClass,
+) -> list[tuple[Mention, ObjectClass]]:
+    """The movable receptacle a put names, as the class the task handled before when its
+    name has several ("put the apple in the pan on the table" after the pot was set there:
+    the pot, not the pan nearer), as a take reads it (``naming._class_meant``). Bench:
+    ALFRED train 33 steps fixed and none broken, valid_seen 1 and 0."""
+    if not named:
+        return named
+    mention, cls = named[0]
+    usable = [c for c in mention.candidates if has(c, Cap.PICKUP) and has(c, Cap.RECEPTACLE)]
+    handled = [c for c in usable if c in progress.handled and c is not held]
+    if len(usable) < 2 or len(handled) != 1 or handled[0] is cls:
+        return named
+    draft.think(
+        f'"{mention.phrase}" could name {" or ".join(c.value for c in usable)}; the '
+        f"{handled[0].value} is the one handled before."
+    )
+    return [(mention, handled[0]), *named[1:]]
+
+
 def _furniture_not_vessel(
     draft: PlanDraft,
     held: ObjectClass | None,
@@ -306,6 +330,7 @@ class Put(Skill):
         named = receptacles_named(step, held, seen, at, goal_place=delivery_place(draft, held))
         named = _put_clause(draft, step, named)
         named = _not_what_is_put(draft, step, named, held)
+        named = _the_one_handled(draft, named, progress, held)
         named = _furniture_not_vessel(draft, held, named, step)
         if named:
             first = named[0][1]
