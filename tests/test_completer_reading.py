@@ -903,6 +903,10 @@ def test_what_a_put_puts_is_not_where_it_goes() -> None:
     steps += ["Go to the sink.", "Put the bowl and the spoon in the sink."]
     task = "Move the bowl with the spoon into the sink."
     assert _ask(task, steps, 4, done, room) == [("PutObject", "Cup", "SinkBasin")]
+    # The walk before it goes to the sink too, not to the bowl the put step names first.
+    walk = ["Pick up the spoon.", "Put it in the bowl.", "Pick up the bowl.", "Walk left."]
+    walk += ["Put the bowl and the spoon in the sink."]
+    assert _ask(task, walk, 3, done[:3], room) == [("GotoLocation", "SinkBasin", None)]
     # "Put the spoon in the bowl" names the bowl after what is put: it is the place.
     done = done_subgoals(("PickupObject", "Spoon"), ("GotoLocation", "Bowl"))
     assert _ask(task, ["Take the spoon.", "Put the spoon in the bowl."], 1, done, room) == [

@@ -409,6 +409,9 @@ class Put(Skill):
         named_in_walk = walk.named
         held = walk.progress.holding
         there = receptacles_named(walk.then, held, seen, goal_place=delivery_place(draft, held))
+        if held is not None:
+            there = _not_what_is_put(draft, walk.then, there, held)
+            there = _the_one_handled(draft, there, walk.progress, held)
         there = _furniture_not_vessel(draft, held, there, walk.then)
         inside = [c for c in named_in_walk if has(c, Cap.OPENABLE)]
         if there and there[0][1] is SHELF and inside and SHELF not in named_in_walk:
