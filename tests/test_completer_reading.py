@@ -926,3 +926,15 @@ def test_a_put_into_a_name_of_two_classes_means_the_one_handled_before() -> None
     task = "Put an apple in a pan in the fridge."
     got = _ask(task, steps, 3, done, room)
     assert got == [("OpenObject", "Fridge", None), ("PutObject", "Apple", "Pot")]
+
+
+def test_a_ring_on_the_wall_is_the_towel_holder_and_a_roll_holder_the_paper_hanger() -> None:
+    bath = {"Cloth": (2, 2), "HandTowelHolder": (2, 3), "CounterTop": (5, 5), "SinkBasin": (5, 5)}
+    steps = ["Walk to the sink.", "Take the wash cloth off of the metal ring on the wall."]
+    got = _ask("Put a cloth in the tub.", steps, 0, [], bath)
+    assert got == [("GotoLocation", "HandTowelHolder", None)]
+    toilet = {"Toilet": (3, 3), "ToiletPaperHanger": (3, 5), "CounterTop": (8, 8)}
+    done = [{"action": "PickupObject", "object": "ToiletPaper"}]
+    steps = ["Walk to the toilet.", "Put the toilet paper on the roll holder."]
+    got = _ask("Put toilet paper on the hanger.", steps, 0, done, toilet)
+    assert got == [("GotoLocation", "ToiletPaperHanger", None)]

@@ -573,6 +573,13 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "toilet roll": (C.ToiletPaper,),
     "toilet paper holder": (C.ToiletPaperHanger,),
     "toilet paper hanger": (C.ToiletPaperHanger,),
+    # Its other names in ALFRED train (puts of toilet paper: 'the roll holder' 11 at the
+    # hanger, 'paper dispenser' 5).
+    "toilet paper roll holder": (C.ToiletPaperHanger,),
+    "toilet roll holder": (C.ToiletPaperHanger,),
+    "roll holder": (C.ToiletPaperHanger,),
+    "paper holder": (C.ToiletPaperHanger,),
+    "toilet paper dispenser": (C.ToiletPaperHanger,),
     "paper towel": (C.PaperTowelRoll,),
     "paper towels": (C.PaperTowelRoll,),
     # ALFRED's tasks take a HandTowel every time one is called a towel (350 of 350 in
@@ -586,6 +593,13 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "towel bar": (C.TowelHolder, C.HandTowelHolder),
     "towel holder": (C.TowelHolder, C.HandTowelHolder),
     "towel ring": (C.HandTowelHolder, C.TowelHolder),
+    # "The (metal) ring on the wall", "the rung", "the towel hook": ALFRED train, walks
+    # before takes that say "ring" (not "key ring") end at the HandTowelHolder 100 times,
+    # the counter 4, a dresser once (a watch); "hook" 11 of 11, "rung" 2 of 2.
+    "ring": (C.HandTowelHolder, C.TowelHolder),
+    "rung": (C.HandTowelHolder, C.TowelHolder),
+    "towel hook": (C.HandTowelHolder, C.TowelHolder),
+    "towel hanger": (C.HandTowelHolder, C.TowelHolder),
     "hand towel holder": (C.HandTowelHolder, C.TowelHolder),
     "rag": (C.Cloth,),
     # Names ALFRED's annotators use for a class where nothing else bears the name (ALFRED
