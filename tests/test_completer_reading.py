@@ -938,3 +938,15 @@ def test_a_ring_on_the_wall_is_the_towel_holder_and_a_roll_holder_the_paper_hang
     steps = ["Walk to the toilet.", "Put the toilet paper on the roll holder."]
     got = _ask("Put toilet paper on the hanger.", steps, 0, done, toilet)
     assert got == [("GotoLocation", "ToiletPaperHanger", None)]
+
+
+def test_a_pot_a_cell_from_the_burner_named_by_the_walk_is_on_the_burner() -> None:
+    # A thing on a burner maps up to a cell away; by the sink it would be the counter.
+    kitchen = {"Pot": (4, 4), "StoveBurner": (4, 5), "CounterTop": (6, 6), "Fridge": (9, 9)}
+    got = _ask(
+        "Put a pot in the fridge.", ["Walk to the stove.", "Pick up the pot."], 0, [], kitchen
+    )
+    assert got == [("GotoLocation", "StoveBurner", None)]
+    far = {**kitchen, "Pot": (4, 2)}
+    got = _ask("Put a pot in the fridge.", ["Walk to the stove.", "Pick up the pot."], 0, [], far)
+    assert got == [("GotoLocation", "CounterTop", None)]
