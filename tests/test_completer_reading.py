@@ -950,3 +950,21 @@ def test_a_pot_a_cell_from_the_burner_named_by_the_walk_is_on_the_burner() -> No
     far = {**kitchen, "Pot": (4, 2)}
     got = _ask("Put a pot in the fridge.", ["Walk to the stove.", "Pick up the pot."], 0, [], far)
     assert got == [("GotoLocation", "CounterTop", None)]
+
+
+@pytest.mark.parametrize(
+    ("step", "expected"),
+    [
+        ("Stand the bat up on the bed.", [("PutObject", "BaseballBat", "Bed")]),
+        ("Lay the bat down on the bed.", [("PutObject", "BaseballBat", "Bed")]),
+        ("Lean the bat on the bed.", [("PutObject", "BaseballBat", "Bed")]),
+        # "Stand up" and then no object is a walk.
+        ("Stand up and walk to the bed.", [("GotoLocation", "Bed", None)]),
+    ],
+)
+def test_a_step_that_opens_with_stand_lay_or_lean_and_an_object_puts_it(
+    step: str, expected: list[tuple[str, str, str | None]]
+) -> None:
+    room = {"Bed": (5, 5), "Desk": (1, 1)}
+    done = done_subgoals(("PickupObject", "BaseballBat"), ("GotoLocation", "Bed"))
+    assert _ask("Put a bat on the bed.", [step], 0, done, room) == expected

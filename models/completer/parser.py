@@ -407,10 +407,28 @@ def _walks_by_phrase(words: tuple[str, ...], i: int) -> bool:
     return False
 
 
+_PUT_WHEN_FIRST: Final = frozenset(
+    ["stand", "lay", "sit", "lean", "trash", "placed", "places", "pace", "plant", "stab", "prop"]
+)
+"""Words that put when they open a step before its object ("stand the bat on the bed",
+"lay the towel over the tank", "trash the paper", "pace the knife in the pan"); elsewhere
+they are no put ("stand in front of the sink", "the night stand"). ALFRED train, steps that
+open with one and then "the", "a", "it" ... (or "up" / "down" and then one): 124 of 124
+put (53 "stand", 20 "lay", 20 "trash", 8 "sit", 6 "lean"); "stand up and turn" is a walk."""
+
+
+def _puts_first(words: tuple[str, ...]) -> bool:
+    """Whether the step opens with a ``_PUT_WHEN_FIRST`` word and then its object."""
+    if len(words) < 2 or words[0] not in _PUT_WHEN_FIRST:
+        return False
+    nxt = 2 if words[1] in ("up", "down") else 1
+    return words[nxt : nxt + 1] != () and words[nxt] in _OBJECT_AFTER_VERB
+
+
 def _verbs(words: tuple[str, ...], names: frozenset[int] = frozenset()) -> frozenset[Verb]:
     """The verbs of a step; ``names`` are the positions of words inside a name of two or
     more words ("wash cloth", "cleaning spray"), which are no verbs."""
-    verbs: set[Verb] = set()
+    verbs: set[Verb] = {Verb.PUT} if _puts_first(words) else set()
     for i, word in enumerate(words):
         if i in names:
             continue
@@ -463,6 +481,8 @@ def _verbs(words: tuple[str, ...], names: frozenset[int] = frozenset()) -> froze
 def put_word_at(step: ParsedStep) -> int | None:
     """Where the step's (first) put verb stands ("open the cabinet and put the spoon on
     the plate in it": 5), or ``None``; a put told of as done ("where you put it") is none."""
+    if _puts_first(step.words):
+        return 0
     for i, word in enumerate(step.words):
         if word in _VERB_WORDS[Verb.PUT] and not _after_you(step.words, i):
             if word == "return" and step.words[i + 1 : i + 2] in (("to",), ("back",)):
