@@ -968,3 +968,12 @@ def test_a_step_that_opens_with_stand_lay_or_lean_and_an_object_puts_it(
     room = {"Bed": (5, 5), "Desk": (1, 1)}
     done = done_subgoals(("PickupObject", "BaseballBat"), ("GotoLocation", "Bed"))
     assert _ask("Put a bat on the bed.", [step], 0, done, room) == expected
+
+
+@pytest.mark.parametrize("step", ["Pickup the soap in the trash.", "picks up the soap"])
+def test_pickup_and_picks_are_take_verbs(step: str) -> None:
+    room = {"SoapBar": (2, 2), "GarbageCan": (2, 2), "Toilet": (6, 6)}
+    done = done_subgoals(("GotoLocation", "GarbageCan"))
+    assert _ask("Put a clean bar of soap on the toilet.", [step], 0, done, room) == [
+        ("PickupObject", "SoapBar", None)
+    ]

@@ -61,10 +61,13 @@ _VERB_WORDS: dict[Verb, frozenset[str]] = {
         ]
     ),
     Verb.CARRY: frozenset(["carry", "bring", "bringing", "carrying"]),
+    # "pickup" and "picks" too: ALFRED train, steps that say them take 17 of 17 and 8 of 9.
     Verb.PICKUP: frozenset(
         [
             "pick",
             "picking",
+            "pickup",
+            "picks",
             "take",
             "taking",
             "grab",
