@@ -977,3 +977,14 @@ def test_pickup_and_picks_are_take_verbs(step: str) -> None:
     assert _ask("Put a clean bar of soap on the toilet.", [step], 0, done, room) == [
         ("PickupObject", "SoapBar", None)
     ]
+
+
+def test_a_pull_takes_a_movable_thing_and_opens_no_take_of_furniture() -> None:
+    room = {"Tomato": (2, 2), "GarbageCan": (2, 2), "Fridge": (6, 6), "Drawer": (4, 4)}
+    done = done_subgoals(("GotoLocation", "GarbageCan"))
+    task = "Put a cold tomato in the garbage can."
+    got = _ask(task, ["Pull out the tomato that is in the garbage bin."], 0, done, room)
+    assert got == [("PickupObject", "Tomato", None)]
+    # "Pull out the drawer" takes nothing.
+    got = _ask(task, ["Pull out the drawer."], 0, done_subgoals(("GotoLocation", "Drawer")), room)
+    assert ("PickupObject", "Tomato", None) not in got

@@ -14,7 +14,7 @@ from functools import lru_cache
 from typing import Final
 
 from thinkbot.client.schema import ObjectClass
-from thinkbot.models.completer.knowledge_base import NAMES
+from thinkbot.models.completer.knowledge_base import NAMES, Cap, has
 
 _MAX_PHRASE_WORDS = max(len(p.split()) for p in NAMES)
 _WORD = re.compile(r"[a-z]+")
@@ -494,6 +494,23 @@ def put_word_at(step: ParsedStep) -> int | None:
     return None
 
 
+_PULL_WORDS: Final = frozenset(["pull", "pulls", "pulling"])
+
+
+def _pulls(words: tuple[str, ...], mentions: tuple[Mention, ...]) -> frozenset[Verb]:
+    """ "Pull out the bar of soap" takes it; "pull out the drawer" opens no take. A pull is
+    a take when the first thing named after it can be carried. ALFRED train, steps that
+    say "pull" and no take verb: with a movable thing next 60 of 62 take it, with a fixed
+    one 3 of 32."""
+    at = next((i for i, w in enumerate(words) if w in _PULL_WORDS), None)
+    if at is None:
+        return frozenset()
+    nxt = next((m for m in mentions if m.start > at), None)
+    if nxt is None or not has(nxt.candidates[0], Cap.PICKUP):
+        return frozenset()
+    return frozenset({Verb.PICKUP})
+
+
 @lru_cache(maxsize=4096)
 def parse_step(text: str) -> ParsedStep:
     """Parses one human step; cached because an episode asks about the same steps often."""
@@ -512,6 +529,6 @@ def parse_step(text: str) -> ParsedStep:
         text=text,
         words=words,
         mentions=mentions,
-        verbs=_verbs(words, names),
+        verbs=_verbs(words, names) | _pulls(words, mentions),
         mentions_slice=slice_noun,
     )
