@@ -988,3 +988,12 @@ def test_a_pull_takes_a_movable_thing_and_opens_no_take_of_furniture() -> None:
     # "Pull out the drawer" takes nothing.
     got = _ask(task, ["Pull out the drawer."], 0, done_subgoals(("GotoLocation", "Drawer")), room)
     assert ("PickupObject", "Tomato", None) not in got
+
+
+def test_a_slice_naming_no_food_i_know_slices_the_food_i_walked_to() -> None:
+    # "Cut the round fruit in the sink with the knife" after the walk to the potato.
+    room = {"Potato": (2, 2), "SinkBasin": (2, 2), "Apple": (6, 6)}
+    done = done_subgoals(("PickupObject", "Knife"), ("GotoLocation", "Potato"))
+    step = "Cut the round fruit in the sink with the knife."
+    task = "Put a slice of something in the fridge."
+    assert _ask(task, ["Take the knife.", step], 1, done, room) == [("SliceObject", "Potato", None)]
