@@ -635,6 +635,8 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "tray": (C.Plate, C.Pan, C.Pot),
     "washcloth": (C.Cloth,),
     "wash cloth": (C.Cloth,),
+    # Read as a name, "wash" is no cleaning verb there (ALFRED train: 11 of 11 takes Cloth).
+    "wash rag": (C.Cloth,),
     "cloth": (C.Cloth,),
     "brush": (C.ScrubBrush,),
     "toilet brush": (C.ScrubBrush,),
