@@ -998,3 +998,28 @@ def test_a_slice_naming_no_food_i_know_slices_the_food_i_walked_to() -> None:
     step = "Cut the round fruit in the sink with the knife."
     task = "Put a slice of something in the fridge."
     assert _ask(task, ["Take the knife.", step], 1, done, room) == [("SliceObject", "Potato", None)]
+
+
+def test_a_walk_to_the_desk_before_a_put_in_its_drawer_ends_at_the_drawer() -> None:
+    office = {"Desk": (4, 4), "Drawer": (4, 5), "Bed": (9, 9)}
+    done = [{"action": "PickupObject", "object": "Pen"}]
+    steps = ["Turn right and go to the desk.", "Put the pen in the top drawer of the desk."]
+    got = _ask("Put a pen in a drawer.", steps, 0, done, office)
+    assert got == [("GotoLocation", "Drawer", None)]
+    # Put on the desk: the desk, as the walk says.
+    steps = ["Turn right and go to the desk.", "Put the pen on the desk by the drawer."]
+    got = _ask("Put a pen on the desk.", steps, 0, done, office)
+    assert got == [("GotoLocation", "Desk", None)]
+    # "The drawer of the fridge" after a walk to the fridge: its inside.
+    kitchen = {"Fridge": (4, 4), "Drawer": (4, 6), "CounterTop": (8, 8)}
+    done = [{"action": "PickupObject", "object": "Apple"}]
+    steps = ["Walk to the fridge.", "Put the apple in the bottom drawer of the fridge."]
+    got = _ask("Put a chilled apple in the microwave.", steps, 0, done, kitchen)
+    assert got == [("GotoLocation", "Fridge", None)]
+    # A shelf of the desk, with a shelf in sight: the Shelf; the cart's shelf is the cart.
+    office = {"Desk": (4, 4), "Shelf": (4, 5), "Cart": (8, 2), "Bed": (9, 9)}
+    done = [{"action": "PickupObject", "object": "Book"}]
+    for furniture, meant in (("desk", "Shelf"), ("cart", "Cart")):
+        steps = [f"Go to the {furniture}.", f"Put the book on the top shelf of the {furniture}."]
+        got = _ask("Put a book away.", steps, 0, done, office)
+        assert got == [("GotoLocation", meant, None)], furniture

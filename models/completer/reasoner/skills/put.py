@@ -274,6 +274,13 @@ def _named_later(draft: PlanDraft, cls: ObjectClass, put_step: ParsedStep) -> bo
     return any(cls in m.candidates for s in draft.later if s is not put_step for m in s.mentions)
 
 
+_OWN_PARTS: Final = frozenset({ObjectClass.Fridge, ObjectClass.Cart})
+"""Furniture whose drawers and shelves are itself in ALFRED ("the bottom drawer of the
+fridge", "the top shelf of the cart"): a put there after a walk to it goes into it (ALFRED
+train: 5 of the 8 walks the drawer rule broke were fridges; the cart's shelf is the Cart 4
+times of 4)."""
+
+
 class Put(Skill):
     verb = Verb.PUT
     asks = "put what I hold somewhere"
@@ -441,10 +448,22 @@ class Put(Skill):
         # The put step's own order: of the places the walk names, the one the put step
         # names first ("the drawers and shelves", then "open the top drawer below the
         # shelf": the drawer). ALFRED train, every 5th annotation: plan 0.5580 -> 0.5595.
-        for mm, _ in there:
+        for mm, cls in there:
             if mm.landmark:
                 continue
             for c in named_in_walk:
                 if c in mm.candidates:
                     return c
+            own_part = bool(_OWN_PARTS & set(named_in_walk))
+            part = has(cls, Cap.OPENABLE) or (cls is SHELF and seen.seen(SHELF))
+            if part and not has(cls, Cap.PICKUP) and not own_part:
+                # "Put the pen in the top drawer of the desk" after "go to the desk": the
+                # container is the head noun, the furniture named after it only says
+                # which one (ALFRED train, walks naming that furniture: the drawer 184
+                # times, the furniture 6; a cabinet 19 to 0, a safe 10 to 0). Not when
+                # the walk names the fridge or cart (``_OWN_PARTS``).
+                # A shelf too, where one is observed ("the bottom shelf of the desk"):
+                # the Shelf 61 times, the furniture named 2.
+                draft.think(f"The put names the {cls.value} first: the walk ends at it.")
+                return cls
         return there[0][1]
