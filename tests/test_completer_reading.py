@@ -1023,3 +1023,16 @@ def test_a_walk_to_the_desk_before_a_put_in_its_drawer_ends_at_the_drawer() -> N
         steps = [f"Go to the {furniture}.", f"Put the book on the top shelf of the {furniture}."]
         got = _ask("Put a book away.", steps, 0, done, office)
         assert got == [("GotoLocation", meant, None)], furniture
+
+
+def test_the_bed_table_and_the_bed_stool_are_the_night_stand() -> None:
+    # No side table in the room (searched for in vain): the dresser stands in for it.
+    bedroom = {"Desk": (3, 3), "Dresser": (8, 8), "Bed": (8, 5)}
+    done = [{"action": "PickupObject", "object": "AlarmClock"}]
+    steps = ["Turn right and head towards the bed table.", "Drop the clock on the table."]
+    got = _ask("Put a clock on the dresser.", steps, 0, done, bedroom, not_found=["SideTable"])
+    assert got == [("GotoLocation", "Dresser", None)]
+    room = {"SideTable": (2, 2), "Book": (2, 2), "Bed": (5, 5), "Desk": (9, 9)}
+    steps = ["Turn around towards the bed stool.", "Pick up the book."]
+    got = _ask("Put a book on the desk.", steps, 0, [], room)
+    assert got == [("GotoLocation", "SideTable", None)]

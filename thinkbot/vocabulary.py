@@ -452,6 +452,10 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "night stand": (C.SideTable,),
     "nightstand": (C.SideTable,),
     "bedside table": (C.SideTable,),
+    # The table or stool by the bed is the night stand (ALFRED train walks: "bed table" a
+    # SideTable 6 of 6, "bed stool" 2 of 2; read as "table" or "bed" they went elsewhere).
+    "bed table": (C.SideTable,),
+    "bed stool": (C.SideTable,),
     "stand": (C.SideTable, C.TVStand),
     "small table": (C.SideTable, C.CoffeeTable, C.DiningTable),
     "little table": (C.SideTable, C.CoffeeTable, C.DiningTable),
