@@ -131,6 +131,8 @@ def test_another_cabinet_left_open_does_not_open_the_one_i_stand_at() -> None:
         ("Pick up the tray on the stove.", "Pan", "Pan"),
         ("Pick up the tray on the shelf.", "Plate", "Plate"),
         ("Pick up the green wash rag on the counter.", "Cloth", "Cloth"),
+        ("Pick up the green vegetable closest to the wine.", "Lettuce", "Lettuce"),
+        ("Pick up the pear on the counter.", "Apple", "Apple"),
     ],
 )
 def test_a_name_means_the_class_observed_where_i_stand(step: str, seen: str, meant: str) -> None:

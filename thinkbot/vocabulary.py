@@ -637,6 +637,9 @@ _SAID: Final[dict[str, tuple[C, ...]]] = {
     "shirt": (C.Cloth,),
     "fabric": (C.Cloth,),
     "tray": (C.Plate, C.Pan, C.Pot),
+    # "The (green) vegetable" is a lettuce 34 times and a potato 8; a pear an apple 17 of 20.
+    "vegetable": (C.Lettuce, C.Potato),
+    "pear": (C.Apple,),
     "washcloth": (C.Cloth,),
     "wash cloth": (C.Cloth,),
     # Read as a name, "wash" is no cleaning verb there (ALFRED train: 11 of 11 takes Cloth).
