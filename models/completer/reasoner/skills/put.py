@@ -239,9 +239,12 @@ def _furniture_not_vessel(
         return named
     fixed = [(m, c) for m, c in named if not has(c, Cap.PICKUP)]
     under = draft.seen.nearest_receptacle(first)
-    if not fixed and under is None:
+    if fixed:
+        place = fixed[0][1]
+    elif under is not None:
+        place = under
+    else:
         return named
-    place = fixed[0][1] if fixed else under
     draft.think(
         f"The task carries nothing in a {first.value}: the {held.value} goes in/on the "
         f"{place.value}."
