@@ -144,12 +144,11 @@ class SeenObjects:
         pos = self.position(cls)
         return f"{cls.value} at ({pos.x}, {pos.y})" if pos else f"{cls.value} (not observed)"
 
-    def near(self, cls: ObjectClass, anchor: ObjectClass) -> bool:
-        """Whether an observed ``cls`` lies on or beside an observed ``anchor``."""
+    def near(self, cls: ObjectClass, anchor: ObjectClass, within: float = NEAR_CELLS) -> bool:
+        """Whether an observed ``cls`` lies on or beside an observed ``anchor`` (any of their
+        cells at most ``within`` cells apart)."""
         a_cells = self.cells.get(anchor, [])
-        return any(
-            cell_distance(c, a) <= NEAR_CELLS for c in self.cells.get(cls, []) for a in a_cells
-        )
+        return any(cell_distance(c, a) <= within for c in self.cells.get(cls, []) for a in a_cells)
 
     def nearest_receptacle(self, cls: ObjectClass) -> ObjectClass | None:
         """The observed open receptacle closest to an observed ``cls`` (what it lies on)."""

@@ -31,7 +31,6 @@ from thinkbot.models.completer.reasoner.naming import (
     searched_stand_in,
 )
 from thinkbot.models.completer.reasoner.progress import Progress
-from thinkbot.models.completer.reasoner.seen import cell_distance
 from thinkbot.models.completer.reasoner.skill import Rung, Skill, Turn, Walk
 from thinkbot.vocabulary import camel_words
 
@@ -263,9 +262,7 @@ def _on_its_cell(draft: PlanDraft, obj: ObjectClass, place: ObjectClass) -> bool
         # A pot or pan on a burner maps up to a cell away from it (ALFRED train, walks
         # naming the stove before a take that names no place: with the object within a
         # cell of a burner the expert went to the burner 11 times and the counter never).
-        return any(
-            cell_distance(a, b) <= 1.0 for a in cells.get(obj, ()) for b in cells.get(place, ())
-        )
+        return draft.seen.near(obj, place, within=1.0)
     return bool(set(cells.get(obj, ())) & set(cells.get(place, ())))
 
 
