@@ -1038,3 +1038,29 @@ def test_the_bed_table_and_the_bed_stool_are_the_night_stand() -> None:
     steps = ["Turn around towards the bed stool.", "Pick up the book."]
     got = _ask("Put a book on the desk.", steps, 0, [], room)
     assert got == [("GotoLocation", "SideTable", None)]
+
+
+def test_a_take_place_searched_for_in_vain_walks_to_the_object_in_sight() -> None:
+    # ALFRED valid_seen 559: no table in the room; the ladle is in sight on the counter,
+    # with a drawer below it that maps nearer than the counter.
+    kitchen = {
+        "Ladle": (5, 14),
+        "Drawer": (6, 14),
+        "CounterTop": (7, 12),
+        "Fridge": (17, 6),
+        "SinkBasin": (12, 18),
+    }
+    steps = ["Walk to face small table.", "Pick up ladle from table."]
+    task = "Put a clean ladle on the counter."
+    # Not searched for yet: the table is looked for first.
+    assert _ask(task, steps, 0, [], kitchen) == [("GotoLocation", "DiningTable", None)]
+    # The dining table searched for in vain, or the side table the name may mean next:
+    # the walk goes to the counter the ladle lies on, not to the drawer nor another table.
+    for searched in ("DiningTable", "SideTable"):
+        got = _ask(task, steps, 0, [], kitchen, not_found=[searched])
+        assert got == [("GotoLocation", "CounterTop", None)]
+    # A burner a layout omits is not seen yet, not missing: the pan is taken off the stove.
+    stove = {"Pan": (5, 14), "CounterTop": (6, 14), "Fridge": (17, 6)}
+    steps = ["Go to the stove.", "Take the pan from the stove."]
+    got = _ask("Put a cold pan on the counter.", steps, 0, [], stove, not_found=["StoveBurner"])
+    assert got == [("GotoLocation", "StoveBurner", None)]

@@ -36,6 +36,7 @@ __all__ = [
     "NAMES",
     "NAMES_FOR_PUT_PLACES",
     "NOT_WALKED_TO",
+    "OMITTED_FIXTURES",
     "PUT_BESIDE",
     "RIMMED",
     "SLICED",
@@ -127,6 +128,27 @@ NOT_WALKED_TO: Final = frozenset({C.TVStand})
 TV stand, though one is observed in the room of 3,802. A walk before a take from it goes to
 the object itself (207 of 260 such walks in train; the other 53 at a table or shelf nearby);
 a put on it goes to the dresser (``NAMES_FOR_PUT_PLACES``)."""
+
+OMITTED_FIXTURES: Final = frozenset(
+    {
+        C.GarbageCan,
+        C.Toilet,
+        C.ToiletPaperHanger,
+        C.HandTowelHolder,
+        C.CoffeeMachine,
+        C.StoveBurner,
+        C.SinkBasin,
+    }
+)
+"""Fixtures whose absence from the observations says nothing: ALFRED's layouts omit them
+(GridHome's importer adds one wherever the plan uses it, a pickup's source included), so
+one not observed is not seen yet rather than missing. A walk before a take to a place
+not observed goes to the object in sight only when the place is none of these nor a
+fixture of the counter (``BESIDE_COUNTER``: "the toaster" says where on the counter);
+``skills/take.py``. ALFRED train bench, walks before a take answered with a place the
+room's list lacks while the object is listed: to one of these the gold walk went to
+that very place 1,200 times (the pan on the burner, the towel on its holder), where
+going to the object's receptacle broke 68 steps; without them 117 fixed, none broken."""
 
 FILLED_IN_VESSEL_TASKS: Final = frozenset({C.Bowl, C.Box, C.Cup, C.Mug, C.Pan, C.Plate, C.Pot})
 """Movable receptacles ALFRED's expert puts things into only in a task that carries things

@@ -150,12 +150,19 @@ class SeenObjects:
         a_cells = self.cells.get(anchor, [])
         return any(cell_distance(c, a) <= within for c in self.cells.get(cls, []) for a in a_cells)
 
-    def nearest_receptacle(self, cls: ObjectClass) -> ObjectClass | None:
-        """The observed open receptacle closest to an observed ``cls`` (what it lies on)."""
+    def nearest_receptacle(self, cls: ObjectClass, *, surface: bool = False) -> ObjectClass | None:
+        """The observed open receptacle closest to an observed ``cls`` (what it lies on).
+        With ``surface``, only one without a door or drawer: a cabinet or drawer below
+        the counter maps nearer than the counter a ladle lies on (ALFRED train, walks to
+        an object in sight whose named place is missing: the nearest receptacle sent 29
+        to a cabinet or drawer where the gold walk went to the counter; the surface first
+        broke none)."""
         best: tuple[float, ObjectClass] | None = None
         for c in self.cells.get(cls, []):
             for rcls, rcells in self.cells.items():
                 if rcls is cls or not has(rcls, Cap.RECEPTACLE) or has(rcls, Cap.PICKUP):
+                    continue
+                if surface and has(rcls, Cap.OPENABLE):
                     continue
                 d = min(cell_distance(c, r) for r in rcells)
                 if best is None or d < best[0]:

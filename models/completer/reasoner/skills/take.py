@@ -15,6 +15,7 @@ from thinkbot.client.schema import Action, ObjectClass
 from thinkbot.models.completer.knowledge_base import (
     BESIDE_COUNTER,
     NOT_WALKED_TO,
+    OMITTED_FIXTURES,
     RIMMED,
     SLICED,
     STAND_INS,
@@ -108,10 +109,14 @@ class Take(Skill):
                     f"I go to the {obj.value} itself."
                 )
                 return obj
+            if (instead := _in_sight_instead(draft, walk, obj, place)) is not None:
+                return instead
             return _counter_beside(draft, obj, place, walk.then) or place
         here = fixed_places_named(draft, walk.step, obj, obj, walk=True)
         if here:
             place = _where_seen(draft, obj, here[0])
+            if (instead := _in_sight_instead(draft, walk, obj, place)) is not None:
+                return instead
             # "the sink basin", not "sink"
             said_exactly = camel_words(place.value) in " ".join(walk.step.words)
             if (
@@ -221,6 +226,48 @@ def _where_seen(draft: PlanDraft, obj: ObjectClass | None, place: ObjectClass) -
         f"{seen.located(rec)}: that is the place the step means."
     )
     return rec
+
+
+def _in_sight_instead(
+    draft: PlanDraft, walk: Walk, obj: ObjectClass | None, place: ObjectClass
+) -> ObjectClass | None:
+    """Where the object in sight lies, when the place the steps name is not observed and
+    a class its name may mean was searched for in vain: the annotator's table or lamp may
+    not be in the room at all, while the thing to take is seen elsewhere (ALFRED
+    valid_seen 559: "walk to face small table", "pick up ladle from table"; the dining,
+    side and coffee tables searched for in turn, 298 steps, with the ladle in sight on the
+    counter from the first). Its receptacle, an open surface before a drawer or cabinet
+    that maps nearer, as a take that names no place is walked to; the object itself when
+    it lies on none. Not a place a layout omits (``OMITTED_FIXTURES``), nor an object
+    ``TAKEN_AT`` its own place. ALFRED train bench: 117 steps fixed, none broken
+    (valid_seen none either way). Only after a search gave up, as every name read as
+    another class: fired while the place was merely not seen yet, ALFRED valid_seen
+    ``full`` lost 4 of 820 episodes (a watch in sight on a shelf taken, the bowl of the
+    next steps on the desk not yet seen) for PLWSR 58.63 -> 59.07; after a search, SR
+    84.02 kept and PLWSR 58.80."""
+    seen = draft.seen
+    if obj is None or seen.seen(place) or not seen.seen(obj) or obj in TAKEN_AT:
+        return None
+    if place in OMITTED_FIXTURES or place in BESIDE_COUNTER:
+        return None
+    if not _name_searched_in_vain(draft, walk, place):
+        return None
+    rec = seen.nearest_receptacle(obj, surface=True) or seen.nearest_receptacle(obj)
+    draft.think(
+        f"No {place.value} is observed, and the {obj.value} is: I go to where it lies, "
+        f"the {seen.located(rec or obj)}."
+    )
+    return rec or obj
+
+
+def _name_searched_in_vain(draft: PlanDraft, walk: Walk, place: ObjectClass) -> bool:
+    """Whether a class the steps' name for ``place`` may mean was searched for and not
+    found ("the table": the dining table searched in vain, now the side table)."""
+    seen = draft.seen
+    return any(
+        place in m.candidates and any(seen.searched_in_vain(c) for c in m.candidates)
+        for m in (*walk.step.mentions, *walk.then.mentions)
+    )
 
 
 def _counter_beside(
