@@ -63,6 +63,7 @@ from thinkbot.agent.navigation import (
     cone_cells,
     facing_poses,
     frontier_cells,
+    in_view,
     likeliest_per_step,
     path_distances,
     plan_path,
@@ -99,20 +100,24 @@ from thinkbot.vocabulary import WIRE_NAMES, Cap
 
 # Bounds that keep a hopeless episode from spinning until the action budget.
 MAX_ASKS_PER_STEP = 4  # /complete calls for one human step (the first ask + re-asks)
-# The earlier search policy over the localizer's heatmap (``SEARCH_POLICY = "window"``,
-# and the look policy's fallback when no look covers any heat): stand where the most heat
-# lies within SEARCH_RADIUS cells per step of walking there (+ WALK_OFFSET), and look around.
+# The earlier search policy over the localizer's heatmap (``SEARCH_POLICY = "window"``):
+# stand where the most heat lies within SEARCH_RADIUS cells per step of walking there
+# (+ WALK_OFFSET), and look around. It was also the look policy's fallback when no look
+# covers any heat; no longer: on ALFRED valid_seen (full row, 2037ea7) those searches found
+# 1 object in 559 and cost 6,458 steps; without them, GridHome valid_seen and its hard
+# subset keep their SR (98.0, 97.0).
 SEARCH_RADIUS = 2
 WALK_OFFSET = 4.0
 # The look policy (``SEARCH_POLICY = "look"``): every reachable pose competes by the heat its
 # look would cover (``view_gain``: the cone ahead, ray-cast over the agent's own map, within
 # close range for a small thing, LOOK_RADIUS_LARGE cells for furniture) per action spent
 # getting there (+ LOOK_OFFSET); after each look the localizer is asked again (closed loop),
-# up to MAX_LOOKS looks for one object. Heat is dropped where the agent has already looked
-# (close up for a pickupable object), but on closed containers not yet opened for it, and
-# LOOK_EXPLORE of the mass is spread over the unexplored cells (the localizer's own top-1 on
-# unseen targets is below 0.5). Chosen on GridHome and ALFRED valid_seen (every second of
-# the first 200 episodes; models/localizer/results/README.md).
+# up to MAX_LOOKS looks for one object, fewer when the looks showed the likely places
+# (MISS_STOP), and none once no look covers any heat. Heat is dropped where the agent has
+# already looked (close up for a pickupable object), but on closed containers not yet
+# opened for it, and LOOK_EXPLORE of the mass is spread over the unexplored cells (the
+# localizer's own top-1 on unseen targets is below 0.5). Chosen on GridHome and ALFRED
+# valid_seen (every second of the first 200 episodes; models/localizer/results/README.md).
 SEARCH_POLICY = "look"
 LOOK_OFFSET = 2.0
 LOOK_RADIUS_LARGE = 10
@@ -132,6 +137,15 @@ OPEN_COST = 6.0
 # When every seen instance of a container class was opened in vain for the object the
 # plan wants and the completer asks for one more, at most this many looks for another.
 MAX_OTHER_BOX_LOOKS = 2
+# One reach's search gives up before MAX_LOOKS once its looks, each showing a share of the
+# heat then left to check, would all have missed the object with a chance below MISS_STOP
+# (the product of one minus each share): the heat says where the object would be if the
+# room has one, so empty looks at its likely places are evidence that the room has none.
+# Without it, searches for a class the room lacks (ALFRED layouts import only their
+# receptacles and what the plan uses, so "the coffee table" may not exist) took 27% of all
+# steps of ALFRED valid_seen's full row. 0.2 of 0.1 / 0.2 / 0.3: ALFRED valid_seen full
+# PLWSR 60.0 / 60.3 / 60.4 (SR 84.0 each), GridHome valid_seen hard SR 97.0 / 97.0 / 96.0.
+MISS_STOP = 0.2
 MAX_FREE_ASKS_PER_STEP = 8  # re-asks that each ruled out one more container
 MAX_SEARCHES = 3  # search targets tried for one unseen object
 MAX_APPROACHES = 3  # walks toward one seen instance before trying another
@@ -248,6 +262,7 @@ class Episode:
         self.scores: dict[Cell, float] = {}  # the last /localize top-k scores
         self.failed_looks: set[GridPose] = set()  # look poses the walk could not reach
         self.box_look: GridPose | None = None  # the pose chosen to open a closed container at
+        self.look_share: float | None = None  # the heat share the chosen look shows
         # Cells the looks for small things were meant to cover: what the camera did not
         # show from there (a sight line the map did not know was blocked) is not tried again.
         self.covered = np.zeros((body.spec.map_height, body.spec.map_width), dtype=bool)
@@ -286,9 +301,10 @@ class Episode:
         )
         if self.run.failed_actions >= self.owner.max_failures:
             raise EpisodeOver(f"{self.owner.max_failures} failed actions")
-        if self.alarm is not None and self.alarm.rings(self.beliefs):
-            cls, self.alarm = self.alarm.cls, None
-            raise Surprise(f"{cls} came into view")
+        rung = None if self.alarm is None else self.alarm.rung(self.beliefs)
+        if rung is not None:
+            self.alarm = None
+            raise Surprise(f"{rung} came into view")
         return result.success
 
     def class_of(self, oid: str) -> str:
@@ -498,6 +514,7 @@ class Episode:
         exclude = exclude or set()
         tried: set[str] = set()
         searches = 0
+        missed = 1.0  # the chance that this reach's looks so far all missed it (MISS_STOP)
         if prefer is not None and prefer not in exclude:
             box = self.beliefs.closed_around(prefer)
             if box is not None and self.approach(box):
@@ -528,12 +545,18 @@ class Episode:
             if searches >= self._search_budget(base, hint):
                 self.beliefs.note_not_found(base)
                 raise NotFound(f"{cls} after {searches} searches")
+            if missed < MISS_STOP:
+                self.beliefs.note_not_found(base)
+                raise NotFound(f"{cls}: its likely places looked at (missed with {missed:.2f})")
             searches += 1
             target = self._search_target(text, base, instruction)
             if target is None:
                 self.beliefs.note_not_found(base)
                 raise NotFound(f"{cls}: nowhere left to search")
+            share, seen = self.look_share, {oid for oid, _, _ in self.beliefs.instances(base)}
             self._search_at(*target, base)
+            if share is not None and {oid for oid, _, _ in self.beliefs.instances(base)} <= seen:
+                missed *= 1.0 - min(max(share, 0.0), 1.0)
 
     def _search_budget(self, base: str, hint: str | None) -> int:
         """Searches for an unseen instance of ``base``: MAX_LOOKS (MAX_SEARCHES under the
@@ -697,13 +720,13 @@ class Episode:
         from; the likeliest cell in view there)."""
         searched = self.beliefs.searched(cls)
         self.scores = {}
+        self.look_share = None
         # The localizer reads the map, which shows the ones already delivered: not there.
         delivered = {c for oid in self.delivered() for c in self.beliefs.known_cells(oid)}
         cells = self.location_cells(text, cls, instruction)
         if SEARCH_POLICY == "look" and self.scores and self.heatmap is not None:
-            look = self._best_look(self.heatmap, cls, delivered)
-            if look is not None:
-                return look
+            # None: no look covers any heat, so nowhere is left to look.
+            return self._best_look(self.heatmap, cls, delivered)
         fresh = [
             cell
             for cell in cells
@@ -768,6 +791,17 @@ class Episode:
             return None
         covered = cone_cells(pose, blocked, radius)
         focus = max(covered, key=lambda c: (seen_heat[c[1], c[0]], c))
+        # The share this look shows of the heat still to be checked: what any look could
+        # show, plus the closed containers' (shown by no look, checked by opening them:
+        # while they hold heat, looks elsewhere are no reason to give up). Heat deep in
+        # a wall, which no look reaches and nothing can check, is not counted.
+        inside = {c for cells in boxes.values() for c in cells}
+        checkable = in_view(dist >= 0, blocked, radius)
+        for x, y in inside:
+            checkable[y, x] = True
+        total = float(seen_heat[checkable].sum())
+        shown = sum(float(seen_heat[y, x]) for x, y in covered if (x, y) not in inside)
+        self.look_share = shown / total if total > 0 else 0.0
         return pose, focus
 
     def _unseeable(self, looked: np.ndarray, boxes: dict[str, list[Cell]]) -> np.ndarray:
@@ -871,7 +905,9 @@ class Episode:
         container, the search ends standing at that container."""
         cell = (where.x, where.y) if isinstance(where, GridPose) else where
         self.beliefs.note_searched(cls, cell)
-        self.note(f"search {cls} at {where} (likeliest {focus}) from {(self.pose.x, self.pose.y)}")
+        shows = "" if self.look_share is None else f", shows {self.look_share:.0%} of the heat left"
+        here = (self.pose.x, self.pose.y)
+        self.note(f"search {cls} at {where} (likeliest {focus}) from {here}{shows}")
         x, y = cell
         before = len(self.beliefs.instances(cls))
 

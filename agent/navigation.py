@@ -300,6 +300,24 @@ def view_gain(heat: np.ndarray, blocked: np.ndarray, radius: int) -> np.ndarray:
     return out
 
 
+def in_view(poses: np.ndarray, blocked: np.ndarray, radius: int) -> np.ndarray:
+    """(H, W): the cells some look from ``poses`` ((4, H, W) bool, ``HEADINGS`` order)
+    would show, by ``view_gain``'s cone and line of sight (its transpose: a cell is shown
+    when a pose it lies ahead of sees it)."""
+    if poses.shape[1:] != blocked.shape:
+        raise ValueError(f"poses {poses.shape} and blocked {blocked.shape} differ in shape")
+    shown = np.zeros(blocked.shape, dtype=bool)
+    for i, heading in enumerate(HEADINGS):
+        if not poses[i].any():
+            continue
+        for dx, dy, between in _cone(heading, radius):
+            sees = poses[i].copy()
+            for bx, by in between:
+                sees &= ~_shift(blocked, bx, by, True)
+            shown |= _shift(sees, -dx, -dy, False)
+    return shown
+
+
 def best_look(gain: np.ndarray, dist: np.ndarray, walk_offset: float) -> GridPose | None:
     """The pose whose look covers the most heat per action spent getting there, or None
     when no reachable pose covers any. ``gain`` is ``view_gain``'s output, ``dist``

@@ -9,7 +9,8 @@ went stale on the way. It asks the episode's beliefs, never the world.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import re
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING
@@ -17,7 +18,7 @@ from typing import TYPE_CHECKING
 from thinkbot.agent.beliefs import Beliefs, affords
 from thinkbot.agent.navigation import HEADINGS, GridPose
 from thinkbot.client.schema import Action, SubGoal
-from thinkbot.vocabulary import Cap, whole_of
+from thinkbot.vocabulary import PHRASES, Cap, whole_of
 
 if TYPE_CHECKING:
     from thinkbot.agent.embodiment import Cell
@@ -54,13 +55,46 @@ class AtClosedContainer(NotFound):
 @dataclass(frozen=True)
 class SightingAlarm:
     """Set while walking to where the completer guessed an unseen object is: once more
-    instances of ``cls`` are seen than ``seen_before``, the guess may be stale."""
+    instances of a watched class are seen than before (``watch``: class -> instances
+    seen when it was set), the guess may be stale."""
 
-    cls: str
-    seen_before: int
+    watch: tuple[tuple[str, int], ...]
 
-    def rings(self, beliefs: Beliefs) -> bool:
-        return len(beliefs.instances(self.cls)) > self.seen_before
+    @classmethod
+    def on(cls, beliefs: Beliefs, classes: Iterable[str]) -> SightingAlarm | None:
+        """An alarm for ``classes`` as seen now; None when there are none."""
+        watch = tuple((c, len(beliefs.instances(c))) for c in dict.fromkeys(classes))
+        return cls(watch) if watch else None
+
+    def rung(self, beliefs: Beliefs) -> str | None:
+        """The first watched class with more instances in view than before, or None."""
+        return next((c for c, n in self.watch if len(beliefs.instances(c)) > n), None)
+
+
+def _phrases_longest_first() -> list[tuple[str, tuple[str, ...]]]:
+    # Longest first, so that "floor lamp" owns its words before "lamp" is looked for.
+    named = [(p, tuple(c.value for c in classes)) for p, classes in PHRASES.items()]
+    return sorted(named, key=lambda kv: -len(kv[0]))
+
+
+_PHRASES = _phrases_longest_first()
+
+
+def named_alternatives(cls: str, words: str) -> list[str]:
+    """The other classes that the words naming ``cls`` in ``words`` (a human step) could
+    mean, in the vocabulary's order: "go to the lamp in the corner" names a DeskLamp or
+    a FloorLamp. Each phrase owns its words, longest first."""
+    text = " " + re.sub(r"[^a-z ]+", " ", words.lower()) + " "
+    taken = [False] * len(text)
+    out: list[str] = []
+    for phrase, classes in _PHRASES:
+        for m in re.finditer(rf"(?<= ){re.escape(phrase)}(?= )", text):
+            if any(taken[m.start() : m.end()]):
+                continue
+            taken[m.start() : m.end()] = [True] * (m.end() - m.start())
+            if cls in classes:
+                out += [c for c in classes if c != cls and c not in out]
+    return out
 
 
 @dataclass(frozen=True)
@@ -115,17 +149,35 @@ def destination(ep: Episode, cls: str) -> str | None:
     return None
 
 
+# Whether a walk to an unseen thing watches for the other kinds its words may mean (see
+# ``go_to``); a switch for tests and A/B runs.
+ALTERNATIVES_WATCHED = True
+
+
 def go_to(ep: Episode, job: SubGoalJob) -> bool:
     cls = job.subgoal.object.value
     prefer = destination(ep, cls)
     hint = wanted_next(job.later)
     if hint is None and prefer is None:  # where it goes is known: no instance to choose
         hint = _peek_wanted(ep, job.step_idx, job.subgoal)
+    watch = []
     if hint is not None and hint != cls and not ep.beliefs.instances(whole_class(hint)[0]):
         # Walking to where the completer guessed the object is: if it shows up
         # elsewhere on the way, the guess is stale and the completer should know.
-        base = whole_class(hint)[0]
-        ep.alarm = SightingAlarm(base, len(ep.beliefs.instances(base)))
+        watch.append(whole_class(hint)[0])
+    if ALTERNATIVES_WATCHED and not affords(cls, Cap.RECEPTACLE) and not ep.beliefs.instances(cls):
+        # The step's words may mean another kind than the completer's guess ("the lamp":
+        # a desk lamp or a floor lamp): one of those coming into view while this one is
+        # searched for is what the words meant, and the completer should know. Unwatched,
+        # ALFRED valid_seen's full row spent 1,413 steps searching for a DeskLamp in rooms
+        # with only a FloorLamp, often past it in view (CreditCard-None-FloorLamp-227: 64
+        # steps). Only
+        # for a thing walked to for itself (a lamp to switch on), not for a receptacle:
+        # "the sink" the towel goes in is not the bathtub that came into view first
+        # (GridHome valid_seen hard 81 put it there).
+        alternatives = named_alternatives(cls, job.instruction)
+        watch += [c for c in alternatives if not ep.beliefs.instances(c)]
+    ep.alarm = SightingAlarm.on(ep.beliefs, watch)
     ep.beliefs.begin_walk()  # counted when tried: a walk that fails has still moved on
     ep.last_target = ep.reach(cls, job.text, job.instruction, hint=hint, prefer=prefer)
     return True

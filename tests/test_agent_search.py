@@ -225,3 +225,107 @@ def test_a_pickup_after_a_drawer_opened_in_vain_asks_again_with_one_delivered() 
     assert ep.beliefs.emptied_for("KeyChain")
     with pytest.raises(NotFound, match="not in Drawer"):
         do(Action.PICKUP, "KeyChain")
+
+
+def test_in_view_is_the_transpose_of_view_gain() -> None:
+    """A cell is in view of some pose exactly when a heat there is some pose's gain."""
+    from thinkbot.agent.navigation import in_view, view_gain
+
+    rng = np.random.default_rng(7)
+    blocked = rng.random((9, 11)) < 0.3
+    poses = (rng.random((4, 9, 11)) < 0.05) & ~blocked[None]
+    shown = in_view(poses, blocked, 4)
+    assert shown.any() and not shown.all()
+    assert (view_gain((~shown).astype(np.float64), blocked, 4)[poses] == 0).all()
+    for y, x in zip(*np.nonzero(shown), strict=True):
+        one = np.zeros(blocked.shape)
+        one[y, x] = 1.0
+        assert view_gain(one, blocked, 4)[poses].max() > 0
+
+
+def _absent_vase_search(monkeypatch: pytest.MonkeyPatch, miss_stop: float) -> list[str]:
+    """Searches the hall for a vase it does not hold; the heat lies all over it."""
+    monkeypatch.setattr(executor, "MISS_STOP", miss_stop)
+    heat = np.ones((8, 30), dtype=np.float32)
+    ep, _ = _episode(heat, Pose(3, 2, "E"), HALL, "Drawer|1")
+    with pytest.raises(NotFound) as raised:
+        ep.reach("Vase", "pick up the vase", "")
+    ep.note(f"not found: {raised.value}")
+    return ep.run.log
+
+
+def test_a_search_gives_up_once_its_looks_showed_the_likely_places(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The looks showed most of the heat any look could show and no vase: the room most
+    likely has none, so the search ends (``MISS_STOP``) where it used to spend every look
+    (ALFRED valid_seen, full row: 27% of all steps went into searches for a class the
+    room lacks)."""
+    log = _absent_vase_search(monkeypatch, 0.3)
+    looks = [line for line in log if "search Vase" in line]
+    assert "of the heat left" in looks[0], looks
+    assert "its likely places looked at" in log[-1], log
+    assert len(looks) < executor.MAX_LOOKS
+    unbounded = _absent_vase_search(monkeypatch, 0.0)
+    assert len([line for line in unbounded if "search Vase" in line]) > len(looks), unbounded
+
+
+LAMP_ROOM = [
+    "###################",
+    "#.................#",
+    "#.L...............#",
+    "#...............s.#",
+    "###################",
+]
+
+
+@pytest.mark.parametrize("watched", [True, False])
+def test_another_kind_the_words_may_mean_coming_into_view_asks_again(
+    monkeypatch: pytest.MonkeyPatch, watched: bool
+) -> None:
+    """Go to "the lamp": the completer guessed a desk lamp, which the room lacks; the
+    floor lamp behind the agent comes into view on the first look, and that is what the
+    words meant, so the walk stops and the completer is asked again (ALFRED valid_seen
+    CreditCard-None-FloorLamp-227 walked 64 steps past a floor lamp in view)."""
+    from thinkbot.agent import subgoal_handlers
+    from thinkbot.agent.subgoal_handlers import Surprise
+
+    monkeypatch.setattr(subgoal_handlers, "ALTERNATIVES_WATCHED", watched)
+    heat = np.zeros((5, 19), dtype=np.float32)
+    heat[1:4, 1:4] = 1.0  # behind the agent, around the floor lamp
+    ep, _ = _episode(heat, Pose(8, 2, "E"), LAMP_ROOM, "SideTable|1")
+    assert not ep.beliefs.instances("FloorLamp")
+    sg = SubGoal(action=Action.GOTO, object=ObjectClass.DeskLamp)
+    job = SubGoalJob(0, sg, [], "Turn around and go to the lamp in the corner.")
+    if watched:
+        with pytest.raises(Surprise, match="FloorLamp came into view"):
+            HANDLERS[Action.GOTO](ep, job)
+    else:
+        with pytest.raises(NotFound):
+            HANDLERS[Action.GOTO](ep, job)
+    assert ep.beliefs.instances("FloorLamp")
+
+
+def test_named_alternatives_follow_the_phrase_that_names_the_class() -> None:
+    from thinkbot.agent.subgoal_handlers import named_alternatives
+
+    assert named_alternatives("DeskLamp", "go to the lamp in the corner") == ["FloorLamp"]
+    assert named_alternatives("DiningTable", "walk to face small table") == [
+        "SideTable",
+        "CoffeeTable",
+    ]
+    assert named_alternatives("Fridge", "go to the lamp") == []  # not what the words name
+
+
+def test_no_look_covering_any_heat_leaves_nowhere_to_search(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """When no reachable look covers any heat left, the search ends there: walking to
+    the likeliest cells instead (the old fallback) found 1 object in 559 such searches on
+    ALFRED valid_seen and cost 6,458 steps."""
+    heat = np.zeros((7, 19), dtype=np.float32)
+    heat[1:6, 14:17] = 1.0
+    ep, _ = _episode(heat, Pose(6, 3, "E"))
+    assert ep._search_target("pick up the key chain", "KeyChain", "") is not None
+    monkeypatch.setattr(type(ep), "_best_look", lambda *args: None)
+    assert ep._search_target("pick up the key chain", "KeyChain", "") is None
