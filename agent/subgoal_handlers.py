@@ -9,7 +9,6 @@ went stale on the way. It asks the episode's beliefs, never the world.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import partial
@@ -18,7 +17,7 @@ from typing import TYPE_CHECKING
 from thinkbot.agent.beliefs import Beliefs, affords
 from thinkbot.agent.navigation import HEADINGS, GridPose
 from thinkbot.client.schema import Action, SubGoal
-from thinkbot.vocabulary import PHRASES, Cap, whole_of
+from thinkbot.vocabulary import Cap, phrases_in, whole_of
 
 if TYPE_CHECKING:
     from thinkbot.agent.embodiment import Cell
@@ -71,29 +70,15 @@ class SightingAlarm:
         return next((c for c, n in self.watch if len(beliefs.instances(c)) > n), None)
 
 
-def _phrases_longest_first() -> list[tuple[str, tuple[str, ...]]]:
-    # Longest first, so that "floor lamp" owns its words before "lamp" is looked for.
-    named = [(p, tuple(c.value for c in classes)) for p, classes in PHRASES.items()]
-    return sorted(named, key=lambda kv: -len(kv[0]))
-
-
-_PHRASES = _phrases_longest_first()
-
-
 def named_alternatives(cls: str, words: str) -> list[str]:
     """The other classes that the words naming ``cls`` in ``words`` (a human step) could
     mean, in the vocabulary's order: "go to the lamp in the corner" names a DeskLamp or
-    a FloorLamp. Each phrase owns its words, longest first."""
-    text = " " + re.sub(r"[^a-z ]+", " ", words.lower()) + " "
-    taken = [False] * len(text)
+    a FloorLamp. Each phrase owns its words, longest first (``phrases_in``)."""
     out: list[str] = []
-    for phrase, classes in _PHRASES:
-        for m in re.finditer(rf"(?<= ){re.escape(phrase)}(?= )", text):
-            if any(taken[m.start() : m.end()]):
-                continue
-            taken[m.start() : m.end()] = [True] * (m.end() - m.start())
-            if cls in classes:
-                out += [c for c in classes if c != cls and c not in out]
+    for _, classes in phrases_in(words):
+        names = [c.value for c in classes]
+        if cls in names:
+            out += [c for c in names if c != cls and c not in out]
     return out
 
 

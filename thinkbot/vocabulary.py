@@ -25,7 +25,7 @@ every phrase and written name resolves to the class it names.
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from enum import Flag, StrEnum, auto
 from typing import Final
@@ -726,6 +726,31 @@ def _build_phrases() -> dict[str, tuple[C, ...]]:
 
 PHRASES: Final[dict[str, tuple[C, ...]]] = _build_phrases()
 """Lower-case phrase (and its plural) -> candidate classes, preferred first."""
+
+# Longest first, so that "butter knife" owns its words before "knife" is looked for.
+_PHRASES_LONGEST_FIRST: Final = sorted(PHRASES.items(), key=lambda kv: -len(kv[0]))
+
+
+def phrases_in(
+    text: str, keep: Callable[[tuple[C, ...]], bool] | None = None
+) -> list[tuple[int, tuple[C, ...]]]:
+    """The vocabulary's phrases found in ``text``: (where the phrase starts in the text
+    padded with one space, its candidate classes), longest phrase first. Each phrase owns
+    its words, so a shorter one inside it is not found again; a phrase whose classes
+    ``keep`` refuses is passed over and owns nothing."""
+    lowered = " " + re.sub(r"[^a-z ]+", " ", text.lower()) + " "
+    taken = [False] * len(lowered)
+    found: list[tuple[int, tuple[C, ...]]] = []
+    for phrase, classes in _PHRASES_LONGEST_FIRST:
+        if keep is not None and not keep(classes):
+            continue
+        for m in re.finditer(rf"(?<= ){re.escape(phrase)}(?= )", lowered):
+            if any(taken[m.start() : m.end()]):
+                continue
+            taken[m.start() : m.end()] = [True] * (m.end() - m.start())
+            found.append((m.start(), classes))
+    return found
+
 
 # How GridHome's instruction writer names a class: its synonyms, the plain name first (the one a
 # "slice of ..." takes). A class without a row is written as its CamelCase words. The writer

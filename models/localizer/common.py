@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 import time
 from typing import TypeVar
 
@@ -14,7 +13,7 @@ from thinkbot.client.schema import (
     LocalizeResponse,
     ScoredCell,
 )
-from thinkbot.vocabulary import PHRASES
+from thinkbot.vocabulary import ObjectClass, phrases_in
 
 _Answer = TypeVar("_Answer")
 
@@ -66,16 +65,6 @@ def map_channels(grid: np.ndarray, categories: list[str], channels: list[str]) -
     return out
 
 
-def _phrases_longest_first() -> list[tuple[str, tuple[str, ...]]]:
-    # The vocabulary's phrases with their candidate classes, preferred first. Longest phrase
-    # first, so "butter knife" wins over "knife".
-    vocab = [(phrase, tuple(c.value for c in classes)) for phrase, classes in PHRASES.items()]
-    return sorted(vocab, key=lambda kv: -len(kv[0]))
-
-
-_VOCAB = _phrases_longest_first()
-
-
 def target_from_text(text: str, known: set[str] | None = None) -> str | None:
     """The class a sub-goal text names ("Open the fridge" -> "Fridge"), or None.
 
@@ -83,21 +72,15 @@ def target_from_text(text: str, known: set[str] | None = None) -> str | None:
     match that appears last wins: in "put the mug in the fridge" the destination is named last,
     and localizing the receptacle is what a put sub-goal needs.
     """
-    lowered = " " + re.sub(r"[^a-z ]+", " ", text.lower()) + " "
-    best: tuple[int, str] | None = None
-    taken = [False] * len(lowered)
-    for phrase, candidates in _VOCAB:
-        cls_name = next((c for c in candidates if known is None or c in known), None)
-        if cls_name is None:
-            continue
-        for m in re.finditer(rf"(?<= ){re.escape(phrase)}(?= )", lowered):
-            if any(taken[m.start() : m.end()]):
-                continue
-            for k in range(m.start(), m.end()):
-                taken[k] = True
-            if best is None or m.start() > best[0]:
-                best = (m.start(), cls_name)
-    return None if best is None else best[1]
+
+    def usable(classes: tuple[ObjectClass, ...]) -> list[str]:
+        return [c.value for c in classes if known is None or c.value in known]
+
+    found = phrases_in(text, keep=lambda classes: bool(usable(classes)))
+    if not found:
+        return None
+    _, classes = max(found, key=lambda f: f[0])
+    return usable(classes)[0]
 
 
 def request_target(request: LocalizeRequest) -> str | None:
