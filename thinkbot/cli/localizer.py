@@ -43,11 +43,17 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
             typer.Option(help="Weights folder to start from (channels matched by name)."),
         ] = None,
         lr: Annotated[float, typer.Option(min=0.0, help="Peak learning rate.")] = 2e-3,
+        keep: Annotated[
+            str,
+            typer.Option(help="Weights saved: best (valid_seen top1) or last (final step)."),
+        ] = "best",
     ) -> None:
         """Train the multimodal object localizer on GridHome's train split (CPU)."""
         from thinkbot.lab.localizer_train import TrainConfig, train
         from thinkbot.models.localizer.factory import SHIPPED_WEIGHTS
 
+        if keep not in ("best", "last"):
+            raise typer.BadParameter("best or last", param_hint="--keep")
         name = "no-graph" if no_graph else "full"
         target = out if out is not None else SHIPPED_WEIGHTS / name
         cfg = TrainConfig(
@@ -64,6 +70,7 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
             graph_prior=graph_prior and not no_graph,
             init=None if init is None else str(init),
             lr=lr,
+            keep=keep,
         )
         summary = train(cfg)
         best = summary.get("best_valid_seen")
@@ -71,7 +78,7 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         typer.echo(
             f"{name}: {summary['steps']} steps in {summary['wall_minutes']} min, "
             f"best valid_seen top1 {best_top1} at step {summary['best_step']}; "
-            f"weights in {target}"
+            f"weights of step {summary['kept_step']} ({keep}) in {target}"
         )
 
     @bench.command("localizer")

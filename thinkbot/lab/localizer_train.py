@@ -63,6 +63,12 @@ class TrainConfig:
     init: str | None = None
     valid_episodes: int = 60
     valid_examples: int = 600
+    # Which weights are saved: "best", the evaluation with the highest valid_seen top1, or
+    # "last", the final step's. With ALFRED scenes added, valid top1 stays within its noise
+    # (0.825-0.845 on 750 examples, about +-0.013) from the first evaluation on, so "best"
+    # picks one of the earliest steps by chance and keeps a network that has barely learned
+    # the new rooms (issue 12: a warm start kept step 750 of 6000).
+    keep: str = "best"
     eval_every: int = 150
     threads: int = 2
     cache_dir: str = field(default_factory=lambda: str(Path.home() / ".cache" / "thinkbot"))
@@ -357,6 +363,8 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         TimeElapsedColumn,
     )
 
+    if cfg.keep not in ("best", "last"):
+        raise ValueError(f"keep must be 'best' or 'last', not {cfg.keep!r}")
     t0 = time.monotonic()
     deadline = t0 + cfg.minutes * 60.0
     random.seed(cfg.seed)
@@ -491,7 +499,7 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
                 bar.update(task_t, info=info)
             bar.update(task_t, completed=step)
 
-    if best_state is not None:
+    if cfg.keep == "best" and best_state is not None:
         model.load_state_dict(best_state)
     text_only = evaluate(
         model, valid_data, valid_idx, text_features, cfg.pos_weight, with_target=False
@@ -504,7 +512,10 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         "steps": step,
         "best_step": best.get("step"),
         "best_valid_seen": best.get("metrics"),
-        "best_valid_seen_text_only": text_only,
+        "kept": cfg.keep,  # which weights were saved (see TrainConfig.keep)
+        "kept_step": best.get("step") if cfg.keep == "best" else step,
+        "kept_valid_seen": best.get("metrics") if cfg.keep == "best" else history[-1],
+        "kept_valid_seen_text_only": text_only,
         "train_examples": len(train_data),
         "train_examples_target_unseen": len(unseen_pool),
         "train_snapshots": len(train_data.snapshots),
