@@ -30,7 +30,10 @@ def _run(tmp_path: Path, keep: str) -> tuple[dict[str, object], dict[str, torch.
     return summary, load_file(str(out / "model.safetensors"))
 
 
-def test_last_saves_the_final_step_and_best_the_best_evaluation(tmp_path: Path) -> None:
+def test_last_saves_the_final_step_and_best_the_best_evaluation(
+    tmp_path: Path, one_torch_thread: None
+) -> None:
+    # ``train`` sets torch's thread count (threads=1); the fixture restores it.
     best, best_weights = _run(tmp_path, "best")
     last, last_weights = _run(tmp_path, "last")
     history = last["history"]
