@@ -39,7 +39,9 @@ def test_last_saves_the_final_step_and_best_the_best_evaluation(
     history = last["history"]
     assert isinstance(history, list) and [h["step"] for h in history] == [1, 2, 3, 4]
     assert last["kept"] == "last" and last["kept_step"] == 4
-    assert last["kept_valid_seen"] == history[-1]
+    kept = last["kept_valid_seen"]
+    assert isinstance(kept, dict) and kept["top1"] == history[-1]["valid_top1"]
+    assert kept["loss"] == history[-1]["valid_loss"]
     assert best["kept"] == "best" and best["kept_step"] == best["best_step"]
     # Same seed, same data, same steps: the two runs differ only in what they saved.
     if best["best_step"] != 4:

@@ -65,8 +65,8 @@ class TrainConfig:
     valid_examples: int = 600
     # Which weights are saved: "best", the evaluation with the highest valid_seen top1, or
     # "last", the final step's. With ALFRED scenes added, valid top1 stays within its noise
-    # (0.825-0.845 on 750 examples, about +-0.013) from the first evaluation on, so "best"
-    # picks one of the earliest steps by chance and keeps a network that has barely learned
+    # (0.817-0.842 over 40 evaluations of 600 examples, +-0.015) from the first one on, so
+    # "best" picks a step by chance, and early ones keep a network that has barely learned
     # the new rooms (issue 12: a warm start kept step 750 of 6000).
     keep: str = "best"
     eval_every: int = 150
@@ -454,6 +454,7 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         history: list[dict[str, float]] = []
         best: dict[str, object] = {"top1": -1.0}
         best_state: dict[str, torch.Tensor] | None = None  # weights of the best valid step
+        last_metrics: dict[str, float] = {}  # the final evaluation's (the run ends with one)
         running: list[float] = []
         step = 0
         task_t = bar.add_task(f"train {name}", total=cfg.max_steps, info="")
@@ -481,6 +482,7 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
             last = step >= cfg.max_steps or time.monotonic() >= deadline - reserve
             if step % cfg.eval_every == 0 or last:
                 metrics = evaluate(model, valid_data, valid_idx, text_features, cfg.pos_weight)
+                last_metrics = metrics
                 history.append(
                     {
                         "step": step,
@@ -514,7 +516,7 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         "best_valid_seen": best.get("metrics"),
         "kept": cfg.keep,  # which weights were saved (see TrainConfig.keep)
         "kept_step": best.get("step") if cfg.keep == "best" else step,
-        "kept_valid_seen": best.get("metrics") if cfg.keep == "best" else history[-1],
+        "kept_valid_seen": best.get("metrics") if cfg.keep == "best" else last_metrics,
         "kept_valid_seen_text_only": text_only,
         "train_examples": len(train_data),
         "train_examples_target_unseen": len(unseen_pool),
