@@ -129,10 +129,11 @@ def test_an_episode_gives_the_same_row_under_any_string_hash_seed() -> None:
     the earlier window search policy, closed three containers it opened in vain; in hash
     order its path was 136, 146 or 152 steps depending on PYTHONHASHSEED (0, 3, 1). Under
     the look policy (the default) it opened none of them and took 39 steps. The lengths are
-    those of main at b1f6e89 (68 and 40): the search's choice after the first container in
-    vain (b80ca92) and the completer's reading rules of 2026-12-21 changed the walk; the
-    test holds that every seed gives one row."""
-    for policy, path_len in (("window", 68), ("look", 40)):
+    those of the localizer weights retrained on 2026-12-25 (88 and 52; 68 and 40 with the
+    first weights at b1f6e89, after the search's choice after the first container in vain,
+    b80ca92, and the completer's reading rules of 2026-12-21 had changed the walk): the
+    heat decides the walk, and the test holds that every seed gives one row."""
+    for policy, path_len in (("window", 88), ("look", 52)):
         script = (
             f"import thinkbot.agent.executor as ex; ex.SEARCH_POLICY = {policy!r}\n"
             "from thinkbot.agent.ablations import get_ablation; "

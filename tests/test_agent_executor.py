@@ -154,9 +154,11 @@ def test_done_subgoals_carry_the_instance_cells(client: ThinkBotClient) -> None:
 
 
 def test_searches_the_room_once_the_likely_drawers_are_empty(client: ThinkBotClient) -> None:
-    """A disc hidden where the completer does not guess (GridHome valid_seen 3, hard): both
-    drawers are opened empty, the completer then asks for a plain pickup, and the executor
-    searches the room for it instead of refusing the pickup."""
+    """A disc hidden where the completer does not guess (GridHome valid_seen 3, hard): the
+    drawer it guesses is opened empty, the completer then asks for a plain pickup, and the
+    executor searches the room for it instead of refusing the pickup. Where the search looks
+    first is the heat's choice: the other drawer with the weights of 2026-12-13, a box's lid
+    with those of 2026-12-25 (the disc is in a third drawer)."""
     from thinkbot.agent.episodes import gridhome_episodes
     from thinkbot.agent.evaluation import run_episode
 
@@ -164,7 +166,11 @@ def test_searches_the_room_once_the_likely_drawers_are_empty(client: ThinkBotCli
     record = run_episode(Executor(client, get_ablation("full")), ep)
     run = record.run
     opened = [s.object.value for s in run.subgoals_done if s.action.value == "OpenObject"]
-    assert opened[:2] == ["Drawer", "Drawer"], run.log
+    assert opened[0] == "Drawer", run.log
+    log = [line.split("] ", 1)[1] for line in run.log]
+    empty = log.index("not found: CD is not in Drawer|1")
+    assert log[empty + 1] == "complete step 1: PickupObject CD", run.log
+    assert log[empty + 2].startswith("search CD at "), run.log
     assert record.success, run.log
 
 
