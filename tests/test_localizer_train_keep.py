@@ -51,6 +51,6 @@ def test_last_saves_the_final_step_and_best_the_best_evaluation(
 
 
 def test_an_unknown_keep_is_refused_before_any_work(tmp_path: Path) -> None:
-    with pytest.raises(ValueError, match="keep must be 'best' or 'last'"):
+    with pytest.raises(ValueError, match="keep must be one of"):
         train(TrainConfig(out=str(tmp_path / "x"), keep="newest"), show_progress=False)
     assert not (tmp_path / "x").exists()

@@ -49,11 +49,11 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         ] = "best",
     ) -> None:
         """Train the multimodal object localizer on GridHome's train split (CPU)."""
-        from thinkbot.lab.localizer_train import TrainConfig, train
+        from thinkbot.lab.localizer_train import KEEP_CHOICES, TrainConfig, train
         from thinkbot.models.localizer.factory import SHIPPED_WEIGHTS
 
-        if keep not in ("best", "last"):
-            raise typer.BadParameter("best or last", param_hint="--keep")
+        if keep not in KEEP_CHOICES:
+            raise typer.BadParameter(" or ".join(KEEP_CHOICES), param_hint="--keep")
         name = "no-graph" if no_graph else "full"
         target = out if out is not None else SHIPPED_WEIGHTS / name
         cfg = TrainConfig(

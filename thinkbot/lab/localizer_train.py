@@ -29,6 +29,7 @@ from thinkbot.models.localizer.network import LocalizerNet, LocalizerNetConfig, 
 from thinkbot.models.localizer.text import TextEncoder, pad_text
 
 DATA_VERSION = 1  # bump when the generator changes, so stale caches are not reused
+KEEP_CHOICES = ("best", "last")  # TrainConfig.keep: which step's weights are saved
 
 
 @dataclass
@@ -68,7 +69,7 @@ class TrainConfig:
     # (0.817-0.842 over 40 evaluations of 600 examples, +-0.015) from the first one on, so
     # "best" picks a step by chance, and early ones keep a network that has barely learned
     # the new rooms (issue 12: a warm start kept step 750 of 6000).
-    keep: str = "best"
+    keep: str = "best"  # one of KEEP_CHOICES
     eval_every: int = 150
     threads: int = 2
     cache_dir: str = field(default_factory=lambda: str(Path.home() / ".cache" / "thinkbot"))
@@ -363,8 +364,8 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         TimeElapsedColumn,
     )
 
-    if cfg.keep not in ("best", "last"):
-        raise ValueError(f"keep must be 'best' or 'last', not {cfg.keep!r}")
+    if cfg.keep not in KEEP_CHOICES:
+        raise ValueError(f"keep must be one of {KEEP_CHOICES}, not {cfg.keep!r}")
     t0 = time.monotonic()
     deadline = t0 + cfg.minutes * 60.0
     random.seed(cfg.seed)
@@ -501,6 +502,9 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
                 bar.update(task_t, info=info)
             bar.update(task_t, completed=step)
 
+    kept_step, kept_metrics = (
+        (best.get("step"), best.get("metrics")) if cfg.keep == "best" else (step, last_metrics)
+    )
     if cfg.keep == "best" and best_state is not None:
         model.load_state_dict(best_state)
     text_only = evaluate(
@@ -515,8 +519,8 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
         "best_step": best.get("step"),
         "best_valid_seen": best.get("metrics"),
         "kept": cfg.keep,  # which weights were saved (see TrainConfig.keep)
-        "kept_step": best.get("step") if cfg.keep == "best" else step,
-        "kept_valid_seen": best.get("metrics") if cfg.keep == "best" else last_metrics,
+        "kept_step": kept_step,
+        "kept_valid_seen": kept_metrics,
         "kept_valid_seen_text_only": text_only,
         "train_examples": len(train_data),
         "train_examples_target_unseen": len(unseen_pool),
