@@ -339,13 +339,23 @@ class _Child:
     async def start(self) -> None:
         ctx = multiprocessing.get_context("spawn")  # fork would copy the loop's threads' state
         parent_conn, child_conn = ctx.Pipe(duplex=True)  # a socketpair on Linux
-        self._process = ctx.Process(
+        process = ctx.Process(
             target=_child_main,
             args=(child_conn, self._config.model_dump_json(), self._limits.model_dump_json()),
             name="thinkbot-localizer",
             daemon=True,
         )
-        self._process.start()
+        try:
+            process.start()
+        except BaseException:
+            # Kept only once started: ``aclose`` joins ``_process``, and joining one that
+            # never started raises an AssertionError that would hide this error (e.g. the
+            # RuntimeError spawn raises in a script without an ``if __name__ ==
+            # "__main__":`` guard, which says what to do).
+            parent_conn.close()
+            child_conn.close()
+            raise
+        self._process = process
         child_conn.close()
         sock = socket.socket(fileno=os.dup(parent_conn.fileno()))
         parent_conn.close()

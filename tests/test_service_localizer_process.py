@@ -219,3 +219,45 @@ def test_shutdown_stops_the_child() -> None:
         assert pid is not None and Path(f"/proc/{pid}").exists()
     assert child.pid is None  # joined
     assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text()
+
+
+def test_a_child_that_cannot_be_spawned_reports_that_error(monkeypatch: Any) -> None:
+    """Fault injection: the spawn context's ``Process.start`` raises (as it does in a script
+    without an ``if __name__ == "__main__":`` guard). That error reaches the caller, not the
+    AssertionError of closing down a process that never started."""
+    import asyncio
+    import multiprocessing
+
+    from thinkbot.models.localizer.base import LocalizerConfig
+    from thinkbot.service.settings import Limits
+
+    real = multiprocessing.get_context
+
+    class _Refusing:
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            pass
+
+        def start(self) -> None:
+            raise RuntimeError("spawn refused (fault injected by the test)")
+
+        def join(self, timeout: float | None = None) -> None:  # as multiprocessing's does
+            raise AssertionError("can only join a started process")
+
+    class _Context:
+        def __init__(self, method: str) -> None:
+            self._real = real(method)
+            self.Process = _Refusing
+
+        def Pipe(self, duplex: bool = True) -> Any:  # noqa: N802 (multiprocessing's name)
+            return self._real.Pipe(duplex=duplex)
+
+    monkeypatch.setattr(multiprocessing, "get_context", _Context)
+    localizer = ProcessLocalizer(LocalizerConfig(), Limits())
+    try:
+        asyncio.run(localizer.start())
+    except RuntimeError as exc:
+        assert "fault injected" in str(exc)
+    else:
+        raise AssertionError("start() succeeded without a process")
+    assert all(child.pid is None for child in localizer.children)
+    asyncio.run(localizer.aclose())  # closing again is harmless
