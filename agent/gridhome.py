@@ -111,6 +111,12 @@ class GridHomeTruth:
     def __init__(self, body: GridHomeBody) -> None:
         self._body = body
 
+    @property
+    def state(self) -> State:
+        """The simulator's state now (what ``scripts/agent_localize_data.py`` reads the
+        localizer's training truth from)."""
+        return self._body.state
+
     def instance_cells(self, cls: str) -> list[tuple[str, tuple[Cell, ...]]]:
         state = self._body.state
         return [(o.id, state.cells_of(o.id)) for o in state.objects if o.cls == cls]

@@ -43,6 +43,12 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
             typer.Option(help="Weights folder to start from (channels matched by name)."),
         ] = None,
         lr: Annotated[float, typer.Option(min=0.0, help="Peak learning rate.")] = 2e-3,
+        extra_data: Annotated[
+            list[Path] | None,
+            typer.Option(
+                help="Agent localize calls (scripts/agent_localize_data.py) to add; repeatable."
+            ),
+        ] = None,
         keep: Annotated[
             str,
             typer.Option(help="Weights saved: best (valid_seen top1) or last (final step)."),
@@ -71,6 +77,7 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
             init=None if init is None else str(init),
             lr=lr,
             keep=keep,
+            extra_data=tuple(str(p) for p in extra_data or ()),
         )
         summary = train(cfg)
         best = summary.get("best_valid_seen")

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812 (torch convention)
 
-from thinkbot.lab.localizer_data import Dataset
+from thinkbot.lab.localizer_data import Dataset, merge
 from thinkbot.models.localizer.evaluate import score_heatmap, summarize
 from thinkbot.models.localizer.network import LocalizerNet, LocalizerNetConfig, save_model
 from thinkbot.models.localizer.text import TextEncoder, pad_text
@@ -59,6 +59,10 @@ class TrainConfig:
     # (``thinkbot/alfred/priors.py``'s placement counts) and learn it from there.
     graph_prior: bool = False
     alfred_valid: int = 150  # ALFRED valid_seen examples joining the validation set
+    # Datasets pickled by scripts/agent_localize_data.py (the agent's own localize calls on
+    # train episodes) joining the training data: the maps the executor's searches reveal
+    # and the completer's texts, which the expert and random walks above do not give.
+    extra_data: tuple[str, ...] = ()
     # A trained network (a weights folder) to start from instead of a random init
     # (``warm_start``: its weights are copied where they fit, channels matched by name).
     init: str | None = None
@@ -116,6 +120,20 @@ def cached_alfred(path: str, n: int, seed: int, cache_dir: str) -> Dataset:
     return _cached(
         f"alfred-train-{n}-{seed}", cache_dir, lambda: alfred_train_dataset(path, n, seed)
     )
+
+
+def load_extra(path: str) -> Dataset:
+    """A ``Dataset`` pickled by scripts/agent_localize_data.py (a local file of this
+    project's own, like the cache), refused unless its channels are GridHome's now."""
+    from thinkbot.sim.mapping import CATEGORIES
+
+    with Path(path).open("rb") as f:
+        data = pickle.load(f)
+    if not isinstance(data, Dataset):
+        raise ValueError(f"{path} holds a {type(data).__name__}, not a localizer Dataset")
+    if data.categories != list(CATEGORIES):
+        raise ValueError(f"{path} was captured with other map channels; capture it again")
+    return data
 
 
 def cooccurrence_init(classes: list[str], floor: float = 1e-3) -> torch.Tensor:
@@ -366,6 +384,7 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
 
     if cfg.keep not in KEEP_CHOICES:
         raise ValueError(f"keep must be one of {KEEP_CHOICES}, not {cfg.keep!r}")
+    extras = [load_extra(path) for path in cfg.extra_data]  # a bad file fails before any work
     t0 = time.monotonic()
     deadline = t0 + cfg.minutes * 60.0
     random.seed(cfg.seed)
@@ -396,18 +415,17 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, object]:
 
         train_data = gridhome_data("train", cfg.train_episodes)
         if cfg.alfred and cfg.alfred_trajectories > 0:
-            from thinkbot.lab.localizer_data import merge
-
             task_a = bar.add_task("data alfred train", total=None, info="")
             alfred_data = cached_alfred(
                 cfg.alfred, cfg.alfred_trajectories, cfg.seed, cfg.cache_dir
             )
             train_data = merge(train_data, alfred_data)
             bar.update(task_a, total=1, completed=1, info=f"{len(alfred_data)} examples")
+        for calls in extras:
+            train_data = merge(train_data, calls)
         valid_data = gridhome_data("valid_seen", cfg.valid_episodes)
         if cfg.alfred and cfg.alfred_valid > 0:
             from thinkbot.lab.localizer_benchmark import alfred_dataset
-            from thinkbot.lab.localizer_data import merge
 
             # Checkpoints are chosen on valid_seen of both sources (seed 1: not the
             # benchmark's own sample of seed 0).

@@ -1,0 +1,72 @@
+"""The agent's own /localize calls on train episodes, as a localizer training set.
+
+The shipped localizer learns from maps GridHome's expert walks and random walks reveal
+(``thinkbot.lab.localizer_data``); at test time it is asked on the maps the executor's own
+searches reveal, with the completer's sub-goal texts. This tool records those calls on
+development episodes only (ALFRED train, GridHome train) so a training run can add them
+(``thinkbot train-localizer --extra-data OUT.pkl``): for every call, the map the agent sent
+(in the training set's channel order), its cell, the sub-goal text and target, and the truth
+the training sets use (``truth_mask``: every cell holding the target now, its receptacle's
+included), read from the simulator at the moment of the call.
+
+    .venv/bin/python scripts/agent_localize_data.py OUT.pkl eval \
+        --alfred ../shared/alfred --split train --start 0 --episodes 300 --ablation full ...
+
+Several OUT files can be given to training at once. It lives in ``scripts/`` because it
+drives the agent and the CLI, which ``thinkbot.lab`` does not import; like
+``scripts/fit_calibration.py`` it wraps the agent's ``Episode.localize`` for this process only.
+"""
+
+from __future__ import annotations
+
+import atexit
+import pickle
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def capture(out: Path, cli_args: list[str]) -> None:
+    """Runs the thinkbot CLI with ``cli_args``; pickles a ``Dataset`` of its localize calls."""
+    import thinkbot.agent.executor as ex
+    from thinkbot.agent.gridhome import GridHomeTruth
+    from thinkbot.client.maps import decode_map
+    from thinkbot.lab.localizer_data import Dataset, Example, Snapshot, truth_mask
+    from thinkbot.models.localizer.common import map_channels
+    from thinkbot.sim.mapping import CATEGORIES
+
+    data = Dataset(categories=list(CATEGORIES))
+    inner = ex.Episode.localize
+
+    def localize(self: ex.Episode, text: str, cls: str, instruction: str) -> list[ex.Cell]:
+        if isinstance(self.ground_truth, GridHomeTruth):
+            wire = self.beliefs.map.semantic_map()
+            grid = map_channels(decode_map(wire), wire.categories, data.categories)
+            truth = truth_mask(self.ground_truth.state, cls)
+            if truth.any() and cls in data.categories:  # a class the room lacks: no truth
+                data.snapshots.append(Snapshot.pack(grid, (self.pose.x, self.pose.y)))
+                bits = np.packbits(truth.ravel())
+                data.examples.append(Example(len(data.snapshots) - 1, text, cls, bits, "agent"))
+        return inner(self, text, cls, instruction)
+
+    # One process's wrapper around the agent's method (a one-off tool, not the agent's code
+    # path), hence the method assignment mypy otherwise refuses.
+    ex.Episode.localize = localize  # type: ignore[method-assign]
+
+    def dump() -> None:
+        out.write_bytes(pickle.dumps(data))
+        print(f"captured {len(data)} localize calls -> {out}", file=sys.stderr)
+
+    atexit.register(dump)
+    from thinkbot.cli.app import main
+
+    sys.argv = ["thinkbot", *cli_args]
+    main()
+
+
+if __name__ == "__main__":
+    if len(sys.argv) >= 3:
+        capture(Path(sys.argv[1]), sys.argv[2:])
+    else:
+        raise SystemExit(__doc__)
