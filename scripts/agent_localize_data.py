@@ -12,7 +12,11 @@ included), read from the simulator at the moment of the call.
     .venv/bin/python scripts/agent_localize_data.py OUT.pkl eval \
         --alfred ../shared/alfred --split train --start 0 --episodes 300 --ablation full ...
 
-Several OUT files can be given to training at once. It lives in ``scripts/`` because it
+Several OUT files can be given to training at once, or first merged into one:
+
+    .venv/bin/python scripts/agent_localize_data.py merge OUT.pkl IN1.pkl IN2.pkl ...
+
+It lives in ``scripts/`` because it
 drives the agent and the CLI, which ``thinkbot.lab`` does not import; like
 ``scripts/fit_calibration.py`` it wraps the agent's ``Episode.localize`` for this process only.
 """
@@ -65,8 +69,22 @@ def capture(out: Path, cli_args: list[str]) -> None:
     main()
 
 
+def merge_files(out: Path, inputs: list[Path]) -> None:
+    """One ``Dataset`` file holding every input's calls, in the order given."""
+    from thinkbot.lab.localizer_data import merge
+    from thinkbot.lab.localizer_train import load_extra
+
+    data = load_extra(str(inputs[0]))
+    for path in inputs[1:]:
+        data = merge(data, load_extra(str(path)))
+    out.write_bytes(pickle.dumps(data))
+    print(f"merged {len(data)} localize calls from {len(inputs)} files -> {out}", file=sys.stderr)
+
+
 if __name__ == "__main__":
-    if len(sys.argv) >= 3:
+    if len(sys.argv) >= 4 and sys.argv[1] == "merge":
+        merge_files(Path(sys.argv[2]), [Path(p) for p in sys.argv[3:]])
+    elif len(sys.argv) >= 3:
         capture(Path(sys.argv[1]), sys.argv[2:])
     else:
         raise SystemExit(__doc__)

@@ -77,6 +77,24 @@ def test_training_adds_the_captured_calls(
     assert isinstance(config, dict) and list(config["extra_data"]) == [str(captured)]
 
 
+def test_merged_files_hold_every_call_in_order(captured: Path, tmp_path: Path) -> None:
+    out = tmp_path / "both.pkl"
+    script = str(ROOT / "scripts" / "agent_localize_data.py")
+    run = subprocess.run(
+        [sys.executable, script, "merge", str(out), str(captured), str(captured)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    one, both = load_extra(str(captured)), load_extra(str(out))
+    assert len(both) == 2 * len(one) and len(both.snapshots) == 2 * len(one.snapshots)
+    for i in (0, len(one) - 1):
+        a, b = one.item(i), both.item(len(one) + i)
+        assert a[1] == b[1] and (a[0] == b[0]).all() and (a[2] == b[2]).all()
+
+
 def test_a_file_of_another_kind_or_other_channels_is_refused(tmp_path: Path) -> None:
     other = tmp_path / "other.pkl"
     other.write_bytes(pickle.dumps({"not": "a dataset"}))
