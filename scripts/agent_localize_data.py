@@ -16,9 +16,9 @@ Several OUT files can be given to training at once, or first merged into one:
 
     .venv/bin/python scripts/agent_localize_data.py merge OUT.pkl IN1.pkl IN2.pkl ...
 
-It lives in ``scripts/`` because it
-drives the agent and the CLI, which ``thinkbot.lab`` does not import; like
-``scripts/fit_calibration.py`` it wraps the agent's ``Episode.localize`` for this process only.
+It lives in ``scripts/`` because it drives the agent and the CLI, which ``thinkbot.lab`` does
+not import; like ``scripts/fit_calibration.py`` it wraps the agent's ``Episode.localize`` for
+this process only.
 """
 
 from __future__ import annotations

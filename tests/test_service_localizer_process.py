@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 from thinkbot.client.maps import encode_map
 from thinkbot.service import Settings
@@ -221,7 +222,9 @@ def test_shutdown_stops_the_child() -> None:
     assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text()
 
 
-def test_a_child_that_cannot_be_spawned_reports_that_error(monkeypatch: Any) -> None:
+def test_a_child_that_cannot_be_spawned_reports_that_error(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """Fault injection: the spawn context's ``Process.start`` raises (as it does in a script
     without an ``if __name__ == "__main__":`` guard). That error reaches the caller, not the
     AssertionError of closing down a process that never started."""
@@ -253,11 +256,7 @@ def test_a_child_that_cannot_be_spawned_reports_that_error(monkeypatch: Any) -> 
 
     monkeypatch.setattr(multiprocessing, "get_context", _Context)
     localizer = ProcessLocalizer(LocalizerConfig(), Limits())
-    try:
+    with pytest.raises(RuntimeError, match="fault injected"):
         asyncio.run(localizer.start())
-    except RuntimeError as exc:
-        assert "fault injected" in str(exc)
-    else:
-        raise AssertionError("start() succeeded without a process")
     assert all(child.pid is None for child in localizer.children)
     asyncio.run(localizer.aclose())  # closing again is harmless
