@@ -17,23 +17,23 @@ Several OUT files can be given to training at once, or first merged into one:
     .venv/bin/python scripts/agent_localize_data.py merge OUT.pkl IN1.pkl IN2.pkl ...
 
 It lives in ``scripts/`` because it drives the agent and the CLI, which ``thinkbot.lab`` does
-not import; like ``scripts/fit_calibration.py`` it wraps the agent's ``Episode.localize`` for
-this process only.
+not import; like ``scripts/fit_calibration.py`` it observes the agent's ``Episode.localize``
+in this process only (``scripts/localize_capture.py``).
 """
 
 from __future__ import annotations
 
-import atexit
 import pickle
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from localize_capture import run_capturing  # scripts/localize_capture.py, beside this one
 
 
 def capture(out: Path, cli_args: list[str]) -> None:
     """Runs the thinkbot CLI with ``cli_args``; pickles a ``Dataset`` of its localize calls."""
-    import thinkbot.agent.executor as ex
     from thinkbot.agent.gridhome import GridHomeTruth
     from thinkbot.client.maps import decode_map
     from thinkbot.lab.localizer_data import Dataset, Example, Snapshot, truth_mask
@@ -41,32 +41,19 @@ def capture(out: Path, cli_args: list[str]) -> None:
     from thinkbot.sim.mapping import CATEGORIES
 
     data = Dataset(categories=list(CATEGORIES))
-    inner = ex.Episode.localize
 
-    def localize(self: ex.Episode, text: str, cls: str, instruction: str) -> list[ex.Cell]:
-        if isinstance(self.ground_truth, GridHomeTruth):
-            wire = self.beliefs.map.semantic_map()
-            grid = map_channels(decode_map(wire), wire.categories, data.categories)
-            truth = truth_mask(self.ground_truth.state, cls)
-            if truth.any() and cls in data.categories:  # a class the room lacks: no truth
-                data.snapshots.append(Snapshot.pack(grid, (self.pose.x, self.pose.y)))
-                bits = np.packbits(truth.ravel())
-                data.examples.append(Example(len(data.snapshots) - 1, text, cls, bits, "agent"))
-        return inner(self, text, cls, instruction)
+    def observe(episode: Any, text: str, cls: str) -> None:
+        if not isinstance(episode.ground_truth, GridHomeTruth):
+            return
+        wire = episode.beliefs.map.semantic_map()
+        grid = map_channels(decode_map(wire), wire.categories, data.categories)
+        truth = truth_mask(episode.ground_truth.state, cls)
+        if truth.any() and cls in data.categories:  # a class the room lacks: no truth
+            data.snapshots.append(Snapshot.pack(grid, (episode.pose.x, episode.pose.y)))
+            bits = np.packbits(truth.ravel())
+            data.examples.append(Example(len(data.snapshots) - 1, text, cls, bits, "agent"))
 
-    # One process's wrapper around the agent's method (a one-off tool, not the agent's code
-    # path), hence the method assignment mypy otherwise refuses.
-    ex.Episode.localize = localize  # type: ignore[method-assign]
-
-    def dump() -> None:
-        out.write_bytes(pickle.dumps(data))
-        print(f"captured {len(data)} localize calls -> {out}", file=sys.stderr)
-
-    atexit.register(dump)
-    from thinkbot.cli.app import main
-
-    sys.argv = ["thinkbot", *cli_args]
-    main()
+    run_capturing(out, cli_args, observe, data)
 
 
 def merge_files(out: Path, inputs: list[Path]) -> None:

@@ -16,14 +16,14 @@ Two steps, both on development data only (ALFRED train, GridHome train):
     .venv/bin/python scripts/fit_calibration.py fit OUT1.pkl OUT2.pkl ...
 
 The localizer runs in a child process of the in-process service, so the capture wraps the
-agent side (``Episode.localize``), which sees the answer as the executor reads it.
+agent side (``Episode.localize``, through ``scripts/localize_capture.py``), which sees the
+answer as the executor reads it.
 It lives in ``scripts/``, outside the package, because it drives the agent and the CLI,
 which ``thinkbot.models`` may not import (tests/test_package_imports.py).
 """
 
 from __future__ import annotations
 
-import atexit
 import json
 import pickle
 import sys
@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from localize_capture import run_capturing  # scripts/localize_capture.py, beside this one
 
 MIXES = (0.3, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0)
 TEMPERATURES = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
@@ -47,39 +48,22 @@ class Call:
 
 def capture(out: Path, cli_args: list[str]) -> None:
     """Runs the thinkbot CLI with ``cli_args`` and pickles every localize call to ``out``."""
-    import thinkbot.agent.executor as ex
-
     calls: list[dict[str, Any]] = []
-    inner = ex.Episode.localize
 
-    def localize(self: ex.Episode, text: str, cls: str, instruction: str) -> list[ex.Cell]:
-        cells = inner(self, text, cls, instruction)
-        m = self.beliefs.map
-        if self.heatmap is not None and self.ground_truth is not None:
+    def observe(episode: Any, text: str, cls: str) -> None:
+        m = episode.beliefs.map
+        if episode.heatmap is not None and episode.ground_truth is not None:
             calls.append(
                 {
                     "target": cls,
-                    "heat": self.heatmap.astype(np.float16),
+                    "heat": episode.heatmap.astype(np.float16),
                     "explored": m.explored.copy(),
                     "obstacle": m.obstacle.copy(),
-                    "truth": self._oracle_cells(cls),
+                    "truth": episode._oracle_cells(cls),
                 }
             )
-        return cells
 
-    # The capture wraps the agent's own method for this process only (a one-off tool, not
-    # the agent's code path), hence the method assignment mypy otherwise refuses.
-    ex.Episode.localize = localize  # type: ignore[method-assign]
-
-    def dump() -> None:
-        out.write_bytes(pickle.dumps(calls))
-        print(f"captured {len(calls)} localize calls -> {out}", file=sys.stderr)
-
-    atexit.register(dump)
-    from thinkbot.cli.app import main
-
-    sys.argv = ["thinkbot", *cli_args]
-    main()
+    run_capturing(out, cli_args, observe, calls)
 
 
 def load(paths: list[Path]) -> list[Call]:
